@@ -1,0 +1,1 @@
+"""cttm.descriptors."""

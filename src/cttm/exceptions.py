@@ -1,0 +1,45 @@
+"""The exception tree of cttm: every error the library raises on purpose derives from CTTMError."""
+
+from __future__ import annotations
+
+__all__ = [
+    "CTTMError",
+    "ConfigError",
+    "DataError",
+    "DatasetFormatError",
+    "ModelFileError",
+    "NotFittedError",
+    "OptionalDependencyError",
+]
+
+
+class CTTMError(Exception):
+    """Base class of all errors raised deliberately by cttm."""
+
+
+class ConfigError(CTTMError, ValueError):
+    """A configuration value or estimator parameter is invalid."""
+
+
+class DataError(CTTMError, ValueError):
+    """Input data are invalid: wrong shape, non-finite values, unknown labels, ..."""
+
+
+class DatasetFormatError(DataError):
+    """A dataset file on disk is malformed; the message names the file and row."""
+
+
+class ModelFileError(CTTMError, ValueError):
+    """A saved model file is corrupt, tampered with or from an incompatible version."""
+
+
+class NotFittedError(CTTMError, ValueError, AttributeError):
+    """An estimator was used before `fit`.
+
+    Subclasses ValueError and AttributeError like scikit-learn's NotFittedError, so code
+    written against scikit-learn's contract keeps working.
+    """
+
+
+class OptionalDependencyError(CTTMError, ImportError):
+    """An optional dependency is missing; the message says which extra to install."""
