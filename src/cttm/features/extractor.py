@@ -1,0 +1,273 @@
+"""`FeatureExtractor`: EWMA → z-score → filter bank → χ² selection, fitted on training events.
+
+The estimator chains §V-B's front end on ragged batches of event matrices. `fit` sees the
+training subjects only (per fold) and learns the z-score statistics and the selected
+encodings; `transform` applies them to each event on its own, so an event's features depend
+on that event's samples and the fitted state only — never on other events in the batch,
+and for a τ-prefix never on samples after the cut (see `cttm.features.filterbank`).
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator, TransformerMixin
+
+from cttm._types import FloatArray
+from cttm._validation import check_events, check_fitted, check_labels
+from cttm.config import FeatureConfig, PreprocessConfig
+from cttm.exceptions import ConfigError, DataError
+from cttm.features.filterbank import apply_filter, encoding_names, filter_bank
+from cttm.features.selection import rank_encodings
+from cttm.features.smoothing import ewma, fit_standardizer, standardize
+
+__all__ = ["FeatureExtractor"]
+
+_FITTED = ("selected_names_", "mean_", "scale_", "n_channels_in_")
+
+
+class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=None):
+    """EWMA smoothing, z-score, 6-filter bank and χ² selection of m encodings (§V-B).
+
+    Parameters
+    ----------
+    preprocess : PreprocessConfig, optional
+        EWMA weight (0.2) and whether to z-score. The EWMA runs over each event given to
+        `fit`/`transform` (z_0 = the event's first sample); pass ``ewma_weight=1.0`` when
+        the recordings were already smoothed upstream. ``max_event_samples`` is not applied
+        here: events are cut to length when they are segmented.
+    features : FeatureConfig, optional
+        Filters, m (``n_selected`` = 10), binning ("kmeans" = exact 2-means), a fixed list
+        of encodings instead of χ² selection, and the filter alignment.
+    channel_names : sequence of str, optional
+        Names of the M channels; default ``ch0 … ch{M−1}``.
+
+    Attributes
+    ----------
+    n_channels_in_ : int
+        M seen in `fit`; also `n_features_in_`.
+    feature_names_in_ : ndarray of str, shape (M,)
+        Channel names.
+    mean_, scale_ : ndarray of shape (M,)
+        z-score statistics of the smoothed training frames (mean 0 / scale 1 when
+        ``standardize=False``).
+    encoding_names_ : list of str
+        All M·F encoding names ``<channel>_<filter>``, channel-major.
+    ranking_ : pandas.DataFrame or None
+        χ² table of all encodings (rank, name, channel, filter, chi2), best first; None
+        when a fixed list is used and `fit` got no labels.
+    selected_names_ : list of str
+        The m encodings `transform` returns, in output order (χ² rank, or the fixed list's
+        order).
+    selected_indices_ : ndarray of int, shape (m,)
+        Their positions in `encoding_names_`.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> X = [rng.normal(size=(12, 3)) for _ in range(6)]
+    >>> y = np.array([0, 1, 0, 1, 0, 1])
+    >>> fe = FeatureExtractor(features=FeatureConfig(n_selected=4)).fit(X, y)
+    >>> [Z.shape for Z in fe.transform(X[:2])]
+    [(12, 4), (12, 4)]
+    >>> fe.get_feature_names_out().shape
+    (4,)
+    """
+
+    def __init__(
+        self,
+        preprocess: PreprocessConfig | None = None,
+        features: FeatureConfig | None = None,
+        channel_names: Sequence[str] | None = None,
+    ) -> None:
+        self.preprocess = preprocess
+        self.features = features
+        self.channel_names = channel_names
+
+    # -- configuration -------------------------------------------------------------------
+    def _configs(self) -> tuple[PreprocessConfig, FeatureConfig]:
+        pre = PreprocessConfig() if self.preprocess is None else self.preprocess
+        feat = FeatureConfig() if self.features is None else self.features
+        if not isinstance(pre, PreprocessConfig):
+            raise ConfigError(
+                f"The 'preprocess' parameter must be a PreprocessConfig or None. Got "
+                f"{type(pre).__name__}."
+            )
+        if not isinstance(feat, FeatureConfig):
+            raise ConfigError(
+                f"The 'features' parameter must be a FeatureConfig or None. Got "
+                f"{type(feat).__name__}."
+            )
+        return pre, feat
+
+    def _channel_names(self, n_channels: int) -> list[str]:
+        if self.channel_names is None:
+            return [f"ch{i}" for i in range(n_channels)]
+        if isinstance(self.channel_names, str):
+            raise ConfigError(
+                "The 'channel_names' parameter must be a sequence of str, not one str. "
+                f"Got {self.channel_names!r}."
+            )
+        names = [str(n) for n in self.channel_names]
+        if len(names) != n_channels:
+            raise DataError(
+                f"channel_names has {len(names)} names but X has {n_channels} channels."
+            )
+        dupes = sorted({n for n in names if names.count(n) > 1})
+        if dupes:
+            raise DataError(f"channel_names must be unique. Got duplicates {dupes}.")
+        return names
+
+    # -- preprocessing -------------------------------------------------------------------
+    def _smooth(self, events: list[FloatArray], weight: float) -> list[FloatArray]:
+        return [ewma(x, weight) for x in events]
+
+    # -- estimator API -------------------------------------------------------------------
+    def fit(self, X: Sequence[Any], y: Any = None) -> FeatureExtractor:
+        """Fit z-score statistics and select encodings on training events.
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Training event matrices X_k (§III), training subjects only.
+        y : array-like of int, shape (n_events,)
+            Event labels (1 = give, 0 = keep); each frame takes its event's label for the
+            χ² test. Optional only with ``FeatureConfig.fixed_features``.
+
+        Returns
+        -------
+        self
+        """
+        pre, feat = self._configs()
+        events = check_events(X)
+        n_channels = events[0].shape[1]
+        channels = self._channel_names(n_channels)
+        labels = None if y is None else check_labels(y, len(events))
+        if labels is None and feat.fixed_features is None:
+            raise DataError(
+                "y is required to select encodings by χ²: pass the label (1 = give, 0 = keep) "
+                "of every event, or set FeatureConfig.fixed_features."
+            )
+        names = encoding_names(channels, feat.filters)
+        if feat.fixed_features is None and feat.n_selected > len(names):
+            raise ConfigError(
+                f"The 'n_selected' parameter ({feat.n_selected}) exceeds the {len(names)} "
+                f"encodings of {n_channels} channel(s) × {len(feat.filters)} filter(s)."
+            )
+
+        smoothed = self._smooth(events, pre.ewma_weight)
+        if pre.standardize:
+            mean, scale = fit_standardizer(np.concatenate(smoothed, axis=0))
+        else:
+            mean, scale = np.zeros(n_channels), np.ones(n_channels)
+
+        ranking = None
+        if labels is not None:
+            if np.unique(labels).size < 2 and feat.fixed_features is None:
+                raise DataError(
+                    f"y holds only class {int(labels[0])}; χ² selection needs events of both "
+                    "classes (1 = give, 0 = keep)."
+                )
+            encoded = np.concatenate(
+                [
+                    filter_bank(standardize(x, mean, scale), feat.filters,
+                                alignment=feat.filter_alignment)
+                    for x in smoothed
+                ],
+                axis=0,
+            )
+            frame_labels = np.repeat(labels, [x.shape[0] for x in events])
+            ranking = rank_encodings(encoded, frame_labels, names, binning=feat.binning)
+
+        if feat.fixed_features is not None:
+            selected = self._check_fixed(feat.fixed_features, names)
+        elif ranking is not None:  # always set here: labels are required without a list
+            selected = list(ranking["name"].iloc[: feat.n_selected])
+
+        index = {n: i for i, n in enumerate(names)}
+        self.n_channels_in_ = n_channels
+        self.n_features_in_ = n_channels
+        self.feature_names_in_ = np.asarray(channels, dtype=object)
+        self.mean_ = mean
+        self.scale_ = scale
+        self.encoding_names_ = names
+        self.ranking_ = ranking
+        self.selected_names_ = selected
+        self.selected_indices_ = np.array([index[n] for n in selected], dtype=np.int64)
+        return self
+
+    @staticmethod
+    def _check_fixed(fixed: Sequence[str], names: list[str]) -> list[str]:
+        fixed = [str(n) for n in fixed]
+        if not fixed:
+            raise ConfigError("FeatureConfig.fixed_features is empty; name at least one encoding.")
+        known = set(names)
+        unknown = [n for n in fixed if n not in known]
+        if unknown:
+            hints = []
+            for n in unknown:
+                close = difflib.get_close_matches(n, names, n=1)
+                hints.append(f"{n!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+            raise ConfigError(
+                f"FeatureConfig.fixed_features names encoding(s) not made from these channels: "
+                f"{', '.join(hints)}. Encodings are named '<channel>_<filter>'."
+            )
+        dupes = sorted({n for n in fixed if fixed.count(n) > 1})
+        if dupes:
+            raise ConfigError(f"FeatureConfig.fixed_features repeats {dupes}.")
+        return fixed
+
+    def transform(self, X: Sequence[Any]) -> list[FloatArray]:
+        """The selected encodings of each event (or τ-prefix), event by event.
+
+        Each event is smoothed, z-scored with the *training* statistics and filtered on
+        its own samples only, so a prefix's features never depend on samples after its
+        cut (with centred filters its last 2 samples differ from the full event's).
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+
+        Returns
+        -------
+        list of ndarray of shape (L_k, m)
+            Columns in `selected_names_` order.
+        """
+        check_fitted(self, _FITTED)
+        pre, feat = self._configs()
+        events = check_events(
+            X, n_channels=self.n_channels_in_,
+            fitted_hint="Did you apply the same FeatureExtractor?",
+        )
+        parts = [
+            (int(i) // len(feat.filters), feat.filters[int(i) % len(feat.filters)])
+            for i in self.selected_indices_
+        ]
+        channels = sorted({c for c, _ in parts})
+        out = []
+        for x in self._smooth(events, pre.ewma_weight):
+            z = standardize(x, self.mean_, self.scale_)
+            filtered: dict[str, FloatArray] = {}
+            cols = []
+            for c, f in parts:
+                if f not in filtered:
+                    # Filter only the channels that some selected encoding needs.
+                    sub = np.zeros_like(z)
+                    sub[:, channels] = apply_filter(z[:, channels], f,
+                                                    alignment=feat.filter_alignment)
+                    filtered[f] = sub
+                cols.append(filtered[f][:, c])
+            out.append(np.column_stack(cols))
+        return out
+
+    def fit_transform(self, X: Sequence[Any], y: Any = None, **fit_params: Any) -> list[FloatArray]:
+        """`fit(X, y)` then `transform(X)`."""
+        return self.fit(X, y, **fit_params).transform(X)
+
+    def get_feature_names_out(self, input_features: Any = None) -> np.ndarray:
+        """Names of the m output columns, ``<channel>_<filter>``."""
+        check_fitted(self, _FITTED)
+        return np.asarray(self.selected_names_, dtype=object)
