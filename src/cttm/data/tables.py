@@ -1,0 +1,316 @@
+"""The on-disk dataset layout: `dataset.toml` + per trial signals (Parquet or CSV) and a
+BIDS-style `events.tsv`.
+
+Layout::
+
+    DATASET/
+      dataset.toml                  name, sample_rate_hz, channels, units, subjects, trials
+      sub-<subject>/trial-<trial>/
+        signals.parquet             a `time` column (s) then one float column per channel
+                                    (or signals.csv with the same columns)
+        events.tsv                  onset (s), duration (s), trial_type (give|keep),
+                                    then any extra per-event columns
+
+`dataset.toml` lists each trial as a `[[trials]]` table with `subject`, `trial` and `path`
+(relative to the dataset folder). Signals are float64 and round-trip exactly; every bad
+file fails with its path and the row at fault.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from cttm.data.events import EventSet
+from cttm.data.segment import Annotations, Recording, SegmentReport, segment_many
+from cttm.exceptions import DataError, DatasetFormatError
+
+__all__ = ["LoadedDataset", "load_dataset", "read_events_tsv", "read_signals", "save_dataset"]
+
+# Times in a signals file may differ from the nominal grid by this fraction of a period
+# (float text round-off); a larger deviation is a wrong sample rate or a gap.
+_GRID_TOLERANCE = 1e-3
+
+
+@dataclass(frozen=True, eq=False)
+class LoadedDataset:
+    """A dataset read from disk: its trials, their annotations and the segmented events."""
+
+    name: str
+    path: Path
+    recordings: tuple[Recording, ...]
+    annotations: tuple[Annotations, ...]
+    units: tuple[str, ...]
+    max_samples: int | None = 39
+    nan_policy: str = "raise"
+
+    def segment(self) -> tuple[EventSet, SegmentReport]:
+        return segment_many(list(zip(self.recordings, self.annotations, strict=True)),
+                            max_samples=self.max_samples, nan_policy=self.nan_policy)
+
+    @property
+    def events(self) -> EventSet:
+        return self.segment()[0]
+
+
+def _toml_str(value: str) -> str:
+    return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def save_dataset(
+    path: str | Path,
+    recordings: Sequence[Recording],
+    annotations: Sequence[Annotations],
+    *,
+    name: str = "dataset",
+    units: Sequence[str] | None = None,
+    signal_format: str = "parquet",
+    progress: Callable[[int, int], None] | None = None,
+) -> Path:
+    """Write recordings and annotations in the dataset layout; returns the folder."""
+    if signal_format not in ("parquet", "csv"):
+        raise DataError(f"signal_format must be 'parquet' or 'csv'. Got {signal_format!r}.")
+    if len(recordings) != len(annotations) or not recordings:
+        raise DataError("save_dataset needs one annotation table per recording (and at least one).")
+    root = Path(path)
+    root.mkdir(parents=True, exist_ok=True)
+    first = recordings[0]
+    for rec in recordings[1:]:
+        if rec.channel_names != first.channel_names or rec.sample_rate_hz != first.sample_rate_hz:
+            raise DataError(f"{rec.name} differs from {first.name} in channels or sample rate.")
+    units = tuple(units) if units is not None else ("",) * len(first.channel_names)
+    if len(units) != len(first.channel_names):
+        raise DataError(f"{len(units)} units given for {len(first.channel_names)} channels.")
+    subjects = sorted({r.subject for r in recordings})
+    lines = [
+        f"name = {_toml_str(name)}",
+        f"sample_rate_hz = {first.sample_rate_hz!r}",
+        "channels = [" + ", ".join(_toml_str(c) for c in first.channel_names) + "]",
+        "units = [" + ", ".join(_toml_str(u) for u in units) + "]",
+        "subjects = [" + ", ".join(_toml_str(s) for s in subjects) + "]",
+        "",
+    ]
+    for i, (rec, ann) in enumerate(zip(recordings, annotations, strict=True)):
+        rel = Path(f"sub-{rec.subject}") / f"trial-{rec.trial}"
+        folder = root / rel
+        folder.mkdir(parents=True, exist_ok=True)
+        frame = pd.DataFrame(rec.signals, columns=list(rec.channel_names))
+        frame.insert(0, "time", rec.times_s)
+        if signal_format == "parquet":
+            frame.to_parquet(folder / "signals.parquet", index=False)
+        else:
+            # 17 significant digits make float64 round-trip exactly through text.
+            frame.to_csv(folder / "signals.csv", index=False, float_format="%.17g")
+        ann.to_frame().to_csv(folder / "events.tsv", sep="\t", index=False,
+                              float_format="%.17g")
+        lines += [
+            "[[trials]]",
+            f"subject = {_toml_str(rec.subject)}",
+            f"trial = {_toml_str(str(rec.trial))}",
+            f"path = {_toml_str(rel.as_posix())}",
+            "",
+        ]
+        if progress is not None:
+            progress(i + 1, len(recordings))
+    (root / "dataset.toml").write_text("\n".join(lines), encoding="utf-8")
+    return root
+
+
+def read_signals(path: Path, channels: Sequence[str], sample_rate_hz: float) -> tuple[
+        np.ndarray, float]:
+    """Read one signals file; returns (signals (T, M), start time s). Errors name file and row."""
+    if path.suffix == ".parquet":
+        try:
+            frame = pd.read_parquet(path)
+        except Exception as exc:  # pyarrow raises several types for a corrupt file
+            raise DatasetFormatError(f"{path}: not a readable Parquet file ({exc}).") from None
+    else:
+        try:
+            frame = pd.read_csv(path, dtype=str, keep_default_na=False)
+        except Exception as exc:
+            raise DatasetFormatError(f"{path}: not a readable CSV file ({exc}).") from None
+    columns = [str(c) for c in frame.columns]
+    if not columns or columns[0] != "time":
+        raise DatasetFormatError(f"{path}: the first column must be 'time'. Got {columns[:1]}.")
+    missing = [c for c in channels if c not in columns]
+    extra = [c for c in columns[1:] if c not in channels]
+    if missing or extra:
+        raise DatasetFormatError(
+            f"{path}: columns do not match dataset.toml's channels "
+            f"(missing {missing}, unexpected {extra})."
+        )
+    values = np.empty((len(frame), len(channels) + 1))
+    for j, col in enumerate(["time", *channels]):
+        series = frame[col]
+        if pd.api.types.is_numeric_dtype(series):
+            values[:, j] = series.to_numpy(dtype=np.float64)
+            continue
+        if not (pd.api.types.is_string_dtype(series) or series.dtype == object):
+            raise DatasetFormatError(
+                f"{path}: column '{col}' holds {series.dtype} values, not numbers."
+            )
+        numeric = pd.to_numeric(series, errors="coerce").to_numpy(dtype=np.float64)
+        raw = series.astype(str).str.strip().str.lower()
+        # Explicit "nan"/"inf" text is data (validated later); anything else unparsable is not.
+        bad = np.isnan(numeric) & ~raw.isin(["nan", "inf", "-inf", "+inf"]).to_numpy()
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            shown = series.iloc[row]
+            what = "is empty" if str(shown).strip() == "" else f"cannot parse {shown!r} as a number"
+            raise DatasetFormatError(f"{path}: row {row + 2}, column '{col}': {what}.")
+        values[:, j] = numeric
+    if len(frame) == 0:
+        raise DatasetFormatError(f"{path}: holds no samples.")
+    times = values[:, 0]
+    if not np.all(np.isfinite(times)):
+        row = int(np.flatnonzero(~np.isfinite(times))[0])
+        raise DatasetFormatError(f"{path}: row {row + 2}: time is not a finite number.")
+    if times[0] < 0:
+        raise DatasetFormatError(f"{path}: row 2: negative time {times[0]}.")
+    steps = np.diff(times)
+    if np.any(steps <= 0):
+        row = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise DatasetFormatError(
+            f"{path}: row {row + 2}: time {times[row]} does not increase (previous "
+            f"{times[row - 1]}); times must be strictly increasing."
+        )
+    period = 1.0 / sample_rate_hz
+    deviation = np.abs(times - (times[0] + np.arange(times.size) * period))
+    if np.any(deviation > _GRID_TOLERANCE * period + 1e-9):
+        row = int(np.flatnonzero(deviation > _GRID_TOLERANCE * period + 1e-9)[0])
+        measured = 1.0 / float(np.median(steps)) if steps.size else float("nan")
+        raise DatasetFormatError(
+            f"{path}: row {row + 2}: time {times[row]} is off the {sample_rate_hz:g} Hz grid "
+            f"(median rate in the file {measured:.4g} Hz). Is the sample rate in dataset.toml "
+            "right, or is there a gap?"
+        )
+    return values[:, 1:], float(times[0])
+
+
+def read_events_tsv(path: Path) -> Annotations:
+    """Read a BIDS-style events.tsv (onset, duration, trial_type, extra columns)."""
+    try:
+        frame = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False)
+    except FileNotFoundError:
+        raise DatasetFormatError(f"{path}: file not found.") from None
+    except Exception as exc:
+        raise DatasetFormatError(f"{path}: not a readable TSV file ({exc}).") from None
+    missing = [c for c in ("onset", "duration", "trial_type") if c not in frame.columns]
+    if missing:
+        raise DatasetFormatError(
+            f"{path}: missing column(s) {missing}; events.tsv needs onset, duration, trial_type."
+        )
+    for col in ("onset", "duration"):
+        numeric = pd.to_numeric(frame[col], errors="coerce")
+        if numeric.isna().any():
+            row = int(np.flatnonzero(numeric.isna().to_numpy())[0])
+            raise DatasetFormatError(
+                f"{path}: row {row + 2}, column '{col}': cannot parse {frame[col].iloc[row]!r} "
+                "as seconds."
+            )
+        frame[col] = numeric.astype(np.float64)
+    bad = ~frame["trial_type"].isin(["give", "keep"])
+    if bad.any():
+        row = int(np.flatnonzero(bad.to_numpy())[0])
+        raise DatasetFormatError(
+            f"{path}: row {row + 2}: unknown trial_type {frame['trial_type'].iloc[row]!r}; "
+            "expected 'give' or 'keep'."
+        )
+    for col in frame.columns:
+        if col in ("onset", "duration", "trial_type"):
+            continue
+        numeric = pd.to_numeric(frame[col], errors="coerce")
+        if not numeric.isna().any():
+            as_int = numeric.astype(np.int64) if np.all(numeric == np.round(numeric)) and \
+                frame[col].str.fullmatch(r"-?\d+").all() else numeric
+            frame[col] = as_int
+    try:
+        return Annotations.from_frame(frame, source=str(path))
+    except DataError as exc:
+        raise DatasetFormatError(str(exc)) from None
+
+
+def _field(meta: dict[str, Any], key: str, kind: type | tuple[type, ...], where: Path) -> Any:
+    if key not in meta:
+        raise DatasetFormatError(f"{where}: missing key '{key}'.")
+    value = meta[key]
+    if not isinstance(value, kind):
+        raise DatasetFormatError(f"{where}: '{key}' has the wrong type ({type(value).__name__}).")
+    return value
+
+
+def load_dataset(
+    path: str | Path,
+    *,
+    max_samples: int | None = 39,
+    nan_policy: str = "raise",
+    progress: Callable[[int, int], None] | None = None,
+) -> LoadedDataset:
+    """Read a dataset folder written by `save_dataset` (or by hand in the same layout)."""
+    root = Path(path)
+    meta_path = root / "dataset.toml"
+    if not meta_path.is_file():
+        raise DatasetFormatError(
+            f"{root}: no dataset.toml found; is this a cttm dataset folder?"
+        )
+    try:
+        meta = tomllib.loads(meta_path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise DatasetFormatError(f"{meta_path}: invalid TOML ({exc}).") from None
+    name = str(meta.get("name", root.name))
+    rate = float(_field(meta, "sample_rate_hz", (int, float), meta_path))
+    if not (math.isfinite(rate) and rate > 0):
+        raise DatasetFormatError(f"{meta_path}: sample_rate_hz must be positive. Got {rate}.")
+    channels = [str(c) for c in _field(meta, "channels", list, meta_path)]
+    units = tuple(str(u) for u in meta.get("units", [""] * len(channels)))
+    if len(units) != len(channels):
+        raise DatasetFormatError(
+            f"{meta_path}: {len(units)} units for {len(channels)} channels."
+        )
+    trials = _field(meta, "trials", list, meta_path)
+    if not trials:
+        raise DatasetFormatError(f"{meta_path}: lists no trials.")
+    recordings, annotations = [], []
+    for i, entry in enumerate(trials):
+        where = Path(f"{meta_path} [[trials]] #{i + 1}")
+        subject = str(_field(entry, "subject", (str, int), where))
+        trial = str(_field(entry, "trial", (str, int), where))
+        folder = root / str(_field(entry, "path", str, where))
+        candidates = [folder / "signals.parquet", folder / "signals.csv"]
+        found = [c for c in candidates if c.is_file()]
+        if not found:
+            raise DatasetFormatError(
+                f"{folder}: no signals.parquet or signals.csv for subject '{subject}', "
+                f"trial {trial}."
+            )
+        signals, start = read_signals(found[0], channels, rate)
+        events_path = folder / "events.tsv"
+        if not events_path.is_file():
+            raise DatasetFormatError(f"{events_path}: file not found.")
+        ann = read_events_tsv(events_path)
+        trial_id: Any = int(trial) if trial.isdigit() else trial
+        rec = Recording(signals=signals, channel_names=tuple(channels), sample_rate_hz=rate,
+                        subject=subject, trial=trial_id, start_time_s=start)
+        end = start + rec.duration_s
+        outside = (ann.onset_s < start - 1e-6) | (ann.onset_s + ann.duration_s > end + 1e-6)
+        if outside.any():
+            row = int(np.flatnonzero(outside)[0])
+            raise DatasetFormatError(
+                f"{events_path}: row {row + 2}: event {ann.onset_s[row]:.3f}–"
+                f"{ann.onset_s[row] + ann.duration_s[row]:.3f} s lies outside the recording "
+                f"({start:.3f}–{end:.3f} s in {found[0].name})."
+            )
+        recordings.append(rec)
+        annotations.append(ann)
+        if progress is not None:
+            progress(i + 1, len(trials))
+    return LoadedDataset(name=name, path=root, recordings=tuple(recordings),
+                         annotations=tuple(annotations), units=units,
+                         max_samples=max_samples, nan_policy=nan_policy)
