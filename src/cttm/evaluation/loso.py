@@ -1,0 +1,241 @@
+"""Leave-one-subject-out early evaluation of any scikit-learn-style classifier (§V-C).
+
+For every outer fold (one held-out subject) the estimator is cloned and fitted on the
+other subjects' *full* events only — every fitted step (normalisation, feature selection,
+STDP weights, SVM) therefore sees training subjects alone — and then predicts the held-out
+subject's partial observations X^τ for every τ. How the prediction at τ is obtained
+depends on what the estimator offers, in this order:
+
+1. `predict_proba_taus(X, taus)` → (n_taus, n, 2): the estimator handles all τ itself
+   (CTTM does, reusing the shared prefix of each response);
+2. `predict_proba(X_tau, tau=τ)` when its signature has `tau` (per-τ models);
+3. plain `predict_proba(X_tau)` / `predict(X_tau)` on the truncated events.
+
+An estimator with a `taus` parameter is given the evaluation's taus before fitting.
+Folds run through joblib with no hard-coded backend, so
+`joblib.parallel_config(backend="dask")` spreads them over a cluster.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from joblib import Parallel, delayed
+from sklearn.base import clone
+from sklearn.model_selection import LeaveOneGroupOut
+
+from cttm._validation import check_events, check_groups, check_labels, check_taus
+from cttm.evaluation.metrics import (
+    all_give_f1,
+    classification_metrics,
+    early_decision_sweep,
+)
+from cttm.evaluation.partial import truncate_events
+from cttm.exceptions import DataError
+
+__all__ = ["EarlyEvaluation", "FoldOutput", "evaluate_early", "predict_all_taus"]
+
+
+@dataclass
+class FoldOutput:
+    """What one outer fold produced."""
+
+    group: Any
+    test_index: np.ndarray
+    pred: np.ndarray  # (n_taus, n_test) int
+    proba: np.ndarray | None  # (n_taus, n_test, 2) or None when the estimator has none
+    fit_seconds: float
+    predict_seconds: float
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class EarlyEvaluation:
+    """Per-fold predictions of one method at every τ, and the metrics made from them."""
+
+    method: str
+    taus: np.ndarray
+    y: np.ndarray
+    groups: np.ndarray
+    folds: list[FoldOutput]
+
+    def pooled_predictions(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """Predictions (n_taus, n) and probabilities (n_taus, n, 2) in event order."""
+        n = self.y.shape[0]
+        pred = np.full((self.taus.size, n), -1, dtype=np.int64)
+        have_proba = all(f.proba is not None for f in self.folds)
+        proba = np.full((self.taus.size, n, 2), np.nan) if have_proba else None
+        for f in self.folds:
+            pred[:, f.test_index] = f.pred
+            if proba is not None and f.proba is not None:
+                proba[:, f.test_index] = f.proba
+        return pred, proba
+
+    def per_tau(self) -> list[dict[str, Any]]:
+        """Pooled metrics per τ plus the mean and sd over folds of F1(give)."""
+        pred, _ = self.pooled_predictions()
+        rows = []
+        for t, tau in enumerate(self.taus):
+            row: dict[str, Any] = {"tau": float(tau), **classification_metrics(self.y, pred[t])}
+            fold_f1 = [classification_metrics(self.y[f.test_index], f.pred[t])["f1_give"]
+                       for f in self.folds]
+            row["f1_give_fold_mean"] = float(np.mean(fold_f1))
+            row["f1_give_fold_sd"] = float(np.std(fold_f1, ddof=1)) if len(fold_f1) > 1 else 0.0
+            rows.append(row)
+        return rows
+
+    def early_decision(self) -> list[dict[str, float]] | None:
+        _, proba = self.pooled_predictions()
+        if proba is None:
+            return None
+        return early_decision_sweep(self.y, proba, self.taus)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The method's block of results.json."""
+        rows = self.per_tau()
+        keys = ("f1_give", "f1_give_fold_mean", "f1_give_fold_sd", "macro_f1",
+                "balanced_accuracy", "precision", "recall", "accuracy")
+        out: dict[str, Any] = {k: [r[k] for r in rows] for k in keys}
+        out["confusion"] = [r["confusion"] for r in rows]
+        out["all_give_f1"] = all_give_f1(self.y)
+        out["fit_seconds"] = float(sum(f.fit_seconds for f in self.folds))
+        out["predict_seconds"] = float(sum(f.predict_seconds for f in self.folds))
+        out["folds"] = [
+            {"group": str(f.group), "n_test": int(f.test_index.size),
+             "f1_give": [classification_metrics(self.y[f.test_index], f.pred[t])["f1_give"]
+                         for t in range(self.taus.size)],
+             **({"info": f.info} if f.info else {})}
+            for f in self.folds
+        ]
+        return out
+
+
+def _accepts(method: Callable[..., Any], name: str) -> bool:
+    try:
+        return name in inspect.signature(method).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def predict_all_taus(estimator: Any, X: Sequence[np.ndarray], taus: np.ndarray) -> tuple[
+        np.ndarray, np.ndarray | None]:
+    """Predictions (n_taus, n) and probabilities (n_taus, n, 2) (or None) of a fitted estimator.
+
+    Follows the order of preference in the module docstring. Probabilities are columns
+    (keep, give) whatever the estimator's `classes_` order.
+    """
+    n = len(X)
+    if hasattr(estimator, "predict_proba_taus"):
+        proba = np.asarray(estimator.predict_proba_taus(X, taus), dtype=np.float64)
+        if proba.shape != (taus.size, n, 2):
+            raise DataError(
+                f"{type(estimator).__name__}.predict_proba_taus returned shape {proba.shape}; "
+                f"expected {(taus.size, n, 2)}."
+            )
+        return np.argmax(proba, axis=2).astype(np.int64), proba
+    has_proba = hasattr(estimator, "predict_proba")
+    pred = np.empty((taus.size, n), dtype=np.int64)
+    proba_out = np.empty((taus.size, n, 2)) if has_proba else None
+    for t, tau in enumerate(taus):
+        Xt = truncate_events(X, float(tau))
+        if has_proba:
+            fn = estimator.predict_proba
+            p = fn(Xt, tau=float(tau)) if _accepts(fn, "tau") else fn(Xt)
+            p = np.asarray(p, dtype=np.float64)
+            classes = list(getattr(estimator, "classes_", [0, 1]))
+            p2 = np.zeros((n, 2))
+            for c_idx, c in enumerate(classes):
+                p2[:, int(c)] = p[:, c_idx]
+            assert proba_out is not None
+            proba_out[t] = p2
+            pred[t] = np.argmax(p2, axis=1)
+        else:
+            fn = estimator.predict
+            pred[t] = np.asarray(fn(Xt, tau=float(tau)) if _accepts(fn, "tau") else fn(Xt))
+    return pred, proba_out
+
+
+def _run_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.ndarray,
+              train: np.ndarray, test: np.ndarray, taus: np.ndarray,
+              hook: Callable[[str, int, int], None] | None) -> FoldOutput:
+    est = clone(estimator)
+    if hook is not None and hasattr(est, "set_progress_hook"):
+        est.set_progress_hook(hook)
+    X_train = [X[i] for i in train]
+    t0 = time.perf_counter()
+    if _accepts(est.fit, "groups"):
+        est.fit(X_train, y[train], groups=groups[train])
+    else:
+        est.fit(X_train, y[train])
+    t1 = time.perf_counter()
+    pred, proba = predict_all_taus(est, [X[i] for i in test], taus)
+    t2 = time.perf_counter()
+    info = est.fold_info() if hasattr(est, "fold_info") else {}
+    return FoldOutput(group=groups[test[0]], test_index=test, pred=pred, proba=proba,
+                      fit_seconds=t1 - t0, predict_seconds=t2 - t1, info=info)
+
+
+def evaluate_early(
+    estimator: Any,
+    X: Sequence[Any],
+    y: Any,
+    groups: Any,
+    *,
+    taus: Sequence[float] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0),
+    method: str | None = None,
+    n_jobs: int | None = 1,
+    progress: Callable[[int, int], None] | None = None,
+    stage_hook: Callable[[str, int, int], None] | None = None,
+) -> EarlyEvaluation:
+    """Leave-one-group-out early evaluation.
+
+    Parameters
+    ----------
+    estimator : scikit-learn-style classifier
+        Cloned and refitted in every fold.
+    X : sequence of ndarray of shape (L_k, M)
+        Full events; partial observations are cut inside.
+    y : ndarray of shape (K,)
+        1 = give, 0 = keep.
+    groups : ndarray of shape (K,)
+        Subject (or session) of each event: one outer fold per group.
+    taus : sequence of float
+        Observation fractions τ.
+    n_jobs : int
+        Folds in parallel via joblib (−1: all cores).
+    progress : callable, optional
+        progress(folds_done, n_folds), called as folds finish.
+    stage_hook : callable, optional
+        stage_hook(stage, done, total) for per-stage progress inside each fold; passed to
+        estimators with `set_progress_hook` when folds run sequentially.
+
+    Returns
+    -------
+    EarlyEvaluation
+    """
+    taus_arr = check_taus(taus)
+    X_checked = check_events(X)
+    y_arr = check_labels(y, len(X_checked))
+    groups_arr = check_groups(groups, len(X_checked))
+    if np.unique(groups_arr).size < 2:
+        raise DataError("Leave-one-subject-out needs events from at least 2 subjects.")
+    est = estimator
+    if "taus" in est.get_params(deep=False):
+        est = clone(est).set_params(taus=tuple(float(t) for t in taus_arr))
+    splits = list(LeaveOneGroupOut().split(X_checked, y_arr, groups_arr))
+    sequential = n_jobs in (None, 1)
+    hook = stage_hook if sequential else None
+    jobs = (delayed(_run_fold)(est, X_checked, y_arr, groups_arr, tr, te, taus_arr, hook)
+            for tr, te in splits)
+    folds = []
+    for i, fold in enumerate(Parallel(n_jobs=n_jobs, return_as="generator")(jobs)):
+        folds.append(fold)
+        if progress is not None:
+            progress(i + 1, len(splits))
+    return EarlyEvaluation(method=method or type(estimator).__name__, taus=taus_arr, y=y_arr,
+                           groups=groups_arr, folds=folds)

@@ -1,0 +1,136 @@
+"""Metrics by hand, the early-decision policy, and the LOSO runner's protocol."""
+
+from typing import ClassVar
+
+import numpy as np
+import pytest
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.linear_model import LogisticRegression
+
+from cttm.evaluation import (
+    all_give_f1,
+    build_results,
+    classification_metrics,
+    early_decision_sweep,
+    early_decisions,
+    evaluate_early,
+    harmonic_mean_accuracy_earliness,
+    strip_timing,
+)
+from cttm.exceptions import DataError
+
+
+def test_classification_metrics_by_hand():
+    y = np.array([1, 1, 1, 0, 0, 0, 0, 0])
+    p = np.array([1, 1, 0, 1, 0, 0, 0, 0])
+    m = classification_metrics(y, p)
+    # tp = 2, fp = 1, fn = 1: precision = recall = F1 = 2/3
+    assert m["f1_give"] == pytest.approx(2 / 3)
+    assert m["precision"] == pytest.approx(2 / 3) and m["recall"] == pytest.approx(2 / 3)
+    assert m["confusion"] == [[4, 1], [1, 2]]
+    # keep: precision 4/5, recall 4/5 → F1 0.8; macro = (0.8 + 2/3) / 2
+    assert m["macro_f1"] == pytest.approx((0.8 + 2 / 3) / 2)
+    assert m["balanced_accuracy"] == pytest.approx((2 / 3 + 4 / 5) / 2)
+    assert all_give_f1(y) == pytest.approx(2 * (3 / 8) / (1 + 3 / 8))
+
+
+def test_early_decision_at_first_confident_tau():
+    taus = [0.1, 0.5, 1.0]
+    proba = np.array([
+        [[0.6, 0.4], [0.1, 0.9], [0.5, 0.5]],   # τ = 0.1
+        [[0.2, 0.8], [0.3, 0.7], [0.55, 0.45]],  # τ = 0.5
+        [[0.3, 0.7], [0.9, 0.1], [0.6, 0.4]],   # τ = 1.0
+    ])
+    decision, when = early_decisions(proba, taus, threshold=0.8)
+    assert decision.tolist() == [1, 1, 0]
+    assert when.tolist() == [0.5, 0.1, 1.0]
+    rows = early_decision_sweep(np.array([1, 1, 0]), proba, taus, thresholds=[0.8])
+    assert rows[0]["accuracy"] == 1.0
+    assert rows[0]["earliness"] == pytest.approx((0.5 + 0.1 + 1.0) / 3)
+    assert rows[0]["harmonic_mean"] == pytest.approx(
+        harmonic_mean_accuracy_earliness(1.0, (0.5 + 0.1 + 1.0) / 3))
+    assert harmonic_mean_accuracy_earliness(1.0, 0.0) == 1.0
+
+
+class PrefixMeanLR(ClassifierMixin, BaseEstimator):
+    """A tiny per-τ-agnostic classifier that records every event it is shown."""
+
+    seen_fit: ClassVar[list] = []
+    seen_predict: ClassVar[list] = []
+
+    def __init__(self, C=1.0):
+        self.C = C
+
+    def fit(self, X, y, groups=None):
+        PrefixMeanLR.seen_fit.append({tuple(np.round(x[0], 12)) for x in X})
+        self.lr_ = LogisticRegression(C=self.C).fit(np.array([x.mean(0) for x in X]), y)
+        self.classes_ = self.lr_.classes_
+        return self
+
+    def predict_proba(self, X):
+        PrefixMeanLR.seen_predict.append([len(x) for x in X])
+        return self.lr_.predict_proba(np.array([x.mean(0) for x in X]))
+
+    def predict(self, X):
+        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+
+
+def toy(n_subjects=4, per=20, seed=0):
+    rng = np.random.default_rng(seed)
+    X, y, g = [], [], []
+    for s in range(n_subjects):
+        for i in range(per):
+            label = i % 2
+            L = int(rng.integers(10, 20))
+            x = rng.normal(size=(L, 2))
+            # the class shows only in the second half of the event
+            x[L // 2:, 0] += 3.0 * label
+            X.append(x)
+            y.append(label)
+            g.append(f"S{s}")
+    return X, np.array(y), np.array(g)
+
+
+def test_runner_fits_on_training_subjects_only_and_predicts_prefixes():
+    X, y, g = toy()
+    PrefixMeanLR.seen_fit.clear()
+    PrefixMeanLR.seen_predict.clear()
+    ev = evaluate_early(PrefixMeanLR(), X, y, g, taus=[0.2, 1.0], method="lr")
+    assert len(ev.folds) == 4
+    for fold, seen in zip(ev.folds, PrefixMeanLR.seen_fit, strict=True):
+        test_keys = {tuple(np.round(X[i][0], 12)) for i in fold.test_index}
+        assert not (seen & test_keys), "a test subject's event reached fit"
+        assert len(seen) == 60
+    # each fold predicts at τ = 0.2 then τ = 1.0, on truncated events
+    lengths = np.array([len(x) for x in X])
+    first = ev.folds[0]
+    assert PrefixMeanLR.seen_predict[0] == [max(1, int(np.ceil(0.2 * n - 1e-9)))
+                                            for n in lengths[first.test_index]]
+    assert PrefixMeanLR.seen_predict[1] == lengths[first.test_index].tolist()
+    rows = ev.per_tau()
+    # the class lives in the second half: τ = 1 beats τ = 0.2 and the all-give floor
+    assert rows[1]["f1_give"] > rows[0]["f1_give"]
+    assert rows[1]["f1_give"] > all_give_f1(y) + 0.1
+    assert 0 <= rows[0]["f1_give_fold_sd"] <= 1
+
+
+def test_runner_is_deterministic_and_builds_the_schema():
+    X, y, g = toy(n_subjects=3)
+    a = evaluate_early(PrefixMeanLR(), X, y, g, taus=[0.5, 1.0], method="lr")
+    b = evaluate_early(PrefixMeanLR(), X, y, g, taus=[0.5, 1.0], method="lr", n_jobs=2)
+    ra = build_results(dataset={"name": "toy"}, evaluations={"lr": a}, config={}, seed=0,
+                       seconds={"total": 1.0})
+    rb = build_results(dataset={"name": "toy"}, evaluations={"lr": b}, config={}, seed=0,
+                       seconds={"total": 2.0})
+    assert strip_timing(ra) == strip_timing(rb)
+    block = ra["methods"]["lr"]
+    for key in ("f1_give", "f1_give_fold_mean", "f1_give_fold_sd", "macro_f1",
+                "balanced_accuracy", "precision", "recall"):
+        assert len(block[key]) == 2
+    assert ra["taus"] == [0.5, 1.0] and "lr" in ra["early_decision"]
+
+
+def test_runner_needs_two_groups():
+    X, y, g = toy(n_subjects=1)
+    with pytest.raises(DataError, match="at least 2 subjects"):
+        evaluate_early(PrefixMeanLR(), X, y, g)
