@@ -26,7 +26,9 @@ def _frozen_array(value: Any, dtype: type, name: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=dtype, copy=True)
     except (TypeError, ValueError):
-        raise DataError(f"Network field '{name}' must be numeric. Got {type(value).__name__}.")
+        raise DataError(
+            f"Network field '{name}' must be numeric. Got {type(value).__name__}."
+        ) from None
     arr.setflags(write=False)
     return arr
 

@@ -1,0 +1,1048 @@
+"""The fast simulator: STDP training, batched frozen-weight responses and prefix reuse.
+
+One compiled step loop (`_advance`, numba, ``cache=True``, no fastmath so no fused
+multiply-add) serves all three uses and follows exactly the step order written out in
+`reference.py` (the test-vector conventions), so the two agree spike for spike and bit
+for bit in the weights.
+
+Why it is fast and still exact: spikes are delivered event-driven. The spikes detected in
+the last ``max_delay_ms`` steps sit in a ring of per-step lists (neurons ascending), and
+each neuron's slots are pre-sorted by delay. The input of step t is then gathered by
+walking t_f = t − D + 1 for D = max_delay … 1 (t_f ascending), each fired neuron p
+ascending and its delay-D slots ascending — the oracle's summation order — touching only
+the synapses that actually carry a spike in this step.
+
+Time is in ms (1 ms steps). A stimulus schedule maps each ms to the one neuron driven
+with I = 20 then, or −1; it is built from a level sequence q_j and the (V, 5) level →
+neuron table: sample j drives ``level_neurons[q_j, r]`` at ms 5j + r (§IV-B). Level −1
+means "no input" (padding); trailing −1 do not count towards an event's length n.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from cttm._types import IntArray
+from cttm._validation import check_positive_int
+from cttm.config import QuantizeConfig, STDPConfig, TrainingConfig
+from cttm.exceptions import ConfigError, DataError
+from cttm.snn.izhikevich import SPIKE_THRESHOLD_MV
+from cttm.snn.raster import RasterBatch
+from cttm.snn.stdp import ltd_factor
+from cttm.snn.topology import Network
+
+__all__ = [
+    "StdpRun",
+    "run_stdp",
+    "train_network",
+    "train_networks",
+    "simulate_responses",
+    "simulate_schedules",
+    "simulate_prefix_responses",
+    "response_durations_ms",
+]
+
+_QUANTIZE = QuantizeConfig()
+_STIMULUS_CURRENT = _QUANTIZE.stimulus_current  # §IV-A: I = 20
+_SAMPLE_PERIOD_MS = _QUANTIZE.sample_period_ms  # §IV-B: one sample per 5 ms
+_TAIL_MS = 50  # §IV-C.1: 50 ms without input after the event (DescriptorConfig.tail_ms)
+_EMPTY_INT = np.zeros(0, dtype=np.int64)
+_EMPTY_FLOAT2 = np.zeros((0, 0), dtype=np.float64)
+
+
+# --------------------------------------------------------------------------- kernels
+
+
+@njit(cache=True, nogil=True)
+def _reserve(buf, count, extra):  # pragma: no cover - compiled
+    """`buf` with room for `extra` more rows after `count` (grown by doubling)."""
+    if count + extra <= buf.shape[0]:
+        return buf
+    bigger = np.empty((max(2 * buf.shape[0], count + extra) + 1024, 3), dtype=np.int64)
+    bigger[:count] = buf[:count]
+    return bigger
+
+
+@njit(cache=True, nogil=True)
+def _advance(  # pragma: no cover - compiled
+    t0, t1, response,
+    post, delay, weights, slot_order, delay_ptr, a, b, c, d,
+    v, u, fired_buf, fired_cnt, current,
+    ext, ext_current, noise, noise_current,
+    stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
+    pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
+    buf, count,
+):
+    """Advance the state in place from the start of step t0 towards the start of step t1.
+
+    Spikes are written to ``buf`` from row ``count``. Returns (t, count): t == t1 when
+    done, or the first step not simulated when ``buf`` might overflow in that step (the
+    caller grows ``buf`` and calls again from t; the state is whole at step boundaries).
+    ``buf`` is never replaced in here: reassigning an array inside this loop makes numba
+    keep reference counts in the hot path and runs ~15× slower.
+    """
+    n = v.shape[0]
+    ring = fired_buf.shape[0]
+    hist = trace_hist.shape[0]
+    for t in range(t0, t1):
+        if count + n > buf.shape[0]:
+            return t, count
+        # 1. detect (neurons ascending) and reset
+        slot = t % ring
+        nf = 0
+        for i in range(n):
+            if v[i] >= SPIKE_THRESHOLD_MV:
+                fired_buf[slot, nf] = i
+                nf += 1
+                v[i] = c[i]
+                u[i] = u[i] + d[i]
+                buf[count, 0] = response
+                buf[count, 1] = t
+                buf[count, 2] = i
+                count += 1
+        fired_cnt[slot] = nf
+        # 2. potentiation: the pre trace at t - D only sees pre spikes delivered earlier
+        if stdp:
+            row = t % hist
+            for q in range(nf):
+                trace_hist[row, fired_buf[slot, q]] = pre_trace
+            for q in range(nf):
+                k = fired_buf[slot, q]
+                for idx in range(in_ptr[k], in_ptr[k + 1]):
+                    p = in_pre[idx]
+                    m = in_slot[idx]
+                    t_pre = t - delay[p, m]
+                    if t_pre >= 0:
+                        sd[p, m] += trace_hist[t_pre % hist, p]
+        # 3. synaptic input in the oracle's order: t_f ascending (D descending), p, slot
+        for i in range(n):
+            current[i] = 0.0
+        for dly in range(ring, 0, -1):
+            t_f = t - dly + 1
+            if t_f < 0:
+                continue
+            s = t_f % ring
+            for q in range(fired_cnt[s]):
+                p = fired_buf[s, q]
+                for idx in range(delay_ptr[p, dly], delay_ptr[p, dly + 1]):
+                    m = slot_order[p, idx]
+                    target = post[p, m]
+                    current[target] += weights[p, m]
+                    if stdp and p < n_exc:
+                        sd[p, m] -= ltd * trace_hist[t % hist, target]
+        # 4. external drive
+        if t < ext.shape[0] and ext[t] >= 0:
+            current[ext[t]] += ext_current
+        if t < noise.shape[0] and noise[t] >= 0:
+            current[noise[t]] += noise_current
+        # 5. two 0.5 ms half-steps of v, then u (written out: no fused multiply-add)
+        for i in range(n):
+            vi = v[i]
+            ui = u[i]
+            ii = current[i]
+            vi = vi + 0.5 * ((0.04 * vi + 5.0) * vi + 140.0 - ui + ii)
+            vi = vi + 0.5 * ((0.04 * vi + 5.0) * vi + 140.0 - ui + ii)
+            u[i] = ui + a[i] * (b[i] * vi - ui)
+            v[i] = vi
+        if stdp:
+            # 6. trace decay into the next history row; 7. the periodic weight update
+            row = t % hist
+            nxt = (t + 1) % hist
+            for i in range(n):
+                trace_hist[nxt, i] = trace_decay * trace_hist[row, i]
+            if (t + 1) % update_interval == 0:
+                for p in range(n_exc):
+                    for m in range(weights.shape[1]):
+                        w = weight_bias + weights[p, m] + sd[p, m]
+                        weights[p, m] = min(max(w, 0.0), w_max)
+                        sd[p, m] = sd_decay * sd[p, m]
+    return t1, count
+
+
+@njit(cache=True, nogil=True)
+def _run(  # pragma: no cover - compiled
+    t0, t1, response,
+    post, delay, weights, slot_order, delay_ptr, a, b, c, d,
+    v, u, fired_buf, fired_cnt, current,
+    ext, ext_current, noise, noise_current,
+    stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
+    pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
+    buf, count,
+):
+    """`_advance` from t0 to t1, growing the spike buffer as needed; returns (buf, count)."""
+    t = t0
+    while True:
+        t, count = _advance(
+            t, t1, response,
+            post, delay, weights, slot_order, delay_ptr, a, b, c, d,
+            v, u, fired_buf, fired_cnt, current,
+            ext, ext_current, noise, noise_current,
+            stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
+            pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
+            buf, count,
+        )
+        if t >= t1:
+            return buf, count
+        buf = _reserve(buf, count, v.shape[0])
+
+
+@njit(cache=True, nogil=True)
+def _reset(v, u, fired_cnt, b, v_init):  # pragma: no cover - compiled
+    for i in range(v.shape[0]):
+        v[i] = v_init
+        u[i] = b[i] * v_init
+    fired_cnt[:] = 0
+
+
+@njit(cache=True, nogil=True)
+def _stdp_kernel(  # pragma: no cover - compiled
+    post, delay, weights, slot_order, delay_ptr, a, b, c, d, v_init,
+    ext, ext_current, noise, noise_current,
+    n_exc, in_ptr, in_pre, in_slot,
+    pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
+    duration_ms,
+):
+    n, m = post.shape
+    ring = max(delay.max() if delay.size else 1, 1)
+    v = np.empty(n)
+    u = np.empty(n)
+    fired_buf = np.zeros((ring, n), dtype=np.int64)
+    fired_cnt = np.zeros(ring, dtype=np.int64)
+    current = np.zeros(n)
+    sd = np.zeros((n, m))
+    trace_hist = np.zeros((ring + 1, n))
+    _reset(v, u, fired_cnt, b, v_init)
+    buf = np.empty((4096, 3), dtype=np.int64)
+    buf, count = _run(
+        0, duration_ms, 0,
+        post, delay, weights, slot_order, delay_ptr, a, b, c, d,
+        v, u, fired_buf, fired_cnt, current,
+        ext, ext_current, noise, noise_current,
+        True, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
+        pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
+        buf, 0,
+    )
+    return buf[:count, 1:].copy()
+
+
+@njit(cache=True, nogil=True)
+def _responses_kernel(  # pragma: no cover - compiled
+    post, delay, weights, slot_order, delay_ptr, a, b, c, d, v_init,
+    ext_flat, ext_ptr, durations, first_response, ext_current,
+):
+    n = post.shape[0]
+    ring = max(delay.max() if delay.size else 1, 1)
+    v = np.empty(n)
+    u = np.empty(n)
+    fired_buf = np.zeros((ring, n), dtype=np.int64)
+    fired_cnt = np.zeros(ring, dtype=np.int64)
+    current = np.zeros(n)
+    dummy_sd = np.zeros((0, 0))
+    dummy_trace = np.zeros((1, 0))
+    noext = np.zeros(0, dtype=np.int64)
+    noidx = np.zeros(0, dtype=np.int64)
+    buf = np.empty((4096, 3), dtype=np.int64)
+    count = 0
+    for r in range(durations.shape[0]):
+        _reset(v, u, fired_cnt, b, v_init)
+        buf, count = _run(
+            0, durations[r], first_response + r,
+            post, delay, weights, slot_order, delay_ptr, a, b, c, d,
+            v, u, fired_buf, fired_cnt, current,
+            ext_flat[ext_ptr[r]:ext_ptr[r + 1]], ext_current, noext, 0.0,
+            False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
+            0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
+            buf, count,
+        )
+    return buf[:count].copy()
+
+
+@njit(cache=True, nogil=True)
+def _prefix_kernel(  # pragma: no cover - compiled
+    post, delay, weights, slot_order, delay_ptr, a, b, c, d, v_init,
+    ext_flat, ext_ptr, durations, branch_ms, event_ptr, trunk, first_response, ext_current,
+):
+    """Per event: simulate the trunk once, snapshot at every branch time, run the branches."""
+    n = post.shape[0]
+    ring = max(delay.max() if delay.size else 1, 1)
+    v = np.empty(n)
+    u = np.empty(n)
+    fired_buf = np.zeros((ring, n), dtype=np.int64)
+    fired_cnt = np.zeros(ring, dtype=np.int64)
+    current = np.zeros(n)
+    dummy_sd = np.zeros((0, 0))
+    dummy_trace = np.zeros((1, 0))
+    noext = np.zeros(0, dtype=np.int64)
+    noidx = np.zeros(0, dtype=np.int64)
+    max_p = 1
+    for e in range(event_ptr.shape[0] - 1):
+        max_p = max(max_p, event_ptr[e + 1] - event_ptr[e])
+    snap_v = np.empty((max_p, n))
+    snap_u = np.empty((max_p, n))
+    snap_buf = np.empty((max_p, ring, n), dtype=np.int64)
+    snap_cnt = np.empty((max_p, ring), dtype=np.int64)
+    buf = np.empty((4096, 3), dtype=np.int64)
+    count = 0
+    for e in range(event_ptr.shape[0] - 1):
+        r0 = event_ptr[e]
+        r1 = event_ptr[e + 1]
+        k = trunk[e]
+        others = np.empty(r1 - r0 - 1, dtype=np.int64)
+        q = 0
+        for r in range(r0, r1):
+            if r != k:
+                others[q] = r
+                q += 1
+        order = others[np.argsort(branch_ms[others], kind="mergesort")]
+        # the trunk, pausing at each branch time to keep a copy of the state
+        _reset(v, u, fired_cnt, b, v_init)
+        trunk_ext = ext_flat[ext_ptr[k]:ext_ptr[k + 1]]
+        trunk_start = count
+        t = 0
+        for j in range(order.shape[0]):
+            stop = branch_ms[order[j]]
+            buf, count = _run(
+                t, stop, first_response + k,
+                post, delay, weights, slot_order, delay_ptr, a, b, c, d,
+                v, u, fired_buf, fired_cnt, current,
+                trunk_ext, ext_current, noext, 0.0,
+                False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
+                0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
+                buf, count,
+            )
+            t = stop
+            snap_v[j] = v
+            snap_u[j] = u
+            snap_buf[j] = fired_buf
+            snap_cnt[j] = fired_cnt
+        buf, count = _run(
+            t, durations[k], first_response + k,
+            post, delay, weights, slot_order, delay_ptr, a, b, c, d,
+            v, u, fired_buf, fired_cnt, current,
+            trunk_ext, ext_current, noext, 0.0,
+            False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
+            0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
+            buf, count,
+        )
+        trunk_stop = count
+        # each branch: the trunk's spikes before the branch time, then its own rest
+        for j in range(order.shape[0]):
+            r = order[j]
+            stop = branch_ms[r]
+            shared = trunk_start
+            while shared < trunk_stop and buf[shared, 1] < stop:
+                shared += 1
+            buf = _reserve(buf, count, shared - trunk_start)
+            for s in range(trunk_start, shared):
+                buf[count, 0] = first_response + r
+                buf[count, 1] = buf[s, 1]
+                buf[count, 2] = buf[s, 2]
+                count += 1
+            v[:] = snap_v[j]
+            u[:] = snap_u[j]
+            fired_buf[:] = snap_buf[j]
+            fired_cnt[:] = snap_cnt[j]
+            buf, count = _run(
+                stop, durations[r], first_response + r,
+                post, delay, weights, slot_order, delay_ptr, a, b, c, d,
+                v, u, fired_buf, fired_cnt, current,
+                ext_flat[ext_ptr[r]:ext_ptr[r + 1]], ext_current, noext, 0.0,
+                False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
+                0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
+                buf, count,
+            )
+    return buf[:count].copy()
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+@dataclass(frozen=True)
+class _Tables:
+    """Per-network lookup tables of the event-driven delivery."""
+
+    slot_order: IntArray  # (N, M): each row's slots sorted by (delay, slot)
+    delay_ptr: IntArray  # (N, Dmax + 2): slots of delay D are slot_order[p, ptr[D]:ptr[D+1]]
+    in_ptr: IntArray  # (N + 1,): incoming excitatory synapses of k at in_ptr[k]:in_ptr[k+1]
+    in_pre: IntArray
+    in_slot: IntArray
+
+
+def _tables(network: Network) -> _Tables:
+    n, m = network.post.shape
+    dmax = max(network.max_delay_ms, 1)
+    slot_order = np.argsort(network.delay_ms, axis=1, kind="stable").astype(np.int64)
+    delay_ptr = np.empty((n, dmax + 2), dtype=np.int64)
+    for dly in range(dmax + 2):
+        delay_ptr[:, dly] = (network.delay_ms < dly).sum(axis=1)
+    pre, slot = np.nonzero(np.ones((network.n_excitatory, m), dtype=bool))
+    targets = network.post[: network.n_excitatory].ravel()
+    by_target = np.argsort(targets, kind="stable")
+    in_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(targets, minlength=n), out=in_ptr[1:])
+    return _Tables(
+        slot_order=slot_order,
+        delay_ptr=delay_ptr,
+        in_ptr=in_ptr,
+        in_pre=pre[by_target].astype(np.int64),
+        in_slot=slot[by_target].astype(np.int64),
+    )
+
+
+def _network_args(network: Network, tables: _Tables, weights: np.ndarray) -> tuple[Any, ...]:
+    # Writable copies: numba compiles a separate (and write-protected) specialisation for
+    # read-only arrays, and the Network record keeps its arrays read-only.
+    return (
+        network.post.copy(), network.delay_ms.copy(), np.array(weights, dtype=np.float64),
+        tables.slot_order, tables.delay_ptr, network.a.copy(), network.b.copy(),
+        network.c.copy(), network.d.copy(), network.v_init_mv,
+    )
+
+
+def _check_network(network: Any) -> Network:
+    if not isinstance(network, Network):
+        raise DataError(
+            f"network must be a cttm.snn.Network (see build_network). Got {type(network).__name__}."
+        )
+    return network
+
+
+def _check_level_neurons(level_neurons: Any, network: Network, sample_period_ms: int) -> IntArray:
+    arr = np.asarray(level_neurons)
+    if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise DataError(
+            f"level_neurons must have shape (V, neurons_per_level). Got shape {arr.shape}."
+        )
+    if arr.dtype.kind not in "iu":
+        raise DataError(f"level_neurons must hold neuron indices (ints). Got dtype {arr.dtype}.")
+    if arr.shape[1] > sample_period_ms:
+        raise DataError(
+            f"level_neurons has {arr.shape[1]} neurons per level but a sample lasts only "
+            f"{sample_period_ms} ms (one neuron per ms, §IV-B)."
+        )
+    if arr.min() < 0 or arr.max() >= network.n_neurons:
+        raise DataError(
+            f"level_neurons must hold neuron indices in [0, {network.n_neurons}). "
+            f"Got values in [{arr.min()}, {arr.max()}]."
+        )
+    return arr.astype(np.int64)
+
+
+def _check_levels(levels: Any, n_levels: int, name: str) -> IntArray:
+    """One level sequence as int64 with trailing padding (−1) removed."""
+    arr = np.asarray(levels)
+    if arr.ndim != 1:
+        raise DataError(f"{name} must be a 1-D sequence of levels. Got shape {arr.shape}.")
+    if arr.size and arr.dtype.kind not in "iu":
+        if arr.dtype.kind == "f" and np.all(arr == np.round(arr)):
+            arr = arr.astype(np.int64)
+        else:
+            raise DataError(f"{name} must hold integer levels. Got dtype {arr.dtype}.")
+    arr = arr.astype(np.int64)
+    bad = np.flatnonzero((arr < -1) | (arr >= n_levels))
+    if bad.size:
+        raise DataError(
+            f"{name} has level {arr[bad[0]]} at sample {bad[0]}; levels must be in "
+            f"[0, {n_levels}) or -1 for padding. Did you quantise with the same V?"
+        )
+    valid = np.flatnonzero(arr >= 0)
+    return arr[: valid[-1] + 1] if valid.size else arr[:0]
+
+
+def _level_batch(levels: Any, n_levels: int, name: str) -> list[IntArray]:
+    if isinstance(levels, np.ndarray) and levels.ndim == 2:
+        rows = list(levels)
+    elif isinstance(levels, np.ndarray) or not isinstance(levels, Sequence):
+        raise DataError(
+            f"{name} must be a sequence of 1-D level sequences or a padded 2-D array. "
+            f"Got {type(levels).__name__} of shape {np.shape(levels)}."
+        )
+    else:
+        rows = list(levels)
+    return [_check_levels(row, n_levels, f"{name}[{k}]") for k, row in enumerate(rows)]
+
+
+def _schedule(levels: IntArray, level_neurons: IntArray, sample_period_ms: int) -> IntArray:
+    """Per-ms driven neuron of one level sequence: sample j → neuron r at ms period·j + r."""
+    n_per = level_neurons.shape[1]
+    ext = np.full(levels.shape[0] * sample_period_ms, -1, dtype=np.int64)
+    on = np.flatnonzero(levels >= 0)
+    for r in range(n_per):
+        ext[on * sample_period_ms + r] = level_neurons[levels[on], r]
+    return ext
+
+
+def response_durations_ms(
+    n_samples: IntArray,
+    *,
+    tail_ms: int = _TAIL_MS,
+    duration_ms: int | None = None,
+    sample_period_ms: int = _SAMPLE_PERIOD_MS,
+) -> IntArray:
+    """Simulated duration of each response: T = 5·n + 50 ms, or a fixed T (methods.md §6).
+
+    Parameters
+    ----------
+    n_samples : ndarray of shape (E,), int
+        Number of samples n of each input.
+    tail_ms, duration_ms, sample_period_ms : int
+        The silent tail, an optional fixed T, the ms per sample.
+
+    Returns
+    -------
+    ndarray of shape (E,), int64
+
+    Examples
+    --------
+    >>> response_durations_ms(np.array([2, 39])).tolist()
+    [60, 245]
+    """
+    n_samples = np.asarray(n_samples, dtype=np.int64)
+    if duration_ms is None:
+        check_positive_int(tail_ms, "tail_ms", minimum=0)
+        return n_samples * sample_period_ms + tail_ms
+    check_positive_int(duration_ms, "duration_ms")
+    too_long = np.flatnonzero(n_samples * sample_period_ms > duration_ms)
+    if too_long.size:
+        k = too_long[0]
+        raise DataError(
+            f"Input {k} has {n_samples[k]} samples ({n_samples[k] * sample_period_ms} ms) and "
+            f"does not fit in duration_ms={duration_ms}."
+        )
+    return np.full(n_samples.shape, duration_ms, dtype=np.int64)
+
+
+def _n_jobs(n_jobs: Any) -> int:
+    if n_jobs == -1:
+        return os.cpu_count() or 1
+    return check_positive_int(n_jobs, "n_jobs")
+
+
+def _chunks(n_items: int, n_parts: int) -> list[tuple[int, int]]:
+    bounds = np.linspace(0, n_items, min(n_parts, max(n_items, 1)) + 1).astype(int)
+    return [(int(s), int(e)) for s, e in itertools.pairwise(bounds) if e > s]
+
+
+def _in_threads(fn: Any, args_list: list[Any], n_jobs: int) -> list[Any]:
+    # The kernels release the GIL (nogil=True), so plain threads use all cores without
+    # copying networks into worker processes.
+    if n_jobs == 1 or len(args_list) <= 1:
+        return [fn(*args) for args in args_list]
+    with ThreadPoolExecutor(max_workers=n_jobs) as pool:
+        return list(pool.map(lambda args: fn(*args), args_list))
+
+
+# --------------------------------------------------------------------------- training
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class StdpRun:
+    """The outcome of an STDP run: the trained network and every spike it fired.
+
+    Attributes
+    ----------
+    network : Network
+        The input network with the weights after the run.
+    spikes : ndarray of shape (K, 2), int64
+        (t_ms, neuron), t ascending then neuron ascending, from t = 0 at the initial state.
+    """
+
+    network: Network
+    spikes: IntArray
+
+
+def _check_schedule(schedule: Any, network: Network, name: str) -> IntArray:
+    arr = np.asarray(schedule)
+    if arr.ndim != 1 or (arr.size and arr.dtype.kind not in "iu"):
+        raise DataError(
+            f"{name} must be a 1-D int array (one neuron or -1 per ms). "
+            f"Got shape {arr.shape}, dtype {arr.dtype}."
+        )
+    arr = arr.astype(np.int64)
+    if arr.size and (arr.min() < -1 or arr.max() >= network.n_neurons):
+        raise DataError(
+            f"{name} must hold neuron indices in [0, {network.n_neurons}) or -1. "
+            f"Got values in [{arr.min()}, {arr.max()}]."
+        )
+    return arr
+
+
+def run_stdp(
+    network: Network,
+    stimulus_neuron_per_ms: IntArray,
+    *,
+    stdp_config: STDPConfig = STDPConfig(),
+    noise_neuron_per_ms: IntArray | None = None,
+    stimulus_current: float = _STIMULUS_CURRENT,
+    noise_current: float = _STIMULUS_CURRENT,
+) -> StdpRun:
+    """Simulate one network with STDP from its initial state, continuously, no reset.
+
+    Parameters
+    ----------
+    network : Network
+    stimulus_neuron_per_ms : ndarray of shape (T,), int
+        The neuron driven with ``stimulus_current`` in each ms, −1 for none; T is the
+        simulated duration.
+    stdp_config : STDPConfig
+    noise_neuron_per_ms : ndarray of shape (T,), int, optional
+        A second driven neuron per ms (background noise, methods.md §4), −1 for none.
+
+    Returns
+    -------
+    StdpRun
+    """
+    network = _check_network(network)
+    ext = _check_schedule(stimulus_neuron_per_ms, network, "stimulus_neuron_per_ms")
+    noise = (
+        _EMPTY_INT
+        if noise_neuron_per_ms is None
+        else _check_schedule(noise_neuron_per_ms, network, "noise_neuron_per_ms")
+    )
+    tables = _tables(network)
+    args = _network_args(network, tables, network.weights)
+    weights = args[2]  # trained in place by the kernel
+    spikes = _stdp_kernel(
+        *args,
+        ext, float(stimulus_current), noise, float(noise_current),
+        network.n_excitatory, tables.in_ptr, tables.in_pre, tables.in_slot,
+        stdp_config.pre_trace, ltd_factor(stdp_config), stdp_config.trace_decay,
+        int(stdp_config.update_interval_ms), stdp_config.weight_bias,
+        stdp_config.derivative_decay, network.w_max,
+        int(max(ext.shape[0], noise.shape[0])),
+    )
+    return StdpRun(network=network.with_weights(weights), spikes=spikes)
+
+
+def _training_schedule(
+    network: Network,
+    presentation_levels: Any,
+    level_neurons: Any,
+    order: Any,
+    training_config: TrainingConfig,
+    rng: np.random.Generator | None,
+    sample_period_ms: int,
+) -> tuple[IntArray, IntArray]:
+    lv = _check_level_neurons(level_neurons, network, sample_period_ms)
+    pool = _level_batch(presentation_levels, lv.shape[0], "presentation_levels")
+    if not pool:
+        raise DataError("presentation_levels holds no training inputs. At least one is needed.")
+    present_ms = training_config.presentation_ms
+    for k, levels in enumerate(pool):
+        if levels.shape[0] * sample_period_ms > present_ms:
+            raise DataError(
+                f"presentation_levels[{k}] has {levels.shape[0]} samples "
+                f"({levels.shape[0] * sample_period_ms} ms), longer than a presentation "
+                f"({present_ms} ms)."
+            )
+    n_present = training_config.n_presentations
+    if order is None:
+        if rng is None:
+            raise ConfigError("Pass either an explicit 'order' or an 'rng' to draw one.")
+        order = rng.integers(0, len(pool), size=n_present)
+    order = np.asarray(order)
+    if order.ndim != 1 or order.dtype.kind not in "iu":
+        raise DataError(f"order must be a 1-D int array. Got shape {order.shape}.")
+    if order.shape[0] != n_present:
+        raise ConfigError(
+            f"order has {order.shape[0]} presentations but training_config.n_presentations "
+            f"is {n_present}."
+        )
+    if order.size and (order.min() < 0 or order.max() >= len(pool)):
+        raise DataError(
+            f"order must index presentation_levels (0..{len(pool) - 1}). "
+            f"Got values in [{order.min()}, {order.max()}]."
+        )
+    total_ms = n_present * present_ms
+    ext = np.full(total_ms, -1, dtype=np.int64)
+    schedules = [_schedule(levels, lv, sample_period_ms) for levels in pool]
+    for k, idx in enumerate(order):
+        sched = schedules[idx]
+        ext[k * present_ms : k * present_ms + sched.shape[0]] = sched
+    noise = _EMPTY_INT
+    if training_config.background_noise:
+        if rng is None:
+            raise ConfigError("background_noise needs an 'rng' to draw the noise neurons.")
+        # spnet drives one random neuron (any of the N) per ms
+        noise = rng.integers(0, network.n_neurons, size=total_ms).astype(np.int64)
+    return ext, noise
+
+
+def train_network(
+    network: Network,
+    presentation_levels: Any,
+    level_neurons: IntArray,
+    order: IntArray | None = None,
+    *,
+    stdp_config: STDPConfig = STDPConfig(),
+    training_config: TrainingConfig = TrainingConfig(),
+    rng: np.random.Generator | None = None,
+    stimulus_current: float = _STIMULUS_CURRENT,
+    sample_period_ms: int = _SAMPLE_PERIOD_MS,
+) -> Network:
+    """Train one network by STDP over a schedule of presentations (§IV-C.1).
+
+    Presentation k shows pattern ``order[k]`` for ``presentation_ms`` (its input, then
+    silence); the run is continuous without reset, weights are updated every
+    ``update_interval_ms``.
+
+    Parameters
+    ----------
+    network : Network
+        The untrained network (weights are not modified; a new network is returned).
+    presentation_levels : sequence of 1-D int arrays, or ndarray of shape (P, L)
+        The quantised training patterns q_j in [0, V), −1 = padding.
+    level_neurons : ndarray of shape (V, neurons_per_level), int
+        Level → driven neurons, in stimulation order (§IV-B).
+    order : ndarray of shape (n_presentations,), int, optional
+        Which pattern each presentation shows; drawn uniformly from ``rng`` when omitted.
+    stdp_config, training_config : STDPConfig, TrainingConfig
+    rng : numpy.random.Generator, optional
+        Needed to draw ``order`` and for background noise.
+
+    Returns
+    -------
+    Network
+        The trained network.
+    """
+    network = _check_network(network)
+    ext, noise = _training_schedule(
+        network, presentation_levels, level_neurons, order, training_config, rng,
+        sample_period_ms,
+    )
+    return run_stdp(
+        network, ext, stdp_config=stdp_config,
+        noise_neuron_per_ms=None if noise.size == 0 else noise,
+        stimulus_current=stimulus_current, noise_current=training_config.noise_current,
+    ).network
+
+
+def train_networks(
+    networks: Sequence[Network],
+    presentation_levels: Sequence[Any],
+    level_neurons: Sequence[IntArray],
+    orders: Sequence[IntArray | None] | None = None,
+    *,
+    stdp_config: STDPConfig = STDPConfig(),
+    training_config: TrainingConfig = TrainingConfig(),
+    rngs: Sequence[np.random.Generator | None] | None = None,
+    n_jobs: int = 1,
+    stimulus_current: float = _STIMULUS_CURRENT,
+    sample_period_ms: int = _SAMPLE_PERIOD_MS,
+) -> list[Network]:
+    """Train many networks (one per feature × fold) in parallel threads.
+
+    Every argument but the configs is a sequence with one entry per network, as for
+    `train_network`; ``n_jobs`` threads (−1: all cores) run the compiled kernels, which
+    release the GIL. The result does not depend on ``n_jobs``.
+
+    Returns
+    -------
+    list of Network
+        The trained networks, in input order.
+    """
+    n_jobs = _n_jobs(n_jobs)
+    count = len(networks)
+    orders = [None] * count if orders is None else list(orders)
+    rngs = [None] * count if rngs is None else list(rngs)
+    for name, seq in (("presentation_levels", presentation_levels),
+                      ("level_neurons", level_neurons), ("orders", orders), ("rngs", rngs)):
+        if len(seq) != count:
+            raise DataError(f"{name} has {len(seq)} entries but there are {count} networks.")
+    # schedules are drawn here, in order, so that rng use does not depend on threading
+    jobs = []
+    for i, net in enumerate(networks):
+        net = _check_network(net)
+        ext, noise = _training_schedule(
+            net, presentation_levels[i], level_neurons[i], orders[i], training_config,
+            rngs[i], sample_period_ms,
+        )
+        jobs.append((net, ext, noise))
+
+    def one(net: Network, ext: IntArray, noise: IntArray) -> Network:
+        return run_stdp(
+            net, ext, stdp_config=stdp_config,
+            noise_neuron_per_ms=None if noise.size == 0 else noise,
+            stimulus_current=stimulus_current, noise_current=training_config.noise_current,
+        ).network
+
+    return _in_threads(one, jobs, n_jobs)
+
+
+# --------------------------------------------------------------------------- inference
+
+
+def simulate_responses(
+    network: Network,
+    levels: Any,
+    level_neurons: IntArray,
+    *,
+    tail_ms: int = _TAIL_MS,
+    duration_ms: int | None = None,
+    n_jobs: int = 1,
+    stimulus_current: float = _STIMULUS_CURRENT,
+    sample_period_ms: int = _SAMPLE_PERIOD_MS,
+) -> RasterBatch:
+    """Frozen-weight responses of a batch of events, each from the reset state (§IV-C.2).
+
+    Parameters
+    ----------
+    network : Network
+        Trained network; its weights are not changed.
+    levels : sequence of 1-D int arrays, or ndarray of shape (E, L)
+        Quantised event q_j per event, levels in [0, V), −1 = padding / no input.
+    level_neurons : ndarray of shape (V, neurons_per_level), int
+    tail_ms : int
+        Silent tail after the input: T = 5·n + tail_ms (methods.md §6).
+    duration_ms : int, optional
+        A fixed T for every event instead (methods.md §6 alternative: 250).
+    n_jobs : int
+        Threads over chunks of events (−1: all cores); results do not depend on it.
+
+    Returns
+    -------
+    RasterBatch
+        E responses: spikes (K, 3) (event, t_ms, neuron) and each event's duration T.
+    """
+    network = _check_network(network)
+    lv = _check_level_neurons(level_neurons, network, sample_period_ms)
+    batch = _level_batch(levels, lv.shape[0], "levels")
+    n_jobs = _n_jobs(n_jobs)
+    durations = response_durations_ms(
+        np.array([len(x) for x in batch], dtype=np.int64), tail_ms=tail_ms,
+        duration_ms=duration_ms, sample_period_ms=sample_period_ms,
+    )
+    schedules = [_schedule(x, lv, sample_period_ms) for x in batch]
+    return _batched_responses(network, schedules, durations, n_jobs, stimulus_current)
+
+
+def simulate_schedules(
+    network: Network,
+    stimulus_neuron_per_ms: Sequence[IntArray],
+    *,
+    durations_ms: Sequence[int] | IntArray | None = None,
+    n_jobs: int = 1,
+    stimulus_current: float = _STIMULUS_CURRENT,
+) -> RasterBatch:
+    """Frozen-weight responses to explicit per-ms stimulus schedules, each from reset.
+
+    The low-level entry point under `simulate_responses`, for inputs that are not level
+    sequences (a stimulus schedule from `cttm.encoding`, a single pulse in a test).
+
+    Parameters
+    ----------
+    network : Network
+    stimulus_neuron_per_ms : sequence of ndarray of shape (T_e,), int
+        Per response, the neuron driven with ``stimulus_current`` in each ms, −1 for none.
+    durations_ms : sequence of int, optional
+        Simulated duration of each response (default: the schedule's length); a schedule
+        shorter than its duration is silent after its end.
+    n_jobs : int
+        Threads over chunks of responses (−1: all cores).
+
+    Returns
+    -------
+    RasterBatch
+    """
+    network = _check_network(network)
+    n_jobs = _n_jobs(n_jobs)
+    if isinstance(stimulus_neuron_per_ms, np.ndarray) and stimulus_neuron_per_ms.ndim == 2:
+        stimulus_neuron_per_ms = list(stimulus_neuron_per_ms)
+    if isinstance(stimulus_neuron_per_ms, np.ndarray) or not isinstance(
+        stimulus_neuron_per_ms, Sequence
+    ):
+        raise DataError(
+            "stimulus_neuron_per_ms must be a sequence of 1-D schedules (one per response). "
+            f"Got {type(stimulus_neuron_per_ms).__name__}."
+        )
+    schedules = [
+        _check_schedule(x, network, f"stimulus_neuron_per_ms[{k}]")
+        for k, x in enumerate(stimulus_neuron_per_ms)
+    ]
+    if durations_ms is None:
+        durations = np.array([x.shape[0] for x in schedules], dtype=np.int64)
+    else:
+        durations = np.asarray(durations_ms, dtype=np.int64).ravel()
+        if durations.shape != (len(schedules),) or np.any(durations < 0):
+            raise DataError(
+                f"durations_ms must hold one non-negative duration per schedule "
+                f"({len(schedules)}). Got {np.asarray(durations_ms).tolist()}."
+            )
+    return _batched_responses(network, schedules, durations, n_jobs, stimulus_current)
+
+
+def _batched_responses(
+    network: Network,
+    schedules: list[IntArray],
+    durations: IntArray,
+    n_jobs: int,
+    stimulus_current: float,
+) -> RasterBatch:
+    tables = _tables(network)
+    args = _network_args(network, tables, network.weights)
+
+    def chunk(start: int, stop: int) -> IntArray:
+        ext_ptr = np.zeros(stop - start + 1, dtype=np.int64)
+        np.cumsum([s.shape[0] for s in schedules[start:stop]], out=ext_ptr[1:])
+        flat = np.concatenate(schedules[start:stop]) if stop > start else _EMPTY_INT
+        return _responses_kernel(
+            *args, flat.astype(np.int64), ext_ptr, durations[start:stop], start,
+            float(stimulus_current),
+        )
+
+    parts = _in_threads(chunk, _chunks(len(schedules), n_jobs), n_jobs)
+    spikes = np.vstack(parts) if parts else np.zeros((0, 3), dtype=np.int64)
+    return RasterBatch(spikes=spikes, durations_ms=durations, n_neurons=network.n_neurons)
+
+
+def _common_run(x: IntArray, y: IntArray, limit: int) -> int:
+    """Leading ms on which two schedules agree (−1 beyond their ends), at most `limit`."""
+    size = max(x.shape[0], y.shape[0], 1)
+    px = np.full(size, -1, dtype=np.int64)
+    py = np.full(size, -1, dtype=np.int64)
+    px[: x.shape[0]] = x
+    py[: y.shape[0]] = y
+    diff = np.flatnonzero(px != py)
+    first = int(diff[0]) if diff.size else limit
+    return min(first, limit)
+
+
+def simulate_prefix_responses(
+    network: Network,
+    prefix_levels: Sequence[Sequence[Any]],
+    level_neurons: IntArray,
+    *,
+    shared_samples: Sequence[Sequence[int]] | None = None,
+    tail_ms: int = _TAIL_MS,
+    duration_ms: int | None = None,
+    n_jobs: int = 1,
+    stimulus_current: float = _STIMULUS_CURRENT,
+    sample_period_ms: int = _SAMPLE_PERIOD_MS,
+) -> RasterBatch:
+    """Responses of several τ-prefixes of each event in one pass per event (methods.md §6).
+
+    With frozen weights, two inputs that agree on their first j samples have identical
+    state up to ms 5·j. Per event the longest prefix (the trunk) is simulated once and
+    its state copied at each other prefix's branch point; each prefix then runs only its
+    own rest and silent tail. The result is identical to `simulate_responses` on every
+    prefix separately (the tests check it).
+
+    Parameters
+    ----------
+    network : Network
+    prefix_levels : sequence over events of sequences of 1-D int arrays
+        ``prefix_levels[e][i]`` is the quantised level sequence of prefix i of event e.
+        With centred filters the last 2 samples of a prefix differ from the full event
+        (methods.md §2), which is why each prefix is given in full rather than as a length.
+    level_neurons : ndarray of shape (V, neurons_per_level), int
+    shared_samples : sequence over events of sequences of int, optional
+        ``shared_samples[e][i]`` = leading samples prefix i shares with the event's longest
+        prefix (n_τ − 2 for centred filters, n_τ for causal ones). When omitted the
+        branch point is found by comparing the stimulus schedules, ms by ms, which is
+        never later than the truth. When given, it is checked against the inputs.
+    tail_ms, duration_ms, n_jobs : as in `simulate_responses`
+
+    Returns
+    -------
+    RasterBatch
+        One response per (event, prefix), event-major in the given prefix order;
+        ``event_index`` and ``prefix_index`` say which is which.
+    """
+    network = _check_network(network)
+    lv = _check_level_neurons(level_neurons, network, sample_period_ms)
+    n_jobs = _n_jobs(n_jobs)
+    if isinstance(prefix_levels, np.ndarray) or not isinstance(prefix_levels, Sequence):
+        raise DataError(
+            "prefix_levels must be a sequence (one entry per event) of sequences of level "
+            f"sequences. Got {type(prefix_levels).__name__}."
+        )
+    if shared_samples is not None and len(shared_samples) != len(prefix_levels):
+        raise DataError(
+            f"shared_samples has {len(shared_samples)} entries but there are "
+            f"{len(prefix_levels)} events."
+        )
+    schedules: list[IntArray] = []
+    durations_list: list[int] = []
+    branch: list[int] = []
+    event_ptr = [0]
+    trunk: list[int] = []
+    event_index: list[int] = []
+    prefix_index: list[int] = []
+    for e, prefixes in enumerate(prefix_levels):
+        batch = _level_batch(prefixes, lv.shape[0], f"prefix_levels[{e}]")
+        if not batch:
+            raise DataError(f"prefix_levels[{e}] holds no prefixes. At least one is needed.")
+        lengths = np.array([len(x) for x in batch], dtype=np.int64)
+        durs = response_durations_ms(
+            lengths, tail_ms=tail_ms, duration_ms=duration_ms, sample_period_ms=sample_period_ms
+        )
+        k = int(np.argmax(durs * 10_000 + lengths))  # longest run, then longest input
+        scheds = [_schedule(x, lv, sample_period_ms) for x in batch]
+        given = None
+        if shared_samples is not None:
+            given = np.asarray(shared_samples[e], dtype=np.int64)
+            if given.shape != (len(batch),):
+                raise DataError(
+                    f"shared_samples[{e}] must have one count per prefix ({len(batch)}). "
+                    f"Got shape {given.shape}."
+                )
+        for i, sched in enumerate(scheds):
+            limit = int(min(durs[i], durs[k]))
+            true_ms = limit if i == k else _common_run(sched, scheds[k], limit)
+            if given is not None and i != k:
+                claimed = int(given[i]) * sample_period_ms
+                if given[i] < 0 or claimed > true_ms:
+                    shared = true_ms // sample_period_ms
+                    raise DataError(
+                        f"shared_samples[{e}][{i}] = {given[i]}, but prefix {i} of event {e} "
+                        f"shares only {shared} leading samples with the longest prefix. "
+                        "With centred filters the last 2 samples of a prefix differ "
+                        "(methods.md §6)."
+                    )
+                true_ms = min(claimed, limit)
+            branch.append(true_ms)
+            schedules.append(sched)
+            durations_list.append(int(durs[i]))
+            event_index.append(e)
+            prefix_index.append(i)
+        trunk.append(event_ptr[-1] + k)
+        event_ptr.append(event_ptr[-1] + len(batch))
+
+    n_resp = event_ptr[-1]
+    durations = np.array(durations_list, dtype=np.int64)
+    branch_ms = np.array(branch, dtype=np.int64)
+    ext_ptr = np.zeros(n_resp + 1, dtype=np.int64)
+    np.cumsum([s.shape[0] for s in schedules], out=ext_ptr[1:])
+    flat = np.concatenate(schedules).astype(np.int64) if schedules else _EMPTY_INT
+    ev_ptr = np.array(event_ptr, dtype=np.int64)
+    trunk_arr = np.array(trunk, dtype=np.int64)
+    tables = _tables(network)
+    args = _network_args(network, tables, np.asarray(network.weights))
+
+    def chunk(e0: int, e1: int) -> IntArray:
+        r0, r1 = ev_ptr[e0], ev_ptr[e1]
+        return _prefix_kernel(
+            *args, flat[ext_ptr[r0] : ext_ptr[r1]], ext_ptr[r0 : r1 + 1] - ext_ptr[r0],
+            durations[r0:r1], branch_ms[r0:r1], ev_ptr[e0 : e1 + 1] - r0,
+            trunk_arr[e0:e1] - r0, r0, float(stimulus_current),
+        )
+
+    parts = _in_threads(chunk, _chunks(len(prefix_levels), n_jobs), n_jobs)
+    spikes = np.vstack(parts) if parts else np.zeros((0, 3), dtype=np.int64)
+    # the kernel emits the trunk before its branches; put responses back in input order
+    spikes = spikes[np.argsort(spikes[:, 0], kind="stable")]
+    return RasterBatch(
+        spikes=spikes,
+        durations_ms=durations,
+        n_neurons=network.n_neurons,
+        event_index=np.array(event_index, dtype=np.int64),
+        prefix_index=np.array(prefix_index, dtype=np.int64),
+    )
