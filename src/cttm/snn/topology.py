@@ -91,7 +91,7 @@ class Network:
                     f"Network '{name}' must have shape ({n},), one value per neuron. "
                     f"Got shape {getattr(self, name).shape}."
                 )
-        if n and (self.post.min() < 0 or self.post.max() >= n):
+        if self.post.size and (self.post.min() < 0 or self.post.max() >= n):
             raise DataError(
                 f"Network 'post' must hold neuron indices in [0, {n}). "
                 f"Got values in [{self.post.min()}, {self.post.max()}]."
