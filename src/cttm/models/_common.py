@@ -1,0 +1,102 @@
+"""Pieces every baseline estimator shares: τ-prefixes, the per-τ model lookup, raw-input checks.
+
+`cttm.models` may not import `cttm.data` (architecture.md), so the one-line prefix rule
+n_τ = max(1, ceil(τ·L_k)) of methods.md §1 is restated here; a test keeps the two equal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from cttm._types import FloatArray
+from cttm._validation import check_events, check_fraction, check_positive_int, check_taus
+from cttm.config import FeatureConfig, PreprocessConfig
+from cttm.exceptions import ConfigError
+from cttm.features import FeatureExtractor
+
+__all__ = [
+    "prefix_length",
+    "truncate_events",
+    "check_tau",
+    "tau_index",
+    "check_raw_events",
+    "make_feature_extractor",
+    "fitted_taus",
+]
+
+RAW_HINT = "Pass the same raw channels, in the same order, as in fit."
+
+
+def prefix_length(n_samples: int, tau: float) -> int:
+    """Samples in the τ-prefix of an event of `n_samples`: n_τ = max(1, ceil(τ·L_k)).
+
+    Same rule (and floating-point guard) as `cttm.data.events.prefix_length`.
+
+    >>> [prefix_length(10, t) for t in (0.1, 0.3, 0.35, 1.0)]
+    [1, 3, 4, 10]
+    """
+    return max(1, math.ceil(tau * n_samples - 1e-9))
+
+
+def truncate_events(events: Sequence[FloatArray], tau: float) -> list[FloatArray]:
+    """The τ-prefix X_k^τ of every event (views, no copy)."""
+    return [x[: prefix_length(x.shape[0], tau)] for x in events]
+
+
+def check_tau(tau: Any) -> float:
+    """One observation fraction τ in (0, 1]."""
+    return check_fraction(tau, "tau")
+
+
+def fitted_taus(taus: Any) -> np.ndarray:
+    """The `taus` constructor parameter, validated (strictly increasing, in (0, 1])."""
+    return check_taus(taus)
+
+
+def tau_index(estimator: Any, tau: float | None, taus: np.ndarray) -> int:
+    """Position of τ among the fitted `taus` (τ = 1.0 when None), or a ConfigError.
+
+    τ values are matched to 1e-9 so that 0.1 + 0.2 finds the 0.3 model.
+    """
+    t = 1.0 if tau is None else check_tau(tau)
+    hits = np.flatnonzero(np.abs(taus - t) <= 1e-9)
+    if hits.size == 0:
+        fitted = ", ".join(f"{v:g}" for v in taus)
+        what = "τ = 1.0 (used when tau is None)" if tau is None else f"τ = {t:g}"
+        raise ConfigError(
+            f"This {type(estimator).__name__} has no model for {what}; it was fitted for "
+            f"τ in [{fitted}]. Add {t:g} to the 'taus' parameter before calling fit."
+        )
+    return int(hits[0])
+
+
+def check_raw_events(X: Any, n_channels: int | None = None) -> list[FloatArray]:
+    """Validate raw event matrices; with `n_channels`, also the channel count seen in fit."""
+    return check_events(X, n_channels=n_channels, fitted_hint=RAW_HINT)
+
+
+def make_feature_extractor(
+    preprocess: PreprocessConfig | None,
+    features: FeatureConfig | None,
+    n_features: int | None,
+    channel_names: Sequence[str] | None,
+) -> FeatureExtractor:
+    """An unfitted FeatureExtractor; `n_features`, when given, overrides ``n_selected``.
+
+    A fixed encoding list (``FeatureConfig.fixed_features``) fixes m itself, so
+    `n_features` is ignored then.
+    """
+    feat = FeatureConfig() if features is None else features
+    if not isinstance(feat, FeatureConfig):
+        raise ConfigError(
+            f"The 'features' parameter must be a FeatureConfig or None. Got "
+            f"{type(feat).__name__}."
+        )
+    if n_features is not None and feat.fixed_features is None:
+        feat = dataclasses.replace(feat, n_selected=check_positive_int(n_features, "n_features"))
+    return FeatureExtractor(preprocess=preprocess, features=feat, channel_names=channel_names)
