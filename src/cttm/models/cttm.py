@@ -1,0 +1,290 @@
+"""The Cognitive Turn-taking Model classifier (§IV, §V-C) as a scikit-learn estimator.
+
+fit: FeatureExtractor (EWMA, z-score, filter bank, χ² top-m) → PercentileQuantizer
+(V = 40 levels) → SNN bank (one STDP-trained network per feature) → NHNF of every
+training event at every τ → per τ, a standardised RBF SVM chosen by a grouped grid
+search scored by F1(give). Everything is fitted on the events given to `fit` only.
+
+predict: a partial observation X^τ is encoded from its own samples (filters see nothing
+after the cut), its responses simulated (all τ of an event in one pass, methods.md §6),
+and classified by the SVM of its τ.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+
+from cttm._validation import check_choice, check_events, check_fitted, check_labels, check_taus
+from cttm.config import PAPER_TAUS, CTTMConfig
+from cttm.encoding.quantize import PercentileQuantizer
+from cttm.exceptions import ConfigError, DataError
+from cttm.features.extractor import FeatureExtractor
+from cttm.models._common import truncate_events
+from cttm.models.snn_bank import SNNBank, train_snn_bank
+from cttm.models.svm import RBFSVMState, fit_rbf_svm
+
+__all__ = ["CTTMClassifier"]
+
+_FITTED = ("extractor_", "quantizer_", "bank_", "svms_", "taus_")
+
+
+class CTTMClassifier(ClassifierMixin, BaseEstimator):
+    """Cognitive Turn-taking Model: SNN responses → NHNF → RBF SVM, per τ.
+
+    Parameters
+    ----------
+    config : CTTMConfig, optional
+        Every stage's settings (defaults: the paper's, see `cttm.config`).
+    taus : sequence of float
+        Observation fractions τ with their own SVM (§V-C: 0.1, …, 1.0).
+    grid : {'small', 'paper'} or (C exponents, γ exponents)
+        SVM grid. 'paper' is §V-C's 11 × 10 grid; 'small' (default) a 3 × 3 part of it.
+    per_tau : bool, optional
+        One SVM per τ (paper; default from config.evaluation.per_tau_classifier) or one
+        SVM trained at τ = 1 for all τ.
+    fusion : {'concatenate', 'average'}, optional
+        Concatenate the per-feature NHNF into one descriptor and one SVM (default), or one
+        SVM per feature with averaged probabilities.
+    channel_names : sequence of str, optional
+        Names of the M input channels (for the χ² table and messages).
+    random_state : int
+        Seed of every random choice (network topologies, neuron maps, presentation order,
+        inner CV when stratified). Same seed, same model.
+    n_jobs : int
+        Threads for STDP training and response simulation (−1: all cores).
+
+    Examples
+    --------
+    >>> from cttm.config import CTTMConfig, TrainingConfig, FeatureConfig
+    >>> rng = np.random.default_rng(0)
+    >>> X = [rng.normal(size=(12, 3)) + (k % 2) for k in range(24)]
+    >>> y = np.arange(24) % 2
+    >>> cfg = CTTMConfig(features=FeatureConfig(n_selected=2),
+    ...                  training=TrainingConfig(n_presentations=20))
+    >>> model = CTTMClassifier(cfg, taus=(0.5, 1.0)).fit(X, y)
+    >>> model.predict_proba_taus(X[:2], (0.5, 1.0)).shape
+    (2, 2, 2)
+    """
+
+    def __init__(
+        self,
+        config: CTTMConfig | None = None,
+        *,
+        taus: Sequence[float] = PAPER_TAUS,
+        grid: Any = "small",
+        per_tau: bool | None = None,
+        fusion: str | None = None,
+        channel_names: Sequence[str] | None = None,
+        random_state: int = 0,
+        n_jobs: int = 1,
+    ) -> None:
+        self.config = config
+        self.taus = taus
+        self.grid = grid
+        self.per_tau = per_tau
+        self.fusion = fusion
+        self.channel_names = channel_names
+        self.random_state = random_state
+        self.n_jobs = n_jobs
+
+    # -- configuration -----------------------------------------------------------------
+    def _config(self) -> CTTMConfig:
+        cfg = self.config if self.config is not None else CTTMConfig()
+        if not isinstance(cfg, CTTMConfig):
+            raise ConfigError(f"The 'config' parameter must be a CTTMConfig. Got {cfg!r}.")
+        return cfg
+
+    def _per_tau(self) -> bool:
+        return self._config().evaluation.per_tau_classifier if self.per_tau is None \
+            else bool(self.per_tau)
+
+    def _fusion(self) -> str:
+        value = self._config().evaluation.fusion if self.fusion is None else self.fusion
+        return check_choice(value, "fusion", ("concatenate", "average"))
+
+    def set_progress_hook(self, hook: Callable[[str, int, int], None] | None) -> None:
+        """Report stages (features, STDP, responses, SVM search) as hook(stage, done, total)."""
+        self._hook = hook
+
+    def _report(self, stage: str, done: int, total: int) -> None:
+        hook = getattr(self, "_hook", None)
+        if hook is not None:
+            hook(stage, done, total)
+
+    # -- encoding ----------------------------------------------------------------------
+    def _prefix_levels(self, X: list[np.ndarray], taus: np.ndarray) -> list[list[np.ndarray]]:
+        """Quantised τ-prefixes, each encoded from its own samples only: [event][τ] (n_τ, m)."""
+        per_tau = []
+        for tau in taus:
+            features = self.extractor_.transform(truncate_events(X, float(tau)))
+            per_tau.append(self.quantizer_.transform(features))
+        return [[per_tau[t][e] for t in range(taus.size)] for e in range(len(X))]
+
+    def _descriptors(self, X: list[np.ndarray], taus: np.ndarray) -> np.ndarray:
+        levels = self._prefix_levels(X, taus)
+        return self.bank_.descriptors(
+            levels, n_jobs=self.n_jobs,
+            progress=lambda d, t: self._report("responses", d, t),
+        )
+
+    # -- fit ---------------------------------------------------------------------------
+    def fit(self, X: Sequence[Any], y: Any, groups: Any = None) -> CTTMClassifier:
+        """Fit every stage on the given (training) events.
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Full training events X_k (§III).
+        y : ndarray of shape (K,)
+            1 = give, 0 = keep.
+        groups : ndarray of shape (K,), optional
+            Subject of each event; the SVM grid search's inner folds never split a subject.
+        """
+        cfg = self._config()
+        events = check_events(X)
+        labels = check_labels(y, len(events))
+        if np.unique(labels).size < 2:
+            raise DataError("CTTM needs training events of both classes (give and keep).")
+        groups_arr = None if groups is None else np.asarray(groups)
+        if groups_arr is not None and groups_arr.shape != (len(events),):
+            raise DataError(f"groups must have one entry per event ({len(events)}).")
+        per_tau = self._per_tau()
+        fusion = self._fusion()
+        taus = check_taus(self.taus)
+        if not per_tau and taus[-1] != 1.0:
+            taus = np.append(taus, 1.0)
+
+        self._report("features", 0, 1)
+        extractor = FeatureExtractor(cfg.preprocess, cfg.features, self.channel_names)
+        extractor.fit(events, labels)
+        features = extractor.transform(events)
+        quantizer = PercentileQuantizer.from_config(
+            cfg.quantize, feature_names=list(extractor.selected_names_))
+        quantizer.fit(features)
+        levels = quantizer.transform(features)
+        self._report("features", 1, 1)
+
+        self._report("STDP", 0, 1)
+        bank = train_snn_bank(
+            levels, network=cfg.network, stdp=cfg.stdp, training=cfg.training,
+            quantize=cfg.quantize, descriptor=cfg.descriptor,
+            random_state=self.random_state, n_jobs=self.n_jobs,
+        )
+        self._report("STDP", 1, 1)
+        self.extractor_, self.quantizer_, self.bank_ = extractor, quantizer, bank
+
+        fit_taus = taus if per_tau else np.array([1.0])
+        H = self._descriptors(events, fit_taus)
+        svms: list[list[RBFSVMState]] = []
+        search: list[dict[str, Any]] = []
+        B = cfg.descriptor.n_bins
+        for t, tau in enumerate(fit_taus):
+            blocks = [H[t]] if fusion == "concatenate" else [
+                H[t][:, i * B:(i + 1) * B] for i in range(bank.n_features)]
+            states = []
+            for block in blocks:
+                state, record = fit_rbf_svm(
+                    block, labels, groups_arr, grid=self.grid,
+                    inner_folds=cfg.evaluation.inner_folds, random_state=self.random_state)
+                states.append(state)
+                search.append({"tau": float(tau), **{k: record[k] for k in
+                                                     ("C", "gamma", "cv", "f1_give_cv")}})
+            svms.append(states)
+            self._report("SVM search", t + 1, fit_taus.size)
+        self.svms_ = svms
+        self.search_ = search
+        self.taus_ = fit_taus
+        self.classes_ = np.array([0, 1])
+        self.n_channels_in_ = events[0].shape[1]
+        self.train_descriptors_shape_ = H.shape
+        return self
+
+    # -- predict -----------------------------------------------------------------------
+    def _svm_index(self, tau: float) -> int:
+        if not self._per_tau():
+            return 0
+        hits = np.flatnonzero(np.isclose(self.taus_, tau, rtol=0, atol=1e-9))
+        if hits.size == 0:
+            raise DataError(
+                f"No SVM was fitted for τ = {tau:g}; this model has τ in "
+                f"{[round(float(t), 6) for t in self.taus_]}. Refit with taus including it."
+            )
+        return int(hits[0])
+
+    def _proba_from_descriptors(self, H: np.ndarray, tau: float) -> np.ndarray:
+        states = self.svms_[self._svm_index(tau)]
+        if len(states) == 1:
+            return states[0].predict_proba(H)
+        B = self.bank_.descriptor.n_bins
+        return np.mean([s.predict_proba(H[:, i * B:(i + 1) * B])
+                        for i, s in enumerate(states)], axis=0)
+
+    def _checked(self, X: Sequence[Any]) -> list[np.ndarray]:
+        check_fitted(self, _FITTED)
+        return check_events(X, n_channels=self.n_channels_in_,
+                            fitted_hint="Pass the same raw channels as in fit.")
+
+    def predict_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> np.ndarray:
+        """P(keep), P(give) of every event's τ-prefix for every τ.
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Full events; each τ-prefix is cut and encoded from its own samples.
+        taus : sequence of float
+
+        Returns
+        -------
+        ndarray of shape (n_taus, n_events, 2)
+        """
+        events = self._checked(X)
+        taus_arr = check_taus(taus)
+        for tau in taus_arr:
+            self._svm_index(float(tau))
+        H = self._descriptors(events, taus_arr)
+        return np.stack([self._proba_from_descriptors(H[t], float(tau))
+                         for t, tau in enumerate(taus_arr)])
+
+    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
+        """P(keep), P(give) of the events as given (partial observations or whole events).
+
+        `tau` names the observed fraction, choosing the SVM trained at that τ; by default
+        the events are taken as complete (τ = 1).
+        """
+        events = self._checked(X)
+        tau_value = 1.0 if tau is None else float(tau)
+        self._svm_index(tau_value)
+        H = self._descriptors(events, np.array([1.0]))[0]
+        return self._proba_from_descriptors(H, tau_value)
+
+    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
+        """Predicted labels (1 = give, 0 = keep); see `predict_proba`."""
+        return np.argmax(self.predict_proba(X, tau=tau), axis=1).astype(np.int64)
+
+    def responses(self, X: Sequence[Any], feature: int = 0, tau: float = 1.0):
+        """The firing maps (RasterBatch) of network `feature` for the τ-prefix of each event."""
+        events = self._checked(X)
+        if not 0 <= feature < self.bank_.n_features:
+            raise DataError(f"feature must be in [0, {self.bank_.n_features}). Got {feature}.")
+        levels = self._prefix_levels(events, np.array([float(tau)]))
+        return self.bank_.responses(levels, feature, n_jobs=self.n_jobs)
+
+    def fold_info(self) -> dict[str, Any]:
+        """What this fit chose: the selected encodings with χ², and each τ's SVM."""
+        check_fitted(self, _FITTED)
+        ranking = self.extractor_.ranking_
+        selected = list(self.extractor_.selected_names_)
+        chi2 = {}
+        if ranking is not None:
+            table = ranking.set_index("name")["chi2"]
+            chi2 = {n: float(table[n]) for n in selected if n in table.index}
+        return {"selected_features": selected, "chi2": chi2, "svm": self.search_}
+
+    @property
+    def bank(self) -> SNNBank:
+        check_fitted(self, _FITTED)
+        return self.bank_

@@ -1,0 +1,149 @@
+"""The SNN bank of CTTM: one STDP-trained Izhikevich network per selected feature (§IV-B).
+
+Each network has its own seed (topology, level → neuron map, presentation order), spawned
+from one `SeedSequence`, so a bank is a function of (training levels, configs, seed).
+Responses of many τ-prefixes of each event come from one pass per event
+(`simulate_prefix_responses`), and NHNF descriptors are made from them (§IV-C.3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from cttm.config import (
+    DescriptorConfig,
+    NetworkConfig,
+    QuantizeConfig,
+    STDPConfig,
+    TrainingConfig,
+)
+from cttm.descriptors.nhnf import nhnf_from_counts
+from cttm.encoding.mapping import level_neuron_map
+from cttm.exceptions import DataError
+from cttm.snn.raster import RasterBatch
+from cttm.snn.simulate import simulate_prefix_responses, train_networks
+from cttm.snn.topology import Network, build_network
+
+__all__ = ["SNNBank", "presentation_order", "train_snn_bank"]
+
+
+def presentation_order(n_patterns: int, n_presentations: int,
+                       rng: np.random.Generator) -> np.ndarray:
+    """Seeded random repeated order (§IV-C.1): shuffled passes over all training patterns.
+
+    Every pattern is shown once per pass before any is repeated, so with fewer patterns
+    than presentations each is seen ⌊P/n⌋ or ⌈P/n⌉ times, and with more, a random subset
+    of P distinct patterns is seen once.
+    """
+    passes = -(-n_presentations // n_patterns)
+    order = np.concatenate([rng.permutation(n_patterns) for _ in range(passes)])
+    return order[:n_presentations].astype(np.int64)
+
+
+@dataclass(frozen=True, eq=False)
+class SNNBank:
+    """Trained networks S_i and their level → neuron maps, one per selected feature."""
+
+    networks: tuple[Network, ...]
+    level_neurons: tuple[np.ndarray, ...]
+    descriptor: DescriptorConfig = DescriptorConfig()
+    sample_period_ms: int = 5
+    stimulus_current: float = 20.0
+
+    @property
+    def n_features(self) -> int:
+        return len(self.networks)
+
+    def responses(self, prefix_levels: Sequence[Sequence[np.ndarray]], feature: int, *,
+                  n_jobs: int = 1) -> RasterBatch:
+        """Responses of network `feature` to prefix i of event e: `prefix_levels[e][i]` (n, m)."""
+        column = [[np.asarray(p)[:, feature] for p in event] for event in prefix_levels]
+        return simulate_prefix_responses(
+            self.networks[feature], column, self.level_neurons[feature],
+            tail_ms=self.descriptor.tail_ms, duration_ms=self.descriptor.fixed_duration_ms,
+            n_jobs=n_jobs, stimulus_current=self.stimulus_current,
+            sample_period_ms=self.sample_period_ms,
+        )
+
+    def descriptors(
+        self,
+        prefix_levels: Sequence[Sequence[np.ndarray]],
+        *,
+        n_jobs: int = 1,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> np.ndarray:
+        """NHNF descriptors H of every prefix of every event.
+
+        Parameters
+        ----------
+        prefix_levels : sequence over events of sequences over prefixes of (n, m) int arrays
+            Quantised prefixes (the same number of prefixes for every event).
+
+        Returns
+        -------
+        ndarray of shape (n_prefixes, n_events, m · B)
+        """
+        n_events = len(prefix_levels)
+        n_prefixes = {len(p) for p in prefix_levels}
+        if len(n_prefixes) != 1:
+            raise DataError("Every event needs the same number of prefixes.")
+        (n_pre,) = n_prefixes
+        B = self.descriptor.n_bins
+        out = np.zeros((n_pre, n_events, self.n_features * B))
+        for i in range(self.n_features):
+            batch = self.responses(prefix_levels, i, n_jobs=n_jobs)
+            h = nhnf_from_counts(batch.counts(), batch.durations_ms, B)
+            out[batch.prefix_index, batch.event_index, i * B:(i + 1) * B] = h
+            if progress is not None:
+                progress(i + 1, self.n_features)
+        return out
+
+
+def train_snn_bank(
+    levels: Sequence[np.ndarray],
+    *,
+    network: NetworkConfig = NetworkConfig(),
+    stdp: STDPConfig = STDPConfig(),
+    training: TrainingConfig = TrainingConfig(),
+    quantize: QuantizeConfig = QuantizeConfig(),
+    descriptor: DescriptorConfig = DescriptorConfig(),
+    random_state: int = 0,
+    n_jobs: int = 1,
+) -> SNNBank:
+    """Build and STDP-train one network per feature column of the quantised training events.
+
+    Parameters
+    ----------
+    levels : sequence of int ndarray of shape (L_k, m)
+        Quantised training events X̃_k (§IV-B), both classes.
+    random_state : int
+        Root seed; network i uses the i-th child of `SeedSequence(random_state)`.
+    """
+    if not levels:
+        raise DataError("No training events to train the SNN bank on.")
+    m = {np.asarray(q).shape[1] for q in levels}
+    if len(m) != 1:
+        raise DataError(f"Training levels must all have the same feature count. Got {sorted(m)}.")
+    (n_features,) = m
+    children = np.random.SeedSequence(random_state).spawn(n_features)
+    networks, maps, orders, rngs, pools = [], [], [], [], []
+    for i, child in enumerate(children):
+        topo_seed, map_seed, order_seed = child.spawn(3)
+        networks.append(build_network(network, np.random.default_rng(topo_seed)))
+        maps.append(level_neuron_map(quantize.n_levels, quantize.neurons_per_level,
+                                     network.n_excitatory, rng=np.random.default_rng(map_seed)))
+        rng = np.random.default_rng(order_seed)
+        orders.append(presentation_order(len(levels), training.n_presentations, rng))
+        rngs.append(rng)  # draws background noise when the training config asks for it
+        pools.append([np.asarray(q)[:, i] for q in levels])
+    trained = train_networks(
+        networks, pools, maps, orders, stdp_config=stdp, training_config=training, rngs=rngs,
+        n_jobs=n_jobs, stimulus_current=quantize.stimulus_current,
+        sample_period_ms=quantize.sample_period_ms,
+    )
+    return SNNBank(networks=tuple(trained), level_neurons=tuple(maps), descriptor=descriptor,
+                   sample_period_ms=quantize.sample_period_ms,
+                   stimulus_current=quantize.stimulus_current)

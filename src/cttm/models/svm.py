@@ -1,0 +1,191 @@
+"""RBF support-vector classifiers chosen by a grouped grid search, reduced to plain arrays.
+
+The CTTM readout (§V-C) standardises the NHNF descriptors and fits an RBF SVM whose (C, γ)
+come from a 5-fold grid search inside the training subjects, scored by F1 of the
+turn-giving class. Two things here go beyond calling scikit-learn's GridSearchCV:
+
+- the squared-distance matrix is computed once and every (γ, C, inner fold) fit reuses it
+  through a precomputed kernel, which makes the search several times faster;
+- the fitted classifier is reduced to arrays (`RBFSVMState`: scaler, support vectors, dual
+  coefficients, intercept, γ and a Platt sigmoid fitted on out-of-fold decision values), so
+  that a saved model holds numbers only and loading it runs no code from the file.
+  Probabilities come from that sigmoid, not from libsvm's internal cross-validation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from sklearn.linear_model import LogisticRegression
+from sklearn.metrics import f1_score
+from sklearn.metrics.pairwise import euclidean_distances
+from sklearn.model_selection import GroupKFold, StratifiedKFold
+from sklearn.svm import SVC
+
+from cttm.exceptions import DataError
+
+__all__ = ["PAPER_GRID", "SMALL_GRID", "RBFSVMState", "fit_rbf_svm", "grid_values"]
+
+# §V-C: C ∈ 2^{−5,−3,…,15}, γ ∈ 2^{−15,−13,…,3} (the LIBSVM guide's grid).
+PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
+# Default: the part of the paper grid where the selected (C, γ) of standardised 500-d NHNF
+# descriptors fall on the simulated data (see the README's grid comparison).
+SMALL_GRID = ((1, 3, 5), (-11, -9, -7))
+_ROWS_PER_CHUNK = 16
+
+
+def grid_values(grid: str | tuple[Sequence[int], Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """(C values, γ values) of a named grid ('small', 'paper') or of (C exps, γ exps)."""
+    if isinstance(grid, str):
+        if grid not in ("small", "paper"):
+            raise DataError(f"The 'grid' parameter must be 'small', 'paper' or (C exponents, "
+                            f"gamma exponents). Got {grid!r}.")
+        grid = SMALL_GRID if grid == "small" else PAPER_GRID
+    c_exp, g_exp = grid
+    return 2.0 ** np.asarray(c_exp, dtype=float), 2.0 ** np.asarray(g_exp, dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class RBFSVMState:
+    """A fitted, standardised RBF SVM with a Platt sigmoid, as arrays.
+
+    decision(x) = Σ_s dual_coef[s] · exp(−γ‖z − sv_s‖²) + intercept, z = (x − mean) / scale;
+    P(give | x) = 1 / (1 + exp(−(platt_a · decision + platt_b))).
+    """
+
+    mean: np.ndarray
+    scale: np.ndarray
+    support_vectors: np.ndarray
+    dual_coef: np.ndarray
+    intercept: float
+    gamma: float
+    C: float
+    platt_a: float
+    platt_b: float
+
+    def decision_function(self, X: np.ndarray) -> np.ndarray:
+        Z = (np.asarray(X, dtype=np.float64) - self.mean) / self.scale
+        if Z.ndim != 2 or Z.shape[1] != self.mean.shape[0]:
+            raise DataError(f"Descriptors must have {self.mean.shape[0]} columns. Got {Z.shape}.")
+        # Row by row with elementwise operations, not BLAS: an event's decision value is then
+        # bit-identical whether it is scored alone (streaming) or in any batch.
+        out = np.empty(Z.shape[0])
+        sv = self.support_vectors
+        for start in range(0, Z.shape[0], _ROWS_PER_CHUNK):
+            chunk = Z[start:start + _ROWS_PER_CHUNK]
+            d2 = ((chunk[:, None, :] - sv[None, :, :]) ** 2).sum(axis=2)
+            out[start:start + chunk.shape[0]] = (np.exp(-self.gamma * d2) * self.dual_coef).sum(
+                axis=1)
+        return out + self.intercept
+
+    def predict_proba(self, X: np.ndarray) -> np.ndarray:
+        """(n, 2): columns P(keep), P(give)."""
+        z = self.platt_a * self.decision_function(X) + self.platt_b
+        give = 1.0 / (1.0 + np.exp(-np.clip(z, -500, 500)))
+        return np.column_stack([1.0 - give, give])
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        return (self.decision_function(X) > 0).astype(np.int64)
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        return {
+            "mean": self.mean, "scale": self.scale, "support_vectors": self.support_vectors,
+            "dual_coef": self.dual_coef,
+            "scalars": np.array([self.intercept, self.gamma, self.C, self.platt_a, self.platt_b]),
+        }
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> RBFSVMState:
+        s = np.asarray(arrays["scalars"], dtype=np.float64)
+        return cls(mean=np.asarray(arrays["mean"]), scale=np.asarray(arrays["scale"]),
+                   support_vectors=np.asarray(arrays["support_vectors"]),
+                   dual_coef=np.asarray(arrays["dual_coef"]), intercept=float(s[0]),
+                   gamma=float(s[1]), C=float(s[2]), platt_a=float(s[3]), platt_b=float(s[4]))
+
+
+def _inner_splits(y: np.ndarray, groups: np.ndarray | None, n_folds: int,
+                  random_state: int) -> tuple[list[tuple[np.ndarray, np.ndarray]], str]:
+    n_groups = 0 if groups is None else np.unique(groups).size
+    if groups is not None and n_groups >= 2:
+        k = min(n_folds, n_groups)
+        return list(GroupKFold(n_splits=k).split(y, y, groups)), f"GroupKFold({k})"
+    k = max(2, min(n_folds, int(np.bincount(y).min())))
+    cv = StratifiedKFold(n_splits=k, shuffle=True, random_state=random_state)
+    return list(cv.split(y, y)), f"StratifiedKFold({k})"
+
+
+def fit_rbf_svm(
+    X: np.ndarray,
+    y: np.ndarray,
+    groups: np.ndarray | None = None,
+    *,
+    grid: str | tuple[Sequence[int], Sequence[int]] = "small",
+    inner_folds: int = 5,
+    random_state: int = 0,
+) -> tuple[RBFSVMState, dict[str, Any]]:
+    """Standardise, grid-search (C, γ) by grouped inner CV on F1(give), refit, calibrate.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n, D)
+        Descriptors H_k (e.g. the 500-d NHNF of §IV-C.3).
+    y : ndarray of shape (n,)
+    groups : ndarray of shape (n,), optional
+        Subjects: inner folds never split a subject (GroupKFold); without groups, or with
+        one subject only, stratified folds are used and the search record says so.
+
+    Returns
+    -------
+    state : RBFSVMState
+    search : dict
+        The best C and γ, the CV scheme and the mean F1(give) of every grid point.
+    """
+    X = np.asarray(X, dtype=np.float64)
+    y = np.asarray(y, dtype=np.int64)
+    if X.ndim != 2 or X.shape[0] != y.shape[0]:
+        raise DataError(f"X must be (n, D) with one label per row. Got {X.shape}, {y.shape}.")
+    if np.unique(y).size < 2:
+        raise DataError("The SVM needs training events of both classes (give and keep).")
+    mean = X.mean(axis=0)
+    scale = X.std(axis=0)
+    scale[scale == 0] = 1.0  # constant descriptor dimensions carry no information
+    Z = (X - mean) / scale
+    D = euclidean_distances(Z, squared=True)
+    c_values, gamma_values = grid_values(grid)
+    splits, scheme = _inner_splits(y, groups, inner_folds, random_state)
+    scores = np.zeros((gamma_values.size, c_values.size))
+    oof = np.zeros((gamma_values.size, c_values.size, y.size))
+    for gi, gamma in enumerate(gamma_values):
+        K = np.exp(-gamma * D)
+        for ci, C in enumerate(c_values):
+            fold_f1 = []
+            for train, test in splits:
+                if np.unique(y[train]).size < 2:
+                    continue
+                svc = SVC(kernel="precomputed", C=C).fit(K[np.ix_(train, train)], y[train])
+                dec = svc.decision_function(K[np.ix_(test, train)])
+                oof[gi, ci, test] = dec
+                fold_f1.append(f1_score(y[test], (dec > 0).astype(int), zero_division=0))
+            scores[gi, ci] = float(np.mean(fold_f1)) if fold_f1 else 0.0
+    # Best mean F1; ties go to the smaller C, then the smaller γ (simpler models).
+    order = sorted((-scores[g, c], c_values[c], gamma_values[g], g, c)
+                    for g in range(gamma_values.size) for c in range(c_values.size))
+    _, C, gamma, gi, ci = order[0]
+    K = np.exp(-gamma * D)
+    svc = SVC(kernel="precomputed", C=C).fit(K, y)
+    platt = LogisticRegression(C=1e4).fit(oof[gi, ci][:, None], y)
+    state = RBFSVMState(
+        mean=mean, scale=scale, support_vectors=Z[svc.support_].copy(),
+        dual_coef=svc.dual_coef_[0].astype(np.float64).copy(),
+        intercept=float(svc.intercept_[0]), gamma=float(gamma), C=float(C),
+        platt_a=float(platt.coef_[0, 0]), platt_b=float(platt.intercept_[0]),
+    )
+    search = {
+        "C": float(C), "gamma": float(gamma), "cv": scheme, "f1_give_cv": float(scores[gi, ci]),
+        "grid_f1": [[float(s) for s in row] for row in scores],
+        "c_values": c_values.tolist(), "gamma_values": gamma_values.tolist(),
+    }
+    return state, search
