@@ -1,0 +1,174 @@
+"""Ishii baseline: the three features on known sines, the clipping, and the estimator contract."""
+
+import copy
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+
+from cttm.config import FeatureConfig
+from cttm.exceptions import ConfigError, DataError, NotFittedError
+from cttm.features import FeatureExtractor
+from cttm.models._common import prefix_length
+from cttm.models.ishii import IshiiClassifier, ishii_features
+
+SMALL_GRID = {"c_exponents": (-1, 3), "gamma_exponents": (-3, -1), "inner_folds": 3}
+
+
+def _bump_events(seed=0, n=36, m=4, bump=3.0, subjects=4):
+    """Give events carry a bump in channel 0 over their middle; keep events are noise."""
+    rng = np.random.default_rng(seed)
+    y = np.array([0, 1] * (n // 2))
+    X = []
+    for label in y:
+        length = int(rng.integers(10, 20))
+        x = rng.normal(scale=0.5, size=(length, m))
+        x[:, 0] += bump * label * np.sin(np.linspace(0, np.pi, length))
+        X.append(x)
+    return X, y, np.arange(n) % subjects
+
+
+# -- features ----------------------------------------------------------------------------
+@pytest.mark.parametrize(("amplitude", "freq_hz"), [(1.0, 1.0), (0.5, 2.0), (0.8, 0.5)])
+def test_sines_of_known_amplitude_and_frequency(amplitude, freq_hz):
+    rate, seconds = 200.0, 10.0  # dense sampling, so the sampled crests are the true ones
+    t = np.arange(int(rate * seconds)) / rate
+    x = amplitude * np.sin(2 * np.pi * freq_hz * t + 0.1)
+    movement, amp, freq = ishii_features(x[:, None], rate)
+    # Total variation of a sine is 4A per period.
+    assert movement == pytest.approx(4 * amplitude * freq_hz / rate, rel=0.05)
+    # Successive extrema of a sine are a crest and a trough: 2A apart.
+    assert amp == pytest.approx(2 * amplitude, rel=0.02)
+    # 2 mean crossings per period, ± one crossing at the ends.
+    assert abs(freq - freq_hz) <= 1 / (2 * seconds) + 1e-12
+
+
+def test_features_are_per_column_and_ordered_by_kind():
+    t = np.arange(200) / 20.0
+    Z = np.column_stack([np.sin(2 * np.pi * 1.0 * t), 0.5 * np.sin(2 * np.pi * 2.0 * t + 1)])
+    f = ishii_features(Z, 20.0)
+    assert f.shape == (6,)
+    assert f[2] == pytest.approx(2.0, rel=0.02) and f[3] == pytest.approx(1.0, rel=0.02)
+    assert f[4] == pytest.approx(1.0, abs=0.05) and f[5] == pytest.approx(2.0, abs=0.05)
+
+
+def test_degenerate_series():
+    # One sample: no movement, no extrema (max − min = 0), no crossing.
+    np.testing.assert_array_equal(ishii_features([[3.0]], 20.0), [0.0, 0.0, 0.0])
+    # Monotone ramp: no interior extrema, so amplitude is max − min.
+    assert ishii_features([0.0, 1.0, 3.0], 20.0)[1] == 3.0
+    # A clipped (flat-topped) crest is one extremum, not none.
+    clipped = np.array([-1.0, 0.0, 1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 0.0, 1.0])
+    assert ishii_features(clipped, 20.0)[1] == pytest.approx(2.0)
+
+
+# -- estimator ---------------------------------------------------------------------------
+def test_clipping_statistics_come_from_training_frames_and_bound_the_signal():
+    X, y, g = _bump_events()
+    clf = IshiiClassifier(taus=(0.5, 1.0), n_features=3, **SMALL_GRID).fit(X, y, g)
+    frames = np.concatenate(clf.feature_extractor_.transform(X))
+    np.testing.assert_allclose(clf.clip_mean_, frames.mean(axis=0))
+    np.testing.assert_allclose(clf.clip_scale_, frames.std(axis=0))
+    wild = [x * 50.0 for x in X[:3]]
+    desc = clf.transform_descriptors(wild)
+    m = 3
+    # Values live in [−1, 1]: movement ≤ 2, amplitude ≤ 2.
+    assert np.all(desc[:, : 2 * m] <= 2.0 + 1e-12)
+
+
+def test_separable_bumps_are_classified_at_full_and_early_tau():
+    X, y, g = _bump_events(seed=0, n=48)
+    Xt, yt, _ = _bump_events(seed=1, n=40)
+    clf = IshiiClassifier(taus=(0.5, 1.0), n_features=3, random_state=0, **SMALL_GRID)
+    clf.fit(X, y, g)
+    assert clf.cv_strategy_ == "group"
+    assert (clf.predict(Xt) == yt).mean() >= 0.85
+    half = [x[: prefix_length(len(x), 0.5)] for x in Xt]
+    assert (clf.predict(half, tau=0.5) == yt).mean() >= 0.75
+    margin = clf.decision_function(Xt)
+    np.testing.assert_array_equal(margin > 0, clf.predict(Xt) == 1)
+
+
+def test_each_tau_has_its_own_grid_searched_svm():
+    X, y, g = _bump_events(seed=2)
+    clf = IshiiClassifier(taus=(0.3, 1.0), n_features=2, **SMALL_GRID).fit(X, y, g)
+    assert len(clf.models_) == len(clf.best_params_) == len(clf.cv_results_) == 2
+    for best in clf.best_params_:
+        assert np.log2(best["C"]) in (-1, 3) and np.log2(best["gamma"]) in (-3, -1)
+    # The τ = 0.3 SVM was trained on 0.3-prefixes: its support vectors differ from τ = 1's.
+    sv = [m.named_steps["svc"].support_vectors_ for m in clf.models_]
+    assert sv[0].shape[1] == sv[1].shape[1] == 6
+    assert not (sv[0].shape == sv[1].shape and np.allclose(sv[0], sv[1]))
+
+
+def test_unfitted_tau_is_named():
+    X, y, g = _bump_events(seed=3)
+    clf = IshiiClassifier(taus=(0.5,), n_features=2, **SMALL_GRID).fit(X, y, g)
+    with pytest.raises(ConfigError, match=r"has no model for τ = 0\.3; it was fitted for τ in "
+                                          r"\[0\.5\]"):
+        clf.predict(X, tau=0.3)
+    with pytest.raises(ConfigError, match=r"τ = 1\.0 \(used when tau is None\)"):
+        clf.predict(X)
+    assert clf.predict(X, tau=0.2 + 0.3).shape == (len(X),)
+
+
+def test_no_groups_falls_back_to_stratified_folds():
+    X, y, _ = _bump_events(seed=4)
+    clf = IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, y)
+    assert clf.cv_strategy_ == "stratified"
+    assert clf.cv_results_[0].attrs["reason"] == "no groups were given"
+
+
+def test_probability_option():
+    X, y, g = _bump_events(seed=5)
+    plain = IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, y, g)
+    assert not hasattr(plain, "predict_proba")
+    calibrated = clone(plain).set_params(probability=True, random_state=0).fit(X, y, g)
+    p = calibrated.predict_proba(X)
+    assert p.shape == (len(X), 2)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0)
+    with pytest.raises(ConfigError, match="not available with probability=True"):
+        calibrated.decision_function(X)
+
+
+def test_determinism_and_clone_round_trip():
+    X, y, _ = _bump_events(seed=6)
+    params = dict(taus=(0.5, 1.0), n_features=2, random_state=1, **SMALL_GRID)
+    a = IshiiClassifier(**params).fit(X, y)
+    b = IshiiClassifier(**params).fit(X, y)
+    np.testing.assert_array_equal(a.decision_function(X), b.decision_function(X))
+    np.testing.assert_array_equal(a.predict(X, tau=0.5), b.predict(X, tau=0.5))
+    twin = clone(IshiiClassifier(features=FeatureConfig(filters=("identity",)), **params))
+    assert twin.get_params()["taus"] == (0.5, 1.0)
+    assert IshiiClassifier(**twin.get_params()).get_params() == twin.get_params()
+
+
+def test_clear_errors():
+    with pytest.raises(NotFittedError, match="This IshiiClassifier instance is not fitted yet"):
+        IshiiClassifier().predict([np.zeros((3, 2))])
+    X, y, g = _bump_events(seed=7, m=4)
+    clf = IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, y, g)
+    with pytest.raises(DataError, match=r"Event 2 has 5 channels but the model was fitted on 4"):
+        clf.predict([X[0], X[1], np.zeros((4, 5))])
+    with pytest.raises(ConfigError, match="taus must be strictly increasing"):
+        IshiiClassifier(taus=(1.0, 0.5)).fit(X, y)
+    with pytest.raises(ConfigError, match="'sample_rate_hz' parameter must be a positive"):
+        IshiiClassifier(sample_rate_hz=0.0).fit(X, y)
+
+
+def test_fitted_state_comes_from_training_events_only():
+    X, y, g = _bump_events(seed=8)
+    other, _, _ = _bump_events(seed=9, bump=8.0)
+    clf = IshiiClassifier(taus=(0.5, 1.0), n_features=2, **SMALL_GRID).fit(X, y, g)
+    before = copy.deepcopy(clf)
+    clf.predict(other)
+    clf.predict(other, tau=0.5)
+    np.testing.assert_array_equal(before.clip_mean_, clf.clip_mean_)
+    np.testing.assert_array_equal(before.clip_scale_, clf.clip_scale_)
+    np.testing.assert_array_equal(before.feature_extractor_.mean_, clf.feature_extractor_.mean_)
+    for m0, m1 in zip(before.models_, clf.models_, strict=True):
+        np.testing.assert_array_equal(m0.named_steps["scale"].mean_,
+                                      m1.named_steps["scale"].mean_)
+    ref = FeatureExtractor(features=FeatureConfig(n_selected=2)).fit(X, y)
+    np.testing.assert_array_equal(clf.feature_extractor_.mean_, ref.mean_)
+    assert clf.feature_extractor_.selected_names_ == ref.selected_names_
