@@ -220,3 +220,19 @@ def test_unreadable_file_is_a_format_error(tmp_path):
     bad.write_bytes(b"not an xdf file")
     with pytest.raises(DatasetFormatError, match="bad.xdf"):
         read_xdf(bad)
+
+
+def test_sample_and_hold_prefix_is_causal_for_random_irregular_samples():
+    rng = np.random.default_rng(7)
+    times = np.sort(rng.uniform(0, 10, size=400))
+    times[0] = 0.0
+    values = rng.normal(size=(400, 3))
+    grid = np.arange(0, 10, 0.05)
+    base = sample_and_hold(times, values, grid)
+    for cut_s in (0.5, 3.3, 7.77):
+        changed = values.copy()
+        changed[times > cut_s] += 100.0
+        out = sample_and_hold(times, changed, grid)
+        prefix = grid <= cut_s
+        np.testing.assert_array_equal(out[prefix], base[prefix])
+        assert not np.array_equal(out[~prefix], base[~prefix])
