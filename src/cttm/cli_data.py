@@ -1,19 +1,35 @@
 """The `cttm import` and `cttm agreement` commands: argument parsing over cttm.data.
 
 Plain command functions; `cttm.cli` registers them (``app.command("import")(import_command)``)
-after importing this module at its bottom. No logic lives here.
+after importing this module at its bottom. No logic lives here. `cttm.cli` is imported
+only when a command runs, so the two modules can be imported in either order.
 """
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any, TypeVar
 
 import typer
 from rich.table import Table
 
-from cttm.cli import clean_errors, console, progress_bar
 from cttm.exceptions import DataError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def clean_errors(fn: F) -> F:
+    """`cttm.cli.clean_errors`, looked up at call time (no import cycle with cttm.cli)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        from cttm.cli import clean_errors as cli_clean_errors
+
+        return cli_clean_errors(fn)(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
 
 __all__ = ["agreement_command", "import_command"]
 
@@ -37,6 +53,7 @@ def import_command(
     csv: Annotated[bool, typer.Option("--csv", help="Write signals as CSV, not Parquet.")] = False,
 ) -> None:
     """Convert recorded sessions (XDF + annotations) into a dataset folder."""
+    from cttm.cli import console, progress_bar
     from cttm.data.importer import import_manifest, read_manifest
 
     man = read_manifest(manifest)
@@ -75,6 +92,7 @@ def agreement_command(
     """Cohen's κ between two annotators' tiers on a 20 Hz give/keep/none grid."""
     import numpy as np
 
+    from cttm.cli import console
     from cttm.data.annotations import agreement, label_grid, read_annotations
 
     mapping = _parse_label_map(label)
