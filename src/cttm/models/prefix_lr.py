@@ -1,0 +1,226 @@
+"""Prefix-statistics + logistic regression: the simple floor a user would try first (issue 6).
+
+Per channel of the observed prefix: mean, standard deviation, last value and last − first,
+on every raw channel after the same EWMA smoothing and training-statistics z-score as the
+other methods (the FeatureExtractor with the identity encodings of all channels); or, with
+``channels="selected"``, on the m χ²-selected encodings. A balanced logistic regression on
+the z-scored statistics, one per τ, trained on training prefixes at that τ.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.linear_model import LogisticRegression
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import StandardScaler
+
+from cttm._types import FloatArray
+from cttm._validation import check_choice, check_fitted, check_labels
+from cttm.config import PAPER_TAUS, FeatureConfig, PreprocessConfig
+from cttm.exceptions import ConfigError
+from cttm.models._common import (
+    check_raw_events,
+    fitted_taus,
+    make_feature_extractor,
+    tau_index,
+    truncate_events,
+)
+
+__all__ = ["PrefixLogisticClassifier", "prefix_statistics"]
+
+_FITTED = ("feature_extractor_", "models_", "taus_", "n_channels_in_")
+STATISTICS = ("mean", "sd", "last", "last_minus_first")
+
+
+def prefix_statistics(Z: Any) -> FloatArray:
+    """Mean, sd (population), last value and last − first of each column of one prefix.
+
+    Parameters
+    ----------
+    Z : array-like of shape (L, C)
+
+    Returns
+    -------
+    ndarray of shape (4·C,)
+        ``[mean_1 … mean_C, sd_1 …, last_1 …, (last − first)_1 …]``.
+
+    Examples
+    --------
+    >>> prefix_statistics([[1.0], [3.0]]).tolist()
+    [2.0, 1.0, 3.0, 2.0]
+    """
+    arr = np.asarray(Z, dtype=np.float64)
+    return np.concatenate([arr.mean(axis=0), arr.std(axis=0), arr[-1], arr[-1] - arr[0]])
+
+
+class PrefixLogisticClassifier(ClassifierMixin, BaseEstimator):
+    """Prefix statistics and a balanced logistic regression per τ.
+
+    Parameters
+    ----------
+    taus : sequence of float, default (0.1, 0.2, …, 1.0)
+        Observation fractions to fit one regression each for.
+    channels : {"all", "selected"}, default "all"
+        "all": statistics of every raw channel after EWMA + training z-score (4·M
+        columns). "selected": of the m χ²-selected encodings (4·m columns).
+    C : float, default 1.0
+        Inverse L2 regularisation strength of the logistic regression.
+    max_iter : int, default 1000
+    n_features : int or None
+        m for ``channels="selected"``; None takes ``features.n_selected`` (10).
+    preprocess : PreprocessConfig, optional
+    features : FeatureConfig, optional
+        Only its selection settings matter, and only for ``channels="selected"``.
+    channel_names : sequence of str, optional
+    random_state : int or None
+        Passed to LogisticRegression (lbfgs is deterministic; kept for uniformity).
+
+    Attributes
+    ----------
+    feature_extractor_ : FeatureExtractor
+        Fitted on the training events only.
+    taus_ : ndarray of shape (n_taus,)
+    models_ : list of sklearn Pipeline, one per τ
+        StandardScaler → LogisticRegression(class_weight="balanced").
+    statistic_names_ : list of str
+        ``<statistic>:<column>`` for the 4·C descriptor columns.
+    classes_ : ndarray ``[0, 1]``
+    n_channels_in_ : int
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> y = np.array([0, 1] * 10)
+    >>> X = [rng.normal(size=(12, 3)) + 2.0 * label * (np.arange(3) == 1) for label in y]
+    >>> clf = PrefixLogisticClassifier(taus=(0.5, 1.0)).fit(X, y)
+    >>> clf.predict(X[:4]).tolist(), clf.predict([x[:6] for x in X[:4]], tau=0.5).tolist()
+    ([0, 1, 0, 1], [0, 1, 0, 1])
+    """
+
+    def __init__(
+        self,
+        taus: Sequence[float] = PAPER_TAUS,
+        channels: str = "all",
+        C: float = 1.0,
+        max_iter: int = 1000,
+        n_features: int | None = None,
+        preprocess: PreprocessConfig | None = None,
+        features: FeatureConfig | None = None,
+        channel_names: Sequence[str] | None = None,
+        random_state: int | None = None,
+    ) -> None:
+        self.taus = taus
+        self.channels = channels
+        self.C = C
+        self.max_iter = max_iter
+        self.n_features = n_features
+        self.preprocess = preprocess
+        self.features = features
+        self.channel_names = channel_names
+        self.random_state = random_state
+
+    def _extractor(self, n_channels: int) -> Any:
+        if check_choice(self.channels, "channels", ("all", "selected")) == "selected":
+            return make_feature_extractor(self.preprocess, self.features, self.n_features,
+                                          self.channel_names)
+        names = (self.channel_names if self.channel_names is not None
+                 else [f"ch{i}" for i in range(n_channels)])
+        # The identity encoding of every channel: EWMA + z-score with training statistics,
+        # no filter, no selection — one preprocessing path shared with the other methods.
+        identity = FeatureConfig(filters=("identity",),
+                                 fixed_features=tuple(f"{n}_identity" for n in names))
+        return make_feature_extractor(self.preprocess, identity, None, self.channel_names)
+
+    def _statistics(self, encoded: Sequence[FloatArray]) -> FloatArray:
+        return np.vstack([prefix_statistics(z) for z in encoded])
+
+    def fit(self, X: Sequence[Any], y: Any, groups: Any = None) -> PrefixLogisticClassifier:
+        """Fit the preprocessing and one logistic regression per τ.
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Training event matrices X_k, full length, raw channels.
+        y : array-like of int, shape (n_events,)
+            1 = turn-giving, 0 = turn-keeping.
+        groups : array-like, optional
+            Accepted for a uniform interface; not used (no hyper-parameter search).
+
+        Returns
+        -------
+        self
+        """
+        taus = fitted_taus(self.taus)
+        try:
+            C = float(self.C)
+        except (TypeError, ValueError):
+            C = float("nan")
+        if not np.isfinite(C) or C <= 0:
+            raise ConfigError(f"The 'C' parameter must be a float in the range (0.0, inf). "
+                              f"Got {self.C!r}.")
+        events = check_raw_events(X)
+        labels = check_labels(y, len(events))
+        extractor = self._extractor(events[0].shape[1]).fit(events, labels)
+        models = []
+        for tau in taus:
+            stats = self._statistics(extractor.transform(truncate_events(events, tau)))
+            model = Pipeline([
+                ("scale", StandardScaler()),
+                ("lr", LogisticRegression(C=C, class_weight="balanced",
+                                          max_iter=self.max_iter,
+                                          random_state=self.random_state)),
+            ])
+            models.append(model.fit(stats, labels))
+        columns = list(extractor.get_feature_names_out())
+        self.feature_extractor_ = extractor
+        self.taus_ = taus
+        self.models_ = models
+        self.statistic_names_ = [f"{s}:{c}" for s in STATISTICS for c in columns]
+        self.classes_ = np.array([0, 1])
+        self.n_channels_in_ = events[0].shape[1]
+        return self
+
+    def transform_statistics(self, X: Sequence[Any]) -> FloatArray:
+        """The 4·C prefix statistics of each observed event, shape (n_events, 4·C)."""
+        check_fitted(self, _FITTED)
+        events = check_raw_events(X, self.n_channels_in_)
+        return self._statistics(self.feature_extractor_.transform(events))
+
+    def _model(self, tau: float | None) -> Pipeline:
+        check_fitted(self, _FITTED)
+        return self.models_[tau_index(self, tau, self.taus_)]
+
+    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
+        """Labels from the regression fitted at τ (τ = 1.0 when None).
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Observed events X_k^τ (already truncated), raw channels.
+        tau : float, optional
+            Must be one of `taus_`.
+
+        Returns
+        -------
+        ndarray of int, shape (n_events,)
+        """
+        model = self._model(tau)
+        return model.predict(self.transform_statistics(X)).astype(np.int64)
+
+    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
+        """Class probabilities, shape (n_events, 2), columns (keep, give).
+
+        Balanced class weights shift them towards the minority class: they are not the
+        prior-weighted posterior.
+        """
+        model = self._model(tau)
+        return model.predict_proba(self.transform_statistics(X))
+
+    def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
+        """Log-odds of give, shape (n_events,)."""
+        model = self._model(tau)
+        return model.decision_function(self.transform_statistics(X))
