@@ -122,22 +122,30 @@ def _advance(  # pragma: no cover - compiled
                     t_pre = t - delay[p, m]
                     if t_pre >= 0:
                         sd[p, m] += trace_hist[t_pre % hist, p]
-        # 3. synaptic input in the oracle's order: t_f ascending (D descending), p, slot
+        # 3. synaptic input in the oracle's order: t_f ascending (D descending), p, slot.
+        # The ring slot of t_f is stepped, not recomputed with %, which costs a division
+        # per delay per step and was a third of the run time.
         for i in range(n):
             current[i] = 0.0
+        s = slot + 1 if slot + 1 < ring else 0  # t_f = t − ring + 1 ≡ t + 1 (mod ring)
         for dly in range(ring, 0, -1):
-            t_f = t - dly + 1
-            if t_f < 0:
-                continue
-            s = t_f % ring
-            for q in range(fired_cnt[s]):
-                p = fired_buf[s, q]
-                for idx in range(delay_ptr[p, dly], delay_ptr[p, dly + 1]):
-                    m = slot_order[p, idx]
-                    target = post[p, m]
-                    current[target] += weights[p, m]
+            if t - dly + 1 >= 0:
+                for q in range(fired_cnt[s]):
+                    p = fired_buf[s, q]
+                    lo = delay_ptr[p, dly]
+                    hi = delay_ptr[p, dly + 1]
                     if stdp and p < n_exc:
-                        sd[p, m] -= ltd * trace_hist[t % hist, target]
+                        row = t % hist
+                        for idx in range(lo, hi):
+                            m = slot_order[p, idx]
+                            target = post[p, m]
+                            current[target] += weights[p, m]
+                            sd[p, m] -= ltd * trace_hist[row, target]
+                    else:
+                        for idx in range(lo, hi):
+                            m = slot_order[p, idx]
+                            current[post[p, m]] += weights[p, m]
+            s = s + 1 if s + 1 < ring else 0
         # 4. external drive
         if t < ext.shape[0] and ext[t] >= 0:
             current[ext[t]] += ext_current
