@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import f1_score
 from sklearn.metrics.pairwise import euclidean_distances
@@ -34,7 +35,27 @@ PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
 # Default: the part of the paper grid where the selected (C, γ) of standardised 500-d NHNF
 # descriptors fall on the simulated data (see the README's grid comparison).
 SMALL_GRID = ((1, 3, 5), (-11, -9, -7))
-_ROWS_PER_CHUNK = 16
+
+
+@njit(cache=True)
+def _rbf_decision(Z, sv, coef, gamma):  # pragma: no cover - compiled
+    """Σ_s coef_s · exp(−γ‖z − sv_s‖²) per row, in a fixed order.
+
+    A plain loop rather than BLAS: an event's decision value is then bit-identical whether
+    it is scored alone (streaming) or in any batch, which a blocked matrix product does
+    not guarantee.
+    """
+    out = np.zeros(Z.shape[0])
+    for i in range(Z.shape[0]):
+        total = 0.0
+        for s in range(sv.shape[0]):
+            d2 = 0.0
+            for j in range(Z.shape[1]):
+                diff = Z[i, j] - sv[s, j]
+                d2 += diff * diff
+            total += coef[s] * np.exp(-gamma * d2)
+        out[i] = total
+    return out
 
 
 def grid_values(grid: str | tuple[Sequence[int], Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
@@ -70,16 +91,8 @@ class RBFSVMState:
         Z = (np.asarray(X, dtype=np.float64) - self.mean) / self.scale
         if Z.ndim != 2 or Z.shape[1] != self.mean.shape[0]:
             raise DataError(f"Descriptors must have {self.mean.shape[0]} columns. Got {Z.shape}.")
-        # Row by row with elementwise operations, not BLAS: an event's decision value is then
-        # bit-identical whether it is scored alone (streaming) or in any batch.
-        out = np.empty(Z.shape[0])
-        sv = self.support_vectors
-        for start in range(0, Z.shape[0], _ROWS_PER_CHUNK):
-            chunk = Z[start:start + _ROWS_PER_CHUNK]
-            d2 = ((chunk[:, None, :] - sv[None, :, :]) ** 2).sum(axis=2)
-            out[start:start + chunk.shape[0]] = (np.exp(-self.gamma * d2) * self.dual_coef).sum(
-                axis=1)
-        return out + self.intercept
+        return _rbf_decision(Z, self.support_vectors, self.dual_coef, self.gamma) + \
+            self.intercept
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         """(n, 2): columns P(keep), P(give)."""
@@ -158,15 +171,16 @@ def fit_rbf_svm(
     splits, scheme = _inner_splits(y, groups, inner_folds, random_state)
     scores = np.zeros((gamma_values.size, c_values.size))
     oof = np.zeros((gamma_values.size, c_values.size, y.size))
+    usable = [(tr, te) for tr, te in splits if np.unique(y[tr]).size == 2]
+    # Slice each inner fold's distances once; every (γ, C) reuses them.
+    blocks = [(D[np.ix_(tr, tr)], D[np.ix_(te, tr)]) for tr, te in usable]
     for gi, gamma in enumerate(gamma_values):
-        K = np.exp(-gamma * D)
+        kernels = [(np.exp(-gamma * a), np.exp(-gamma * b)) for a, b in blocks]
         for ci, C in enumerate(c_values):
             fold_f1 = []
-            for train, test in splits:
-                if np.unique(y[train]).size < 2:
-                    continue
-                svc = SVC(kernel="precomputed", C=C).fit(K[np.ix_(train, train)], y[train])
-                dec = svc.decision_function(K[np.ix_(test, train)])
+            for (train, test), (k_train, k_test) in zip(usable, kernels, strict=True):
+                svc = SVC(kernel="precomputed", C=C).fit(k_train, y[train])
+                dec = svc.decision_function(k_test)
                 oof[gi, ci, test] = dec
                 fold_f1.append(f1_score(y[test], (dec > 0).astype(int), zero_division=0))
             scores[gi, ci] = float(np.mean(fold_f1)) if fold_f1 else 0.0
