@@ -5,12 +5,12 @@ multiply-add) serves all three uses and follows exactly the step order written o
 `reference.py` (the test-vector conventions), so the two agree spike for spike and bit
 for bit in the weights.
 
-Why it is fast and still exact: spikes are delivered event-driven. The spikes detected in
-the last ``max_delay_ms`` steps sit in a ring of per-step lists (neurons ascending), and
-each neuron's slots are pre-sorted by delay. The input of step t is then gathered by
-walking t_f = t − D + 1 for D = max_delay … 1 (t_f ascending), each fired neuron p
-ascending and its delay-D slots ascending — the oracle's summation order — touching only
-the synapses that actually carry a spike in this step.
+Why it is fast and still exact: delivery is event-driven. When neuron p fires at step
+t_f, each of its synapses (p, m) is appended to the arrival list of step t_f + D − 1, a
+ring of ``max_delay_ms`` lists. Appending in detection order (t_f ascending, p ascending,
+m ascending) is exactly the oracle's summation order, so each step's input is summed from
+0 by walking one list, touching only synapses that carry a spike, with no sorting. The
+floating-point sums are therefore the same as the reference's, bit for bit.
 
 Time is in ms (1 ms steps). A stimulus schedule maps each ms to the one neuron driven
 with I = 20 then, or −1; it is built from a level sequence q_j and the (V, 5) level →
@@ -74,8 +74,8 @@ def _reserve(buf, count, extra):  # pragma: no cover - compiled
 @njit(cache=True, nogil=True)
 def _advance(  # pragma: no cover - compiled
     t0, t1, response,
-    post, delay, weights, slot_order, delay_ptr, a, b, c, d,
-    v, u, fired_buf, fired_cnt, current,
+    post, delay, weights, a, b, c, d,
+    v, u, pending, pending_cnt, current,
     ext, ext_current, noise, noise_current,
     stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
     pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
@@ -90,8 +90,15 @@ def _advance(  # pragma: no cover - compiled
     keep reference counts in the hot path and runs ~15× slower.
     """
     n = v.shape[0]
-    ring = fired_buf.shape[0]
+    n_syn = post.shape[1]
+    ring = pending.shape[0]
     hist = trace_hist.shape[0]
+    # flat views (no copies): synapse (p, m) is index p·M + m
+    post_f = post.reshape(post.size)
+    w_f = weights.reshape(weights.size)
+    sd_f = sd.reshape(sd.size)
+    exc_syn = n_exc * n_syn
+    fired_now = np.empty(n, dtype=np.int64)
     for t in range(t0, t1):
         if count + n > buf.shape[0]:
             return t, count
@@ -100,7 +107,7 @@ def _advance(  # pragma: no cover - compiled
         nf = 0
         for i in range(n):
             if v[i] >= SPIKE_THRESHOLD_MV:
-                fired_buf[slot, nf] = i
+                fired_now[nf] = i
                 nf += 1
                 v[i] = c[i]
                 u[i] = u[i] + d[i]
@@ -108,44 +115,48 @@ def _advance(  # pragma: no cover - compiled
                 buf[count, 1] = t
                 buf[count, 2] = i
                 count += 1
-        fired_cnt[slot] = nf
         # 2. potentiation: the pre trace at t - D only sees pre spikes delivered earlier
         if stdp:
             row = t % hist
             for q in range(nf):
-                trace_hist[row, fired_buf[slot, q]] = pre_trace
+                trace_hist[row, fired_now[q]] = pre_trace
             for q in range(nf):
-                k = fired_buf[slot, q]
+                k = fired_now[q]
                 for idx in range(in_ptr[k], in_ptr[k + 1]):
                     p = in_pre[idx]
                     m = in_slot[idx]
                     t_pre = t - delay[p, m]
                     if t_pre >= 0:
                         sd[p, m] += trace_hist[t_pre % hist, p]
-        # 3. synaptic input in the oracle's order: t_f ascending (D descending), p, slot.
-        # The ring slot of t_f is stepped, not recomputed with %, which costs a division
-        # per delay per step and was a third of the run time.
+        # Schedule this step's spikes for step t + D − 1. Appending as we detect keeps
+        # every step's arrival list in the oracle's summation order (t_f ascending, then
+        # p ascending, then slot ascending) at no sorting cost.
+        for q in range(nf):
+            p = fired_now[q]
+            base = p * n_syn
+            for m in range(n_syn):
+                s = slot + delay[p, m] - 1
+                if s >= ring:
+                    s -= ring
+                pending[s, pending_cnt[s]] = base + m
+                pending_cnt[s] += 1
+        # 3. synaptic input of this step, summed from 0 in arrival-list order
         for i in range(n):
             current[i] = 0.0
-        s = slot + 1 if slot + 1 < ring else 0  # t_f = t − ring + 1 ≡ t + 1 (mod ring)
-        for dly in range(ring, 0, -1):
-            if t - dly + 1 >= 0:
-                for q in range(fired_cnt[s]):
-                    p = fired_buf[s, q]
-                    lo = delay_ptr[p, dly]
-                    hi = delay_ptr[p, dly + 1]
-                    if stdp and p < n_exc:
-                        row = t % hist
-                        for idx in range(lo, hi):
-                            m = slot_order[p, idx]
-                            target = post[p, m]
-                            current[target] += weights[p, m]
-                            sd[p, m] -= ltd * trace_hist[row, target]
-                    else:
-                        for idx in range(lo, hi):
-                            m = slot_order[p, idx]
-                            current[post[p, m]] += weights[p, m]
-            s = s + 1 if s + 1 < ring else 0
+        arrivals = pending_cnt[slot]
+        if stdp:
+            row = t % hist
+            for q in range(arrivals):
+                syn = pending[slot, q]
+                target = post_f[syn]
+                current[target] += w_f[syn]
+                if syn < exc_syn:
+                    sd_f[syn] -= ltd * trace_hist[row, target]
+        else:
+            for q in range(arrivals):
+                syn = pending[slot, q]
+                current[post_f[syn]] += w_f[syn]
+        pending_cnt[slot] = 0
         # 4. external drive
         if t < ext.shape[0] and ext[t] >= 0:
             current[ext[t]] += ext_current
@@ -178,8 +189,8 @@ def _advance(  # pragma: no cover - compiled
 @njit(cache=True, nogil=True)
 def _run(  # pragma: no cover - compiled
     t0, t1, response,
-    post, delay, weights, slot_order, delay_ptr, a, b, c, d,
-    v, u, fired_buf, fired_cnt, current,
+    post, delay, weights, a, b, c, d,
+    v, u, pending, pending_cnt, current,
     ext, ext_current, noise, noise_current,
     stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
     pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
@@ -190,8 +201,8 @@ def _run(  # pragma: no cover - compiled
     while True:
         t, count = _advance(
             t, t1, response,
-            post, delay, weights, slot_order, delay_ptr, a, b, c, d,
-            v, u, fired_buf, fired_cnt, current,
+            post, delay, weights, a, b, c, d,
+            v, u, pending, pending_cnt, current,
             ext, ext_current, noise, noise_current,
             stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
             pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
@@ -203,16 +214,16 @@ def _run(  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _reset(v, u, fired_cnt, b, v_init):  # pragma: no cover - compiled
+def _reset(v, u, pending_cnt, b, v_init):  # pragma: no cover - compiled
     for i in range(v.shape[0]):
         v[i] = v_init
         u[i] = b[i] * v_init
-    fired_cnt[:] = 0
+    pending_cnt[:] = 0
 
 
 @njit(cache=True, nogil=True)
 def _stdp_kernel(  # pragma: no cover - compiled
-    post, delay, weights, slot_order, delay_ptr, a, b, c, d, v_init,
+    post, delay, weights, a, b, c, d, v_init,
     ext, ext_current, noise, noise_current,
     n_exc, in_ptr, in_pre, in_slot,
     pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
@@ -222,17 +233,17 @@ def _stdp_kernel(  # pragma: no cover - compiled
     ring = max(delay.max() if delay.size else 1, 1)
     v = np.empty(n)
     u = np.empty(n)
-    fired_buf = np.zeros((ring, n), dtype=np.int64)
-    fired_cnt = np.zeros(ring, dtype=np.int64)
+    pending = np.zeros((ring, max(post.size, 1)), dtype=np.int64)
+    pending_cnt = np.zeros(ring, dtype=np.int64)
     current = np.zeros(n)
     sd = np.zeros((n, m))
     trace_hist = np.zeros((ring + 1, n))
-    _reset(v, u, fired_cnt, b, v_init)
+    _reset(v, u, pending_cnt, b, v_init)
     buf = np.empty((4096, 3), dtype=np.int64)
     buf, count = _run(
         0, duration_ms, 0,
-        post, delay, weights, slot_order, delay_ptr, a, b, c, d,
-        v, u, fired_buf, fired_cnt, current,
+        post, delay, weights, a, b, c, d,
+        v, u, pending, pending_cnt, current,
         ext, ext_current, noise, noise_current,
         True, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
         pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
@@ -243,15 +254,15 @@ def _stdp_kernel(  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def _responses_kernel(  # pragma: no cover - compiled
-    post, delay, weights, slot_order, delay_ptr, a, b, c, d, v_init,
+    post, delay, weights, a, b, c, d, v_init,
     ext_flat, ext_ptr, durations, first_response, ext_current,
 ):
     n = post.shape[0]
     ring = max(delay.max() if delay.size else 1, 1)
     v = np.empty(n)
     u = np.empty(n)
-    fired_buf = np.zeros((ring, n), dtype=np.int64)
-    fired_cnt = np.zeros(ring, dtype=np.int64)
+    pending = np.zeros((ring, max(post.size, 1)), dtype=np.int64)
+    pending_cnt = np.zeros(ring, dtype=np.int64)
     current = np.zeros(n)
     dummy_sd = np.zeros((0, 0))
     dummy_trace = np.zeros((1, 0))
@@ -260,11 +271,11 @@ def _responses_kernel(  # pragma: no cover - compiled
     buf = np.empty((4096, 3), dtype=np.int64)
     count = 0
     for r in range(durations.shape[0]):
-        _reset(v, u, fired_cnt, b, v_init)
+        _reset(v, u, pending_cnt, b, v_init)
         buf, count = _run(
             0, durations[r], first_response + r,
-            post, delay, weights, slot_order, delay_ptr, a, b, c, d,
-            v, u, fired_buf, fired_cnt, current,
+            post, delay, weights, a, b, c, d,
+            v, u, pending, pending_cnt, current,
             ext_flat[ext_ptr[r]:ext_ptr[r + 1]], ext_current, noext, 0.0,
             False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
             0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
@@ -275,7 +286,7 @@ def _responses_kernel(  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def _prefix_kernel(  # pragma: no cover - compiled
-    post, delay, weights, slot_order, delay_ptr, a, b, c, d, v_init,
+    post, delay, weights, a, b, c, d, v_init,
     ext_flat, ext_ptr, durations, branch_ms, event_ptr, trunk, first_response, ext_current,
 ):
     """Per event: simulate the trunk once, snapshot at every branch time, run the branches."""
@@ -283,8 +294,8 @@ def _prefix_kernel(  # pragma: no cover - compiled
     ring = max(delay.max() if delay.size else 1, 1)
     v = np.empty(n)
     u = np.empty(n)
-    fired_buf = np.zeros((ring, n), dtype=np.int64)
-    fired_cnt = np.zeros(ring, dtype=np.int64)
+    pending = np.zeros((ring, max(post.size, 1)), dtype=np.int64)
+    pending_cnt = np.zeros(ring, dtype=np.int64)
     current = np.zeros(n)
     dummy_sd = np.zeros((0, 0))
     dummy_trace = np.zeros((1, 0))
@@ -295,8 +306,8 @@ def _prefix_kernel(  # pragma: no cover - compiled
         max_p = max(max_p, event_ptr[e + 1] - event_ptr[e])
     snap_v = np.empty((max_p, n))
     snap_u = np.empty((max_p, n))
-    snap_buf = np.empty((max_p, ring, n), dtype=np.int64)
-    snap_cnt = np.empty((max_p, ring), dtype=np.int64)
+    snap_pending = np.empty((max_p, ring, max(post.size, 1)), dtype=np.int64)
+    snap_pending_cnt = np.empty((max_p, ring), dtype=np.int64)
     buf = np.empty((4096, 3), dtype=np.int64)
     count = 0
     for e in range(event_ptr.shape[0] - 1):
@@ -311,7 +322,7 @@ def _prefix_kernel(  # pragma: no cover - compiled
                 q += 1
         order = others[np.argsort(branch_ms[others], kind="mergesort")]
         # the trunk, pausing at each branch time to keep a copy of the state
-        _reset(v, u, fired_cnt, b, v_init)
+        _reset(v, u, pending_cnt, b, v_init)
         trunk_ext = ext_flat[ext_ptr[k]:ext_ptr[k + 1]]
         trunk_start = count
         t = 0
@@ -319,8 +330,8 @@ def _prefix_kernel(  # pragma: no cover - compiled
             stop = branch_ms[order[j]]
             buf, count = _run(
                 t, stop, first_response + k,
-                post, delay, weights, slot_order, delay_ptr, a, b, c, d,
-                v, u, fired_buf, fired_cnt, current,
+                post, delay, weights, a, b, c, d,
+                v, u, pending, pending_cnt, current,
                 trunk_ext, ext_current, noext, 0.0,
                 False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
                 0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
@@ -329,12 +340,13 @@ def _prefix_kernel(  # pragma: no cover - compiled
             t = stop
             snap_v[j] = v
             snap_u[j] = u
-            snap_buf[j] = fired_buf
-            snap_cnt[j] = fired_cnt
+            snap_pending_cnt[j] = pending_cnt
+            for q in range(ring):  # only the pending part: the lists are mostly empty
+                snap_pending[j, q, : pending_cnt[q]] = pending[q, : pending_cnt[q]]
         buf, count = _run(
             t, durations[k], first_response + k,
-            post, delay, weights, slot_order, delay_ptr, a, b, c, d,
-            v, u, fired_buf, fired_cnt, current,
+            post, delay, weights, a, b, c, d,
+            v, u, pending, pending_cnt, current,
             trunk_ext, ext_current, noext, 0.0,
             False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
             0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
@@ -356,12 +368,13 @@ def _prefix_kernel(  # pragma: no cover - compiled
                 count += 1
             v[:] = snap_v[j]
             u[:] = snap_u[j]
-            fired_buf[:] = snap_buf[j]
-            fired_cnt[:] = snap_cnt[j]
+            pending_cnt[:] = snap_pending_cnt[j]
+            for q in range(ring):
+                pending[q, : pending_cnt[q]] = snap_pending[j, q, : pending_cnt[q]]
             buf, count = _run(
                 stop, durations[r], first_response + r,
-                post, delay, weights, slot_order, delay_ptr, a, b, c, d,
-                v, u, fired_buf, fired_cnt, current,
+                post, delay, weights, a, b, c, d,
+                v, u, pending, pending_cnt, current,
                 ext_flat[ext_ptr[r]:ext_ptr[r + 1]], ext_current, noext, 0.0,
                 False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
                 0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
@@ -375,10 +388,8 @@ def _prefix_kernel(  # pragma: no cover - compiled
 
 @dataclass(frozen=True)
 class _Tables:
-    """Per-network lookup tables of the event-driven delivery."""
+    """Per-network lookup table of STDP potentiation (incoming excitatory synapses)."""
 
-    slot_order: IntArray  # (N, M): each row's slots sorted by (delay, slot)
-    delay_ptr: IntArray  # (N, Dmax + 2): slots of delay D are slot_order[p, ptr[D]:ptr[D+1]]
     in_ptr: IntArray  # (N + 1,): incoming excitatory synapses of k at in_ptr[k]:in_ptr[k+1]
     in_pre: IntArray
     in_slot: IntArray
@@ -386,19 +397,12 @@ class _Tables:
 
 def _tables(network: Network) -> _Tables:
     n, m = network.post.shape
-    dmax = max(network.max_delay_ms, 1)
-    slot_order = np.argsort(network.delay_ms, axis=1, kind="stable").astype(np.int64)
-    delay_ptr = np.empty((n, dmax + 2), dtype=np.int64)
-    for dly in range(dmax + 2):
-        delay_ptr[:, dly] = (network.delay_ms < dly).sum(axis=1)
     pre, slot = np.nonzero(np.ones((network.n_excitatory, m), dtype=bool))
     targets = network.post[: network.n_excitatory].ravel()
     by_target = np.argsort(targets, kind="stable")
     in_ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(targets, minlength=n), out=in_ptr[1:])
     return _Tables(
-        slot_order=slot_order,
-        delay_ptr=delay_ptr,
         in_ptr=in_ptr,
         in_pre=pre[by_target].astype(np.int64),
         in_slot=slot[by_target].astype(np.int64),
@@ -410,8 +414,8 @@ def _network_args(network: Network, tables: _Tables, weights: np.ndarray) -> tup
     # read-only arrays, and the Network record keeps its arrays read-only.
     return (
         network.post.copy(), network.delay_ms.copy(), np.array(weights, dtype=np.float64),
-        tables.slot_order, tables.delay_ptr, network.a.copy(), network.b.copy(),
-        network.c.copy(), network.d.copy(), network.v_init_mv,
+        network.a.copy(), network.b.copy(), network.c.copy(), network.d.copy(),
+        network.v_init_mv,
     )
 
 
