@@ -141,7 +141,7 @@ def plot_trial_command(
 ) -> None:
     """Plot one trial's key channels with its give/keep events shaded."""
     from cttm.exceptions import DataError
-    from cttm.plots_trial import plot_trial
+    from cttm.figures import plot_trial
 
     if str(dataset) == "synthetic":
         from cttm.data.synthetic import SimulatorConfig
@@ -164,14 +164,243 @@ def plot_trial_command(
     console.print(f"wrote {out}")
 
 
+def _parse_taus(text: str | None) -> tuple[float, ...]:
+    from cttm.config import PAPER_TAUS
+    from cttm.exceptions import ConfigError
+
+    if text is None:
+        return PAPER_TAUS
+    try:
+        return tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise ConfigError(f"--taus must be comma-separated numbers. Got {text!r}.") from None
+
+
+def _available_methods() -> list[str]:
+    import importlib
+
+    from cttm.experiment import METHODS
+
+    modules = {"cttm": "cttm", "dtw": "dtw", "ishii": "ishii", "snn-png": "snn_png",
+               "prefix-lr": "prefix_lr"}
+    found = []
+    for name in METHODS:
+        try:
+            importlib.import_module(f"cttm.models.{modules[name]}")
+        except ImportError:
+            continue
+        found.append(name)
+    return found
+
+
+def _results_table(results: dict[str, Any]) -> Table:
+    taus = results["taus"]
+    table = Table(title=f"F1(give) by τ — {results['dataset']['name']}")
+    table.add_column("method")
+    for t in taus:
+        table.add_column(f"{t:g}", justify="right")
+    for name, block in results["methods"].items():
+        table.add_row(name, *[f"{v:.3f}" for v in block["f1_give"]])
+    floor = next(iter(results["methods"].values()))["all_give_f1"]
+    table.add_row("[dim]all-give[/]", *[f"[dim]{floor:.3f}[/]"] * len(taus))
+    return table
+
+
+def _evaluate(dataset: str, methods: list[str], out: Path, taus: tuple[float, ...], seed: int,
+              n_jobs: int, figures: bool = True) -> dict[str, Any]:
+    from cttm.experiment import run_experiment
+
+    with progress_bar() as bar:
+        tasks: dict[str, Any] = {}
+        stages: dict[tuple[str, str], Any] = {}
+
+        def on_fold(method: str, done: int, total: int) -> None:
+            if method not in tasks:
+                tasks[method] = bar.add_task(f"{method}: folds", total=total)
+            bar.update(tasks[method], completed=done, total=total)
+
+        def on_stage(method: str, stage: str, done: int, total: int) -> None:
+            key = (method, stage)
+            if key not in stages:
+                stages[key] = bar.add_task(f"  {method}: {stage}", total=total)
+            bar.update(stages[key], completed=done, total=total)
+
+        for m in methods:
+            on_fold(m, 0, 1)
+        results = run_experiment(dataset, methods=methods, out=out, taus=taus, seed=seed,
+                                 n_jobs=n_jobs, figures=figures, on_fold=on_fold,
+                                 on_stage=on_stage if n_jobs == 1 else None)
+    console.print(_results_table(results))
+    secs = results["seconds"]
+    console.print("time (s): " + ", ".join(f"{k} {v:.1f}" for k, v in secs.items()))
+    console.print(f"wrote {out / 'results.json'}, {out / 'report.md'} and figures")
+    return results
+
+
+@app.command()
+@clean_errors
+def evaluate(
+    dataset: Annotated[str, typer.Argument(help="'synthetic', a dataset folder, 'hri:PATH', "
+                                                "'watch' or 'blink'.")],
+    methods: Annotated[str, typer.Option(help="Comma-separated: cttm,dtw,ishii,snn-png,"
+                                              "prefix-lr.")] = "cttm",
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("runs/evaluate"),
+    taus: Annotated[str | None, typer.Option(help="Comma-separated τ (default 0.1..1.0).")]
+    = None,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    n_jobs: Annotated[int, typer.Option("--n-jobs", help="Folds in parallel (-1: all "
+                                                         "cores; 1 shows per-stage bars).")]
+    = -1,
+    figures: Annotated[bool, typer.Option(help="Write figures.")] = True,
+) -> None:
+    """Leave-one-subject-out early evaluation: results.json, report.md and figures."""
+    _evaluate(dataset, [m.strip() for m in methods.split(",") if m.strip()], out,
+              _parse_taus(taus), seed, n_jobs, figures)
+
+
 @app.command()
 @clean_errors
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("runs/demo"),
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    n_jobs: Annotated[int, typer.Option("--n-jobs", help="Folds in parallel.")] = -1,
 ) -> None:
-    """The main job: simulate the built-in dataset and summarise it."""
-    simulate(out=out / "data", subjects=12, trials=5, seed=seed, difficulty=1.0, csv=False)
+    """The main job: every method, leave-one-subject-out, on the built-in simulated dataset."""
+    _evaluate("synthetic", _available_methods(), out, _parse_taus(None), seed, n_jobs)
+
+
+@app.command()
+@clean_errors
+def features(
+    dataset: Annotated[str, typer.Argument(help="Dataset folder, 'synthetic', 'hri:PATH', "
+                                                "'watch' or 'blink'.")],
+    out: Annotated[Path | None, typer.Option("--out", help="TSV file for the full ranking "
+                                                           "(default: DATASET/features.tsv).")]
+    = None,
+    top: Annotated[int, typer.Option(help="Rows to print.")] = 10,
+    seed: Annotated[int, typer.Option(help="Seed when DATASET is 'synthetic'.")] = 0,
+) -> None:
+    """Rank every <channel>_<filter> encoding by χ² on all events (like the paper's Table I)."""
+    from cttm.experiment import resolve_dataset
+    from cttm.features.extractor import FeatureExtractor
+
+    info = resolve_dataset(dataset, seed=seed)
+    ev = info.events
+    ranking = FeatureExtractor(channel_names=ev.channel_names).fit(list(ev.X), ev.y).ranking_
+    table = Table(title=f"Top {top} encodings by χ² — {info.name}")
+    for col in ("rank", "channel", "filter", "chi2"):
+        table.add_column(col, justify="right" if col in ("rank", "chi2") else "left")
+    for row in ranking.head(top).itertuples(index=False):
+        table.add_row(str(row.rank), row.channel, row.filter, f"{row.chi2:.1f}")
+    console.print(table)
+    target = out if out is not None else (
+        Path(dataset) / "features.tsv" if Path(dataset).is_dir() else Path("features.tsv"))
+    target.parent.mkdir(parents=True, exist_ok=True)
+    ranking.to_csv(target, sep="\t", index=False)
+    console.print(f"wrote {target}")
+
+
+@app.command()
+@clean_errors
+def train(
+    dataset: Annotated[str, typer.Argument(help="Dataset folder, 'synthetic', 'hri:PATH', "
+                                                "'watch' or 'blink'.")],
+    out: Annotated[Path, typer.Option("--out", help="Model file to write (*.cttm.npz).")],
+    taus: Annotated[str | None, typer.Option(help="Comma-separated τ with their own SVM.")]
+    = None,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+) -> None:
+    """Fit CTTM on every event of a dataset and save it in the safe model format."""
+    from cttm.experiment import resolve_dataset
+    from cttm.models.cttm import CTTMClassifier
+    from cttm.models.persist import save_model
+
+    ev = resolve_dataset(dataset, seed=seed).events
+    model = CTTMClassifier(taus=_parse_taus(taus), channel_names=ev.channel_names,
+                           random_state=seed, n_jobs=-1)
+    with progress_bar() as bar:
+        tasks: dict[str, Any] = {}
+
+        def hook(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total)
+            bar.update(tasks[stage], completed=done, total=total)
+
+        model.set_progress_hook(hook)
+        model.fit(list(ev.X), ev.y, groups=ev.groups)
+        model.set_progress_hook(None)
+    save_model(model, out)
+    console.print(f"trained on {len(ev)} events; selected "
+                  f"{', '.join(model.extractor_.selected_names_)}; wrote {out}")
+
+
+@app.command()
+@clean_errors
+def predict(
+    model_path: Annotated[Path, typer.Argument(help="Model file from 'cttm train'.")],
+    dataset: Annotated[str, typer.Argument(help="Dataset folder (or another dataset spec).")],
+    tau: Annotated[float, typer.Option(help="Observed fraction of each event to use.")] = 1.0,
+    out: Annotated[Path | None, typer.Option("--out", help="TSV of per-event predictions.")]
+    = None,
+    seed: Annotated[int, typer.Option(help="Seed when DATASET is 'synthetic'.")] = 0,
+) -> None:
+    """Predict give/keep for every event's τ-prefix with a saved model."""
+    import pandas as pd
+
+    from cttm.evaluation.metrics import classification_metrics
+    from cttm.experiment import resolve_dataset
+    from cttm.models.persist import load_model
+
+    model = load_model(model_path)
+    ev = resolve_dataset(dataset, seed=seed).events
+    proba = model.predict_proba_taus(list(ev.X), [tau])[0]
+    frame = pd.DataFrame({"subject": ev.subjects, "trial": ev.trials, "onset_s": ev.onsets_s,
+                          "label": ev.y, "p_give": proba[:, 1],
+                          "predicted": (proba[:, 1] > proba[:, 0]).astype(int)})
+    m = classification_metrics(ev.y, frame["predicted"].to_numpy())
+    console.print(f"τ = {tau:g}: F1(give) {m['f1_give']:.3f}, macro-F1 {m['macro_f1']:.3f}, "
+                  f"balanced accuracy {m['balanced_accuracy']:.3f} on {len(ev)} events")
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        frame.to_csv(out, sep="\t", index=False)
+        console.print(f"wrote {out}")
+
+
+@app.command()
+@clean_errors
+def raster(
+    model_path: Annotated[Path, typer.Argument(help="Model file from 'cttm train'.")],
+    dataset: Annotated[str, typer.Argument(help="Dataset folder (or another dataset spec).")],
+    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")],
+    event: Annotated[int, typer.Option(help="Event index.")] = 0,
+    feature: Annotated[int, typer.Option(help="Network (selected feature) index.")] = 0,
+    tau: Annotated[float, typer.Option(help="Observed fraction.")] = 1.0,
+    seed: Annotated[int, typer.Option(help="Seed when DATASET is 'synthetic'.")] = 0,
+) -> None:
+    """Plot the firing map of one event in one network, with its NHNF (paper Fig. 5)."""
+    from cttm.exceptions import DataError
+    from cttm.experiment import resolve_dataset
+    from cttm.figures import plot_nhnf_over_raster
+    from cttm.models.persist import load_model
+
+    model = load_model(model_path)
+    ev = resolve_dataset(dataset, seed=seed).events
+    if not 0 <= event < len(ev):
+        raise DataError(f"--event must be in [0, {len(ev)}). Got {event}.")
+    batch = model.responses([ev.X[event]], feature=feature, tau=tau)
+    label = "give" if ev.y[event] == 1 else "keep"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    plot_nhnf_over_raster(batch.spikes_of(0), int(batch.durations_ms[0]),
+                          n_neurons=batch.n_neurons, n_bins=model.bank_.descriptor.n_bins,
+                          title=f"{ev.describe(event)}, {label}, τ = {tau:g}, network of "
+                                f"{model.extractor_.selected_names_[feature]}", out=out)
+    console.print(f"wrote {out}")
+
+
+from cttm.cli_data import agreement_command, import_command  # noqa: E402
+
+app.command("import")(import_command)
+app.command("agreement")(agreement_command)
 
 
 def main() -> None:  # the console-script entry point

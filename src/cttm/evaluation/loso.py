@@ -52,6 +52,7 @@ class FoldOutput:
     fit_seconds: float
     predict_seconds: float
     info: dict[str, Any] = field(default_factory=dict)
+    estimator: Any = None  # the fitted fold estimator, kept only when asked for
 
 
 @dataclass
@@ -162,7 +163,7 @@ def predict_all_taus(estimator: Any, X: Sequence[np.ndarray], taus: np.ndarray) 
 
 def _run_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.ndarray,
               train: np.ndarray, test: np.ndarray, taus: np.ndarray,
-              hook: Callable[[str, int, int], None] | None) -> FoldOutput:
+              hook: Callable[[str, int, int], None] | None, keep: bool) -> FoldOutput:
     est = clone(estimator)
     if hook is not None and hasattr(est, "set_progress_hook"):
         est.set_progress_hook(hook)
@@ -176,8 +177,11 @@ def _run_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.nda
     pred, proba = predict_all_taus(est, [X[i] for i in test], taus)
     t2 = time.perf_counter()
     info = est.fold_info() if hasattr(est, "fold_info") else {}
+    if hasattr(est, "set_progress_hook"):
+        est.set_progress_hook(None)  # hooks may hold unpicklable progress bars
     return FoldOutput(group=groups[test[0]], test_index=test, pred=pred, proba=proba,
-                      fit_seconds=t1 - t0, predict_seconds=t2 - t1, info=info)
+                      fit_seconds=t1 - t0, predict_seconds=t2 - t1, info=info,
+                      estimator=est if keep else None)
 
 
 def evaluate_early(
@@ -191,6 +195,7 @@ def evaluate_early(
     n_jobs: int | None = 1,
     progress: Callable[[int, int], None] | None = None,
     stage_hook: Callable[[str, int, int], None] | None = None,
+    keep_estimators: str = "none",
 ) -> EarlyEvaluation:
     """Leave-one-group-out early evaluation.
 
@@ -213,6 +218,8 @@ def evaluate_early(
     stage_hook : callable, optional
         stage_hook(stage, done, total) for per-stage progress inside each fold; passed to
         estimators with `set_progress_hook` when folds run sequentially.
+    keep_estimators : {'none', 'last', 'all'}
+        Keep the fitted fold estimators in `FoldOutput.estimator` (e.g. for figures).
 
     Returns
     -------
@@ -230,8 +237,13 @@ def evaluate_early(
     splits = list(LeaveOneGroupOut().split(X_checked, y_arr, groups_arr))
     sequential = n_jobs in (None, 1)
     hook = stage_hook if sequential else None
-    jobs = (delayed(_run_fold)(est, X_checked, y_arr, groups_arr, tr, te, taus_arr, hook)
-            for tr, te in splits)
+    if keep_estimators not in ("none", "last", "all"):
+        raise DataError(f"keep_estimators must be 'none', 'last' or 'all'. Got "
+                        f"{keep_estimators!r}.")
+    keep = [keep_estimators == "all" or (keep_estimators == "last" and i == len(splits) - 1)
+            for i in range(len(splits))]
+    jobs = (delayed(_run_fold)(est, X_checked, y_arr, groups_arr, tr, te, taus_arr, hook, k)
+            for (tr, te), k in zip(splits, keep, strict=True))
     folds = []
     for i, fold in enumerate(Parallel(n_jobs=n_jobs, return_as="generator")(jobs)):
         folds.append(fold)

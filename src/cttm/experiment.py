@@ -1,0 +1,179 @@
+"""The main job: evaluate methods leave-one-subject-out on a dataset and write the results.
+
+`run_experiment` resolves a dataset spec (`synthetic`, a dataset folder, `hri:PATH`,
+`watch`, `blink`), builds each requested method's estimator, runs the early-evaluation
+runner, and writes `results.json`, `report.md` and the figures into one folder. The CLI's
+`cttm evaluate` and `cttm demo` only parse arguments and call it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cttm.config import PAPER_TAUS, CTTMConfig, config_to_dict
+from cttm.data.events import EventSet
+from cttm.evaluation.loso import EarlyEvaluation, evaluate_early
+from cttm.evaluation.results import build_results, write_results
+from cttm.exceptions import ConfigError
+
+__all__ = ["METHODS", "DatasetInfo", "make_estimator", "resolve_dataset", "run_experiment"]
+
+METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr")
+
+
+@dataclass(frozen=True)
+class DatasetInfo:
+    """A resolved dataset: its events and how to credit it."""
+
+    name: str
+    events: EventSet
+    source: str = ""
+    licence: str = ""
+    notes: str = ""
+
+
+def resolve_dataset(spec: str, *, seed: int = 0) -> DatasetInfo:
+    """`synthetic` (the built-in simulator), a dataset folder, `hri:PATH`, `watch`, `blink`."""
+    if spec == "synthetic":
+        from cttm.data.synthetic import simulate
+
+        ds = simulate(seed=seed)
+        return DatasetInfo(name=f"{ds.name} (seed {seed})", events=ds.events,
+                           source="cttm.data.synthetic (built-in simulator)",
+                           notes="simulated data: not the paper's recordings")
+    if spec.split(":", 1)[0] in ("hri", "watch", "blink"):
+        from cttm.data.public import load_named_dataset
+
+        pub = load_named_dataset(spec)
+        return DatasetInfo(name=pub.name, events=pub.events, source=pub.source,
+                           licence=pub.licence, notes=pub.notes)
+    path = Path(spec)
+    if not path.exists():
+        raise ConfigError(
+            f"Unknown dataset {spec!r}: not 'synthetic', 'hri:PATH', 'watch', 'blink' or an "
+            "existing dataset folder."
+        )
+    from cttm.data.tables import load_dataset
+
+    loaded = load_dataset(path)
+    return DatasetInfo(name=loaded.name, events=loaded.events, source=str(path))
+
+
+def make_estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: int,
+                   config: CTTMConfig | None = None, sample_rate_hz: float = 20.0) -> Any:
+    """The estimator of one method name, with the experiment's seed and channels."""
+    names = list(channel_names)
+    if method == "cttm":
+        from cttm.models.cttm import CTTMClassifier
+
+        return CTTMClassifier(config, channel_names=names, random_state=seed, n_jobs=n_jobs)
+    if method == "dtw":
+        from cttm.models.dtw import DTWClassifier
+
+        return DTWClassifier(channel_names=names, random_state=seed)
+    if method == "ishii":
+        from cttm.models.ishii import IshiiClassifier
+
+        return IshiiClassifier(channel_names=names, random_state=seed,
+                               sample_rate_hz=sample_rate_hz)
+    if method == "snn-png":
+        from cttm.models.snn_png import SNNPNGClassifier
+
+        return SNNPNGClassifier(config, channel_names=names, random_state=seed, n_jobs=n_jobs)
+    if method == "prefix-lr":
+        from cttm.models.prefix_lr import PrefixLogisticClassifier
+
+        return PrefixLogisticClassifier(random_state=seed)
+    raise ConfigError(f"Unknown method {method!r}; known methods are {', '.join(METHODS)}.")
+
+
+def run_experiment(
+    dataset: str | DatasetInfo,
+    *,
+    methods: Sequence[str] = ("cttm",),
+    out: str | Path = "runs/evaluate",
+    taus: Sequence[float] = PAPER_TAUS,
+    seed: int = 0,
+    n_jobs: int = -1,
+    config: CTTMConfig | None = None,
+    figures: bool = True,
+    on_fold: Callable[[str, int, int], None] | None = None,
+    on_stage: Callable[[str, str, int, int], None] | None = None,
+) -> dict[str, Any]:
+    """Evaluate `methods` on `dataset` and write results.json, report.md and figures.
+
+    Parameters
+    ----------
+    n_jobs : int
+        Outer folds in parallel (joblib); −1 uses every core. With 1, folds run one after
+        another and each method may use every core itself (CTTM's threads), which also
+        enables per-stage progress (`on_stage`).
+    on_fold : callable, optional
+        on_fold(method, folds_done, n_folds).
+    on_stage : callable, optional
+        on_stage(method, stage, done, total), sequential runs only.
+
+    Returns
+    -------
+    dict
+        The results object written to results.json.
+    """
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ConfigError(f"Unknown method(s) {unknown}; known methods are {', '.join(METHODS)}.")
+    t_start = time.perf_counter()
+    info = dataset if isinstance(dataset, DatasetInfo) else resolve_dataset(dataset, seed=seed)
+    t_data = time.perf_counter()
+    events = info.events
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    inner_jobs = -1 if n_jobs == 1 else 1
+    evaluations: dict[str, EarlyEvaluation] = {}
+    seconds: dict[str, float] = {"dataset": t_data - t_start}
+    for method in methods:
+        est = make_estimator(method, channel_names=events.channel_names, seed=seed,
+                             n_jobs=inner_jobs, config=config,
+                             sample_rate_hz=events.sample_rate_hz)
+        t0 = time.perf_counter()
+        evaluations[method] = evaluate_early(
+            est, list(events.X), events.y, events.groups, taus=taus, method=method,
+            n_jobs=n_jobs,
+            progress=None if on_fold is None else (lambda d, t, m=method: on_fold(m, d, t)),
+            stage_hook=None if on_stage is None else
+            (lambda s, d, t, m=method: on_stage(m, s, d, t)),
+            keep_estimators="last" if (figures and method == "cttm") else "none",
+        )
+        seconds[method] = time.perf_counter() - t0
+    counts = events.counts()
+    dataset_block = {
+        "name": info.name, "n_events": len(events),
+        "n_subjects": int(np.unique(events.groups).size),
+        "counts": {"give": counts["give"], "keep": counts["keep"]},
+        "n_channels": events.n_channels, "sample_rate_hz": events.sample_rate_hz,
+        "source": info.source, "licence": info.licence, "notes": info.notes,
+    }
+    cfg = config if config is not None else CTTMConfig()
+    results = build_results(
+        dataset=dataset_block, evaluations=evaluations,
+        config={"cttm": config_to_dict(cfg), "methods": list(methods),
+                "n_jobs": n_jobs, "taus": [float(t) for t in taus]},
+        seed=seed, seconds=seconds,
+    )
+    figure_paths: dict[str, str] = {}
+    if figures:
+        from cttm.report import write_figures
+
+        figure_paths = write_figures(results, evaluations, events, out_dir)
+    results["seconds"]["total"] = time.perf_counter() - t_start
+    results["figures"] = figure_paths
+    write_results(out_dir / "results.json", results)
+    from cttm.report import write_report
+
+    write_report(results, out_dir / "report.md")
+    return results

@@ -1,0 +1,136 @@
+"""report.md and the figures of an experiment: tables per τ, early decisions, timings."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cttm.data.events import EventSet
+from cttm.evaluation.loso import EarlyEvaluation
+
+__all__ = ["markdown_table", "write_figures", "write_report"]
+
+PAPER_NOTE = (
+    "The paper reports CTTM F1(give) 0.68 at τ = 0.1 and 0.87 at τ = 0.5 (journal version: "
+    "0.683, 0.852, 0.894 at τ = 0.1, 0.5, 1.0) on its private surgical recordings; those "
+    "are other data, drawn as reference points only. Human observers (button-press on "
+    "paused videos) were beaten by CTTM for τ < 0.4 and led it by about 0.05 F1 after; "
+    "human performance cannot be computed here."
+)
+
+
+def markdown_table(header: list[str], rows: list[list[Any]]) -> str:
+    def fmt(v: Any) -> str:
+        return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def write_report(results: dict[str, Any], path: str | Path) -> Path:
+    """A Markdown report of a results object."""
+    path = Path(path)
+    ds = results["dataset"]
+    taus = results["taus"]
+    methods = results["methods"]
+    parts = [f"# {ds['name']}: early turn-taking prediction, leave-one-subject-out", ""]
+    parts.append(
+        f"{ds['n_events']} events ({ds['counts']['give']} give, {ds['counts']['keep']} keep) "
+        f"from {ds['n_subjects']} subjects/groups, {ds.get('n_channels', '?')} channels at "
+        f"{ds.get('sample_rate_hz', '?')} Hz. Seed {results['seed']}."
+    )
+    if ds.get("source"):
+        parts.append(f"\nSource: {ds['source']}" + (f" — licence: {ds['licence']}"
+                                                    if ds.get("licence") else ""))
+    if ds.get("notes"):
+        parts.append(f"\nNote: {ds['notes']}")
+    floor = next(iter(methods.values()))["all_give_f1"]
+    for metric, title in (("f1_give", "F1 of the turn-giving class (pooled over folds)"),
+                          ("macro_f1", "macro-F1"),
+                          ("balanced_accuracy", "balanced accuracy")):
+        parts += ["", f"## {title}", ""]
+        header = ["method"] + [f"τ={t:g}" for t in taus]
+        rows = [[name] + list(block[metric]) for name, block in methods.items()]
+        if metric == "f1_give":
+            rows.append(["all-give floor"] + [floor] * len(taus))
+        parts.append(markdown_table(header, rows))
+    parts += ["", "## F1(give) per fold: mean ± sd", ""]
+    header = ["method"] + [f"τ={t:g}" for t in taus]
+    rows = [[name] + [f"{m:.3f} ± {s:.3f}" for m, s in zip(block["f1_give_fold_mean"],
+                                                          block["f1_give_fold_sd"], strict=True)]
+            for name, block in methods.items()]
+    parts.append(markdown_table(header, rows))
+    if results.get("early_decision"):
+        parts += ["", "## Early decisions", "",
+                  "An event is decided at the first τ whose top class probability reaches the "
+                  "threshold (else at τ = 1). Earliness = mean τ at decision; HM = harmonic mean "
+                  "of accuracy and 1 − earliness (TEASER).", ""]
+        rows = []
+        for name, sweep in results["early_decision"].items():
+            best = max(sweep, key=lambda r: r["harmonic_mean"])
+            rows.append([name, best["threshold"], best["accuracy"], best["f1_give"],
+                         best["earliness"], best["harmonic_mean"]])
+        parts.append(markdown_table(["method", "best threshold", "accuracy", "F1(give)",
+                                     "earliness", "HM"], rows))
+    cttm = methods.get("cttm")
+    if cttm and cttm.get("folds") and cttm["folds"][0].get("info"):
+        info = cttm["folds"][0]["info"]
+        parts += ["", f"## Selected encodings (fold 1, held-out {cttm['folds'][0]['group']})",
+                  ""]
+        parts.append(markdown_table(["rank", "encoding", "χ²"], [
+            [i + 1, n, info["chi2"].get(n, float("nan"))]
+            for i, n in enumerate(info["selected_features"])]))
+    parts += ["", "## Time", ""]
+    parts.append(markdown_table(["stage", "seconds"],
+                                [[k, float(v)] for k, v in results["seconds"].items()]))
+    figs = results.get("figures") or {}
+    if figs:
+        parts += ["", "## Figures", ""]
+        parts += [f"![{k}]({Path(v).name})" for k, v in figs.items()]
+    parts += ["", "## The paper", "", PAPER_NOTE, ""]
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path
+
+
+def write_figures(results: dict[str, Any], evaluations: dict[str, EarlyEvaluation],
+                  events: EventSet, out_dir: Path) -> dict[str, str]:
+    """F1(τ) curve(s), and for CTTM the firing maps of 6 keep / 6 give events and an NHNF."""
+    from cttm.figures import plot_f1_curves, plot_firing_maps, plot_nhnf_over_raster
+
+    paths: dict[str, str] = {}
+    import matplotlib.pyplot as plt
+
+    fig = plot_f1_curves(results, metrics=("f1_give", "macro_f1"),
+                         out=out_dir / "f1_curve.png")
+    plt.close(fig)
+    paths["f1_curve"] = str(out_dir / "f1_curve.png")
+    cttm = evaluations.get("cttm")
+    if cttm is not None and cttm.folds[-1].estimator is not None:
+        model = cttm.folds[-1].estimator
+        test = cttm.folds[-1].test_index
+        rng = np.random.default_rng(results["seed"])
+        picks = []
+        for label in (0, 1):
+            idx = test[events.y[test] == label]
+            picks += sorted(rng.choice(idx, size=min(6, idx.size), replace=False).tolist())
+        X = [events.X[i] for i in picks]
+        batch = model.responses(X, feature=0)
+        labels = events.y[picks]
+        name = model.extractor_.selected_names_[0]
+        fig = plot_firing_maps(batch, labels, title=f"network of {name}, held-out subject "
+                                                    f"{cttm.folds[-1].group}",
+                               out=out_dir / "firing_maps.png")
+        plt.close(fig)
+        paths["firing_maps"] = str(out_dir / "firing_maps.png")
+        r = int(np.flatnonzero(labels == 1)[0]) if np.any(labels == 1) else 0
+        fig = plot_nhnf_over_raster(batch.spikes_of(r), int(batch.durations_ms[r]),
+                                    n_neurons=batch.n_neurons,
+                                    n_bins=model.bank_.descriptor.n_bins,
+                                    title=f"give event, network of {name}",
+                                    out=out_dir / "nhnf.png")
+        plt.close(fig)
+        paths["nhnf"] = str(out_dir / "nhnf.png")
+    return paths
