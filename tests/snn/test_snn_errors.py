@@ -95,3 +95,10 @@ def test_prefix_input_shapes(net, level_neurons):
                                   shared_samples=[[1, 2]])
     with pytest.raises(DataError, match=r"prefix_levels\[0\] holds no prefixes"):
         simulate_prefix_responses(net, [[]], level_neurons)
+
+
+def test_prefix_level_errors_name_event_and_prefix(net, level_neurons):
+    with pytest.raises(DataError, match=r"prefix_levels\[1\]\[2\] has level 45 at sample 0"):
+        simulate_prefix_responses(
+            net, [[np.array([0])], [np.array([1]), np.array([2]), np.array([45])]], level_neurons
+        )

@@ -448,28 +448,30 @@ def _check_level_neurons(level_neurons: Any, network: Network, sample_period_ms:
     return arr.astype(np.int64)
 
 
-def _check_levels(levels: Any, n_levels: int, name: str) -> IntArray:
-    """One level sequence as int64 with trailing padding (−1) removed."""
-    arr = np.asarray(levels)
-    if arr.ndim != 1:
-        raise DataError(f"{name} must be a 1-D sequence of levels. Got shape {arr.shape}.")
-    if arr.size and arr.dtype.kind not in "iu":
-        if arr.dtype.kind == "f" and np.all(arr == np.round(arr)):
-            arr = arr.astype(np.int64)
-        else:
-            raise DataError(f"{name} must hold integer levels. Got dtype {arr.dtype}.")
-    arr = arr.astype(np.int64)
-    bad = np.flatnonzero((arr < -1) | (arr >= n_levels))
-    if bad.size:
-        raise DataError(
-            f"{name} has level {arr[bad[0]]} at sample {bad[0]}; levels must be in "
-            f"[0, {n_levels}) or -1 for padding. Did you quantise with the same V?"
-        )
-    valid = np.flatnonzero(arr >= 0)
-    return arr[: valid[-1] + 1] if valid.size else arr[:0]
+@dataclass(frozen=True)
+class _LevelBatch:
+    """A ragged batch of level sequences, concatenated."""
+
+    flat: IntArray  # every sequence as given (trailing padding included), concatenated
+    offsets: IntArray  # (E + 1,): sequence k is flat[offsets[k]:offsets[k + 1]]
+    lengths: IntArray  # (E,): n, the samples up to and including the last non-padding one
+
+    def __len__(self) -> int:
+        return int(self.lengths.shape[0])
 
 
-def _level_batch(levels: Any, n_levels: int, name: str) -> list[IntArray]:
+def _level_batch(
+    levels: Any, n_levels: int, name: str, describe: Any = None
+) -> _LevelBatch:
+    """Validate a batch of level sequences in one pass over the concatenated values.
+
+    ``describe(k)`` names sequence k in messages (default ``f"{name}[{k}]"``).
+    """
+    if describe is None:
+
+        def describe(k: int) -> str:
+            return f"{name}[{k}]"
+
     if isinstance(levels, np.ndarray) and levels.ndim == 2:
         rows = list(levels)
     elif isinstance(levels, np.ndarray) or not isinstance(levels, Sequence):
@@ -478,18 +480,49 @@ def _level_batch(levels: Any, n_levels: int, name: str) -> list[IntArray]:
             f"Got {type(levels).__name__} of shape {np.shape(levels)}."
         )
     else:
-        rows = list(levels)
-    return [_check_levels(row, n_levels, f"{name}[{k}]") for k, row in enumerate(rows)]
+        rows = [np.asarray(x) for x in levels]
+    for k, row in enumerate(rows):
+        if row.ndim != 1:
+            raise DataError(
+                f"{describe(k)} must be a 1-D sequence of levels. Got shape {row.shape}."
+            )
+        if row.size and row.dtype.kind not in "iu" and not (
+            row.dtype.kind == "f" and np.all(row == np.round(row))
+        ):
+            raise DataError(f"{describe(k)} must hold integer levels. Got dtype {row.dtype}.")
+    sizes = np.array([row.shape[0] for row in rows], dtype=np.int64)
+    offsets = np.zeros(len(rows) + 1, dtype=np.int64)
+    np.cumsum(sizes, out=offsets[1:])
+    flat = np.concatenate(rows).astype(np.int64) if rows else _EMPTY_INT
+    bad = np.flatnonzero((flat < -1) | (flat >= n_levels))
+    if bad.size:
+        k = int(np.searchsorted(offsets, bad[0], side="right") - 1)
+        raise DataError(
+            f"{describe(k)} has level {flat[bad[0]]} at sample {bad[0] - offsets[k]}; levels "
+            f"must be in [0, {n_levels}) or -1 for padding. Did you quantise with the same V?"
+        )
+    lengths = np.zeros(len(rows), dtype=np.int64)
+    nonempty = sizes > 0
+    if flat.size:
+        position = np.arange(flat.size) - np.repeat(offsets[:-1], sizes) + 1
+        lengths[nonempty] = np.maximum.reduceat(
+            np.where(flat >= 0, position, 0), offsets[:-1][nonempty]
+        )
+    return _LevelBatch(flat=flat, offsets=offsets, lengths=lengths)
 
 
-def _schedule(levels: IntArray, level_neurons: IntArray, sample_period_ms: int) -> IntArray:
-    """Per-ms driven neuron of one level sequence: sample j → neuron r at ms period·j + r."""
-    n_per = level_neurons.shape[1]
-    ext = np.full(levels.shape[0] * sample_period_ms, -1, dtype=np.int64)
-    on = np.flatnonzero(levels >= 0)
-    for r in range(n_per):
-        ext[on * sample_period_ms + r] = level_neurons[levels[on], r]
-    return ext
+def _schedules(
+    batch: _LevelBatch, level_neurons: IntArray, sample_period_ms: int
+) -> tuple[IntArray, IntArray]:
+    """Per-ms driven neurons of every sequence: sample j → neuron r at ms period·j + r.
+
+    Returns the concatenated schedules and their offsets (E + 1,); schedule k is
+    ``flat[ptr[k]:ptr[k + 1]]``, −1 where no neuron is driven.
+    """
+    ext = np.full((batch.flat.shape[0], sample_period_ms), -1, dtype=np.int64)
+    on = batch.flat >= 0
+    ext[on, : level_neurons.shape[1]] = level_neurons[batch.flat[on]]
+    return ext.ravel(), batch.offsets * sample_period_ms
 
 
 def response_durations_ms(
@@ -645,16 +678,17 @@ def _training_schedule(
 ) -> tuple[IntArray, IntArray]:
     lv = _check_level_neurons(level_neurons, network, sample_period_ms)
     pool = _level_batch(presentation_levels, lv.shape[0], "presentation_levels")
-    if not pool:
+    if len(pool) == 0:
         raise DataError("presentation_levels holds no training inputs. At least one is needed.")
     present_ms = training_config.presentation_ms
-    for k, levels in enumerate(pool):
-        if levels.shape[0] * sample_period_ms > present_ms:
-            raise DataError(
-                f"presentation_levels[{k}] has {levels.shape[0]} samples "
-                f"({levels.shape[0] * sample_period_ms} ms), longer than a presentation "
-                f"({present_ms} ms)."
-            )
+    too_long = np.flatnonzero(pool.lengths * sample_period_ms > present_ms)
+    if too_long.size:
+        k = int(too_long[0])
+        raise DataError(
+            f"presentation_levels[{k}] has {pool.lengths[k]} samples "
+            f"({pool.lengths[k] * sample_period_ms} ms), longer than a presentation "
+            f"({present_ms} ms)."
+        )
     n_present = training_config.n_presentations
     if order is None:
         if rng is None:
@@ -675,10 +709,10 @@ def _training_schedule(
         )
     total_ms = n_present * present_ms
     ext = np.full(total_ms, -1, dtype=np.int64)
-    schedules = [_schedule(levels, lv, sample_period_ms) for levels in pool]
+    flat, ptr = _schedules(pool, lv, sample_period_ms)
     for k, idx in enumerate(order):
-        sched = schedules[idx]
-        ext[k * present_ms : k * present_ms + sched.shape[0]] = sched
+        used_ms = pool.lengths[idx] * sample_period_ms
+        ext[k * present_ms : k * present_ms + used_ms] = flat[ptr[idx] : ptr[idx] + used_ms]
     noise = _EMPTY_INT
     if training_config.background_noise:
         if rng is None:
@@ -829,11 +863,11 @@ def simulate_responses(
     batch = _level_batch(levels, lv.shape[0], "levels")
     n_jobs = _n_jobs(n_jobs)
     durations = response_durations_ms(
-        np.array([len(x) for x in batch], dtype=np.int64), tail_ms=tail_ms,
+        batch.lengths, tail_ms=tail_ms,
         duration_ms=duration_ms, sample_period_ms=sample_period_ms,
     )
-    schedules = [_schedule(x, lv, sample_period_ms) for x in batch]
-    return _batched_responses(network, schedules, durations, n_jobs, stimulus_current)
+    flat, ptr = _schedules(batch, lv, sample_period_ms)
+    return _batched_responses(network, flat, ptr, durations, n_jobs, stimulus_current)
 
 
 def simulate_schedules(
@@ -888,12 +922,16 @@ def simulate_schedules(
                 f"durations_ms must hold one non-negative duration per schedule "
                 f"({len(schedules)}). Got {np.asarray(durations_ms).tolist()}."
             )
-    return _batched_responses(network, schedules, durations, n_jobs, stimulus_current)
+    ptr = np.zeros(len(schedules) + 1, dtype=np.int64)
+    np.cumsum([x.shape[0] for x in schedules], out=ptr[1:])
+    flat = np.concatenate(schedules) if schedules else _EMPTY_INT
+    return _batched_responses(network, flat, ptr, durations, n_jobs, stimulus_current)
 
 
 def _batched_responses(
     network: Network,
-    schedules: list[IntArray],
+    ext_flat: IntArray,
+    ext_ptr: IntArray,
     durations: IntArray,
     n_jobs: int,
     stimulus_current: float,
@@ -902,29 +940,29 @@ def _batched_responses(
     args = _network_args(network, tables, network.weights)
 
     def chunk(start: int, stop: int) -> IntArray:
-        ext_ptr = np.zeros(stop - start + 1, dtype=np.int64)
-        np.cumsum([s.shape[0] for s in schedules[start:stop]], out=ext_ptr[1:])
-        flat = np.concatenate(schedules[start:stop]) if stop > start else _EMPTY_INT
         return _responses_kernel(
-            *args, flat.astype(np.int64), ext_ptr, durations[start:stop], start,
+            *args, ext_flat[ext_ptr[start] : ext_ptr[stop]],
+            ext_ptr[start : stop + 1] - ext_ptr[start], durations[start:stop], start,
             float(stimulus_current),
         )
 
-    parts = _in_threads(chunk, _chunks(len(schedules), n_jobs), n_jobs)
+    parts = _in_threads(chunk, _chunks(len(durations), n_jobs), n_jobs)
     spikes = np.vstack(parts) if parts else np.zeros((0, 3), dtype=np.int64)
     return RasterBatch(spikes=spikes, durations_ms=durations, n_neurons=network.n_neurons)
 
 
-def _common_run(x: IntArray, y: IntArray, limit: int) -> int:
-    """Leading ms on which two schedules agree (−1 beyond their ends), at most `limit`."""
-    size = max(x.shape[0], y.shape[0], 1)
-    px = np.full(size, -1, dtype=np.int64)
-    py = np.full(size, -1, dtype=np.int64)
-    px[: x.shape[0]] = x
-    py[: y.shape[0]] = y
-    diff = np.flatnonzero(px != py)
-    first = int(diff[0]) if diff.size else limit
-    return min(first, limit)
+@njit(cache=True, nogil=True)
+def _shared_samples(flat, offsets, lengths, trunk_of):  # pragma: no cover - compiled
+    """Leading samples each sequence shares with its event's trunk (both silent past n)."""
+    out = np.empty(lengths.shape[0], dtype=np.int64)
+    for r in range(lengths.shape[0]):
+        k = trunk_of[r]
+        n = min(lengths[r], lengths[k])
+        j = 0
+        while j < n and flat[offsets[r] + j] == flat[offsets[k] + j]:
+            j += 1
+        out[r] = j
+    return out
 
 
 def simulate_prefix_responses(
@@ -957,9 +995,9 @@ def simulate_prefix_responses(
     level_neurons : ndarray of shape (V, neurons_per_level), int
     shared_samples : sequence over events of sequences of int, optional
         ``shared_samples[e][i]`` = leading samples prefix i shares with the event's longest
-        prefix (n_τ − 2 for centred filters, n_τ for causal ones). When omitted the
-        branch point is found by comparing the stimulus schedules, ms by ms, which is
-        never later than the truth. When given, it is checked against the inputs.
+        prefix (n_τ − 2 for centred filters, n_τ for causal ones). When omitted it is
+        found by comparing the level sequences, which is exact. When given, it is checked
+        against the inputs (claiming more than is shared is an error) and used as is.
     tail_ms, duration_ms, n_jobs : as in `simulate_responses`
 
     Returns
@@ -981,73 +1019,83 @@ def simulate_prefix_responses(
             f"shared_samples has {len(shared_samples)} entries but there are "
             f"{len(prefix_levels)} events."
         )
-    schedules: list[IntArray] = []
-    durations_list: list[int] = []
-    branch: list[int] = []
-    event_ptr = [0]
-    trunk: list[int] = []
-    event_index: list[int] = []
-    prefix_index: list[int] = []
+    counts = []
+    rows: list[Any] = []
     for e, prefixes in enumerate(prefix_levels):
-        batch = _level_batch(prefixes, lv.shape[0], f"prefix_levels[{e}]")
-        if not batch:
+        if isinstance(prefixes, np.ndarray) and prefixes.ndim == 2:
+            prefixes = list(prefixes)
+        if isinstance(prefixes, np.ndarray) or not isinstance(prefixes, Sequence):
+            raise DataError(
+                f"prefix_levels[{e}] must be a sequence of level sequences (one per prefix). "
+                f"Got {type(prefixes).__name__}."
+            )
+        if len(prefixes) == 0:
             raise DataError(f"prefix_levels[{e}] holds no prefixes. At least one is needed.")
-        lengths = np.array([len(x) for x in batch], dtype=np.int64)
-        durs = response_durations_ms(
-            lengths, tail_ms=tail_ms, duration_ms=duration_ms, sample_period_ms=sample_period_ms
-        )
-        k = int(np.argmax(durs * 10_000 + lengths))  # longest run, then longest input
-        scheds = [_schedule(x, lv, sample_period_ms) for x in batch]
-        given = None
-        if shared_samples is not None:
+        counts.append(len(prefixes))
+        rows.extend(prefixes)
+    event_ptr = np.zeros(len(counts) + 1, dtype=np.int64)
+    np.cumsum(counts, out=event_ptr[1:])
+    event_index = np.repeat(np.arange(len(counts)), counts)
+    prefix_index = np.arange(event_ptr[-1]) - event_ptr[:-1][event_index]
+    batch = _level_batch(
+        rows, lv.shape[0], "prefix_levels",
+        lambda k: f"prefix_levels[{event_index[k]}][{prefix_index[k]}]",
+    )
+    durations = response_durations_ms(
+        batch.lengths, tail_ms=tail_ms, duration_ms=duration_ms, sample_period_ms=sample_period_ms
+    )
+    # the trunk of an event: its longest run (then its longest input); ties → first
+    trunk = np.array(
+        [
+            event_ptr[e] + int(np.argmax(
+                durations[event_ptr[e] : event_ptr[e + 1]] * (1 << 20)
+                + batch.lengths[event_ptr[e] : event_ptr[e + 1]]
+            ))
+            for e in range(len(counts))
+        ],
+        dtype=np.int64,
+    )
+    trunk_of = trunk[event_index]
+    shared = _shared_samples(batch.flat, batch.offsets, batch.lengths, trunk_of)
+    if shared_samples is not None:
+        for e in range(len(counts)):
             given = np.asarray(shared_samples[e], dtype=np.int64)
-            if given.shape != (len(batch),):
+            if given.shape != (counts[e],):
                 raise DataError(
-                    f"shared_samples[{e}] must have one count per prefix ({len(batch)}). "
+                    f"shared_samples[{e}] must have one count per prefix ({counts[e]}). "
                     f"Got shape {given.shape}."
                 )
-        for i, sched in enumerate(scheds):
-            limit = int(min(durs[i], durs[k]))
-            true_ms = limit if i == k else _common_run(sched, scheds[k], limit)
-            if given is not None and i != k:
-                claimed = int(given[i]) * sample_period_ms
-                if given[i] < 0 or claimed > true_ms:
-                    shared = true_ms // sample_period_ms
-                    raise DataError(
-                        f"shared_samples[{e}][{i}] = {given[i]}, but prefix {i} of event {e} "
-                        f"shares only {shared} leading samples with the longest prefix. "
-                        "With centred filters the last 2 samples of a prefix differ "
-                        "(methods.md §6)."
-                    )
-                true_ms = min(claimed, limit)
-            branch.append(true_ms)
-            schedules.append(sched)
-            durations_list.append(int(durs[i]))
-            event_index.append(e)
-            prefix_index.append(i)
-        trunk.append(event_ptr[-1] + k)
-        event_ptr.append(event_ptr[-1] + len(batch))
-
-    n_resp = event_ptr[-1]
-    durations = np.array(durations_list, dtype=np.int64)
-    branch_ms = np.array(branch, dtype=np.int64)
-    ext_ptr = np.zeros(n_resp + 1, dtype=np.int64)
-    np.cumsum([s.shape[0] for s in schedules], out=ext_ptr[1:])
-    flat = np.concatenate(schedules).astype(np.int64) if schedules else _EMPTY_INT
-    ev_ptr = np.array(event_ptr, dtype=np.int64)
-    trunk_arr = np.array(trunk, dtype=np.int64)
+            true = shared[event_ptr[e] : event_ptr[e + 1]]
+            wrong = np.flatnonzero((given > true) | (given < 0))
+            wrong = wrong[event_ptr[e] + wrong != trunk[e]]
+            if wrong.size:
+                i = int(wrong[0])
+                raise DataError(
+                    f"shared_samples[{e}][{i}] = {given[i]}, but prefix {i} of event {e} "
+                    f"shares only {true[i]} leading samples with the longest prefix. "
+                    "With centred filters the last 2 samples of a prefix differ "
+                    "(methods.md §6)."
+                )
+            not_trunk = event_ptr[e] + np.arange(counts[e]) != trunk[e]
+            shared[event_ptr[e] : event_ptr[e + 1]][not_trunk] = given[not_trunk]
+    limit = np.minimum(durations, durations[trunk_of])
+    branch_ms = np.minimum(shared * sample_period_ms, limit)
+    # identical inputs (the trunk itself, or a copy of it): identical for the whole run
+    same = (shared == batch.lengths) & (batch.lengths == batch.lengths[trunk_of])
+    branch_ms[same] = limit[same]
+    flat, ext_ptr = _schedules(batch, lv, sample_period_ms)
     tables = _tables(network)
-    args = _network_args(network, tables, np.asarray(network.weights))
+    args = _network_args(network, tables, network.weights)
 
     def chunk(e0: int, e1: int) -> IntArray:
-        r0, r1 = ev_ptr[e0], ev_ptr[e1]
+        r0, r1 = event_ptr[e0], event_ptr[e1]
         return _prefix_kernel(
             *args, flat[ext_ptr[r0] : ext_ptr[r1]], ext_ptr[r0 : r1 + 1] - ext_ptr[r0],
-            durations[r0:r1], branch_ms[r0:r1], ev_ptr[e0 : e1 + 1] - r0,
-            trunk_arr[e0:e1] - r0, r0, float(stimulus_current),
+            durations[r0:r1], branch_ms[r0:r1], event_ptr[e0 : e1 + 1] - r0,
+            trunk[e0:e1] - r0, r0, float(stimulus_current),
         )
 
-    parts = _in_threads(chunk, _chunks(len(prefix_levels), n_jobs), n_jobs)
+    parts = _in_threads(chunk, _chunks(len(counts), n_jobs), n_jobs)
     spikes = np.vstack(parts) if parts else np.zeros((0, 3), dtype=np.int64)
     # the kernel emits the trunk before its branches; put responses back in input order
     spikes = spikes[np.argsort(spikes[:, 0], kind="stable")]
@@ -1055,6 +1103,6 @@ def simulate_prefix_responses(
         spikes=spikes,
         durations_ms=durations,
         n_neurons=network.n_neurons,
-        event_index=np.array(event_index, dtype=np.int64),
-        prefix_index=np.array(prefix_index, dtype=np.int64),
+        event_index=event_index,
+        prefix_index=prefix_index,
     )
