@@ -1,0 +1,263 @@
+"""Speed of the SNN engine: training, batched inference and prefix reuse (issue 4).
+
+Measures, side by side in one run on the identical workload:
+
+- training: seconds per network for 250 s simulated (1000 presentations × 250 ms, STDP);
+- inference: seconds per 1000 event-networks (events of 10–39 samples, fixed T = 250 ms);
+- prefix reuse: 10 τ-prefixes per event in one pass vs each prefix simulated separately;
+- the reference step loop (measured on a shorter run and scaled linearly: it is a plain
+  per-ms loop, so its cost is proportional to simulated time);
+- Brian2 (``cython`` and ``cpp_standalone``) when it is installed.
+
+``python benchmarks/bench_snn.py --json`` prints one JSON object; ``--quick`` runs a
+shorter workload (same figures, noisier). Timings exclude numba compilation (reported
+separately as ``compile_s``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from cttm.config import NetworkConfig, STDPConfig, TrainingConfig
+from cttm.snn import (
+    build_network,
+    simulate_prefix_responses,
+    simulate_responses,
+    train_networks,
+)
+from cttm.snn.reference import reference_responses, reference_run
+
+PRESENTATION_MS = 250
+TAUS = np.arange(1, 11) / 10
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _events(rng: np.random.Generator, count: int) -> list[np.ndarray]:
+    """Quantised events of 10–39 samples: slow random walks over the 40 levels."""
+    out = []
+    for _ in range(count):
+        n = int(rng.integers(10, 40))
+        walk = np.cumsum(rng.integers(-2, 3, size=n)) + rng.integers(0, 40)
+        out.append(np.clip(walk, 0, 39).astype(np.int64))
+    return out
+
+
+def _schedule(levels: np.ndarray, level_neurons: np.ndarray, length_ms: int) -> np.ndarray:
+    ext = np.full(length_ms, -1, dtype=np.int64)
+    for j, q in enumerate(levels):
+        ext[5 * j : 5 * j + 5] = level_neurons[q]
+    return ext
+
+
+def _prefixes(events: list[np.ndarray], rng: np.random.Generator) -> list[list[np.ndarray]]:
+    """10 τ-prefixes per event; as with centred filters, a cut prefix's last 2 samples differ."""
+    out = []
+    for ev in events:
+        ps = []
+        for tau in TAUS:
+            n = max(1, int(np.ceil(tau * len(ev))))
+            p = ev[:n].copy()
+            if n < len(ev):
+                p[-2:] = (p[-2:] + rng.integers(1, 39, size=p[-2:].shape)) % 40
+            ps.append(p)
+        out.append(ps)
+    return out
+
+
+def _best(fn: Any, repeats: int) -> float:
+    """Best wall time of `repeats` calls (the least disturbed by other load)."""
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return float(best)
+
+
+def bench_cttm(quick: bool) -> dict[str, Any]:
+    rng = np.random.default_rng(2024)
+    cfg = NetworkConfig()
+    n_networks = 2 if quick else 4
+    n_present = 200 if quick else 1000
+    n_events = 300 if quick else 1000
+    n_prefix_events = 100 if quick else 300
+    repeats = 2 if quick else 3
+    networks = [build_network(cfg, np.random.default_rng(s)) for s in range(n_networks)]
+    level_neurons = [rng.permutation(200).reshape(40, 5) for _ in range(n_networks)]
+    pools = [_events(rng, 40) for _ in range(n_networks)]
+    orders = [rng.integers(0, 40, size=n_present) for _ in range(n_networks)]
+    tcfg = TrainingConfig(n_presentations=n_present)
+    scale_train = 1000 / n_present  # per 250 s network
+
+    # compile (and load numba's cache) outside the timings
+    t0 = time.perf_counter()
+    small = TrainingConfig(n_presentations=1)
+    train_networks(networks[:1], pools[:1], level_neurons[:1], [orders[0][:1]],
+                   training_config=small)
+    simulate_responses(networks[0], pools[0][:2], level_neurons[0], duration_ms=250)
+    simulate_prefix_responses(networks[0], _prefixes(pools[0][:2], rng), level_neurons[0])
+    compile_s = time.perf_counter() - t0
+
+    def train(n_jobs: int, count: int) -> list:
+        return train_networks(networks[:count], pools[:count], level_neurons[:count],
+                              orders[:count], training_config=tcfg, n_jobs=n_jobs)
+
+    train_2 = _best(lambda: train(2, n_networks), repeats) / n_networks * scale_train
+    train_1 = _best(lambda: train(1, 1), repeats) * scale_train
+    trained = train(2, 1)[0]
+    lv = level_neurons[0]
+    events = _events(rng, n_events)
+    scale_inf = 1000 / n_events
+    infer_2 = _best(lambda: simulate_responses(trained, events, lv, duration_ms=250, n_jobs=2),
+                    repeats) * scale_inf
+    infer_1 = _best(lambda: simulate_responses(trained, events, lv, duration_ms=250, n_jobs=1),
+                    repeats) * scale_inf
+    # profile: the same loop on a silent network (no spikes) is the per-ms neuron cost;
+    # the rest is spike detection, delivery and recording
+    silent = trained.with_weights(np.zeros_like(trained.weights))
+    empty = [np.zeros(0, dtype=np.int64)] * n_events
+    silent_s = _best(lambda: simulate_responses(silent, empty, lv, duration_ms=250), repeats)
+    n_spikes = simulate_responses(trained, events, lv, duration_ms=250).spikes.shape[0]
+
+    prefix_events = _events(rng, n_prefix_events)
+    prefixes = _prefixes(prefix_events, rng)
+    flat = [p for ps in prefixes for p in ps]
+    separate = _best(lambda: simulate_responses(trained, flat, lv), repeats)
+    reused = _best(lambda: simulate_prefix_responses(trained, prefixes, lv), repeats)
+    same = np.array_equal(simulate_responses(trained, flat, lv).spikes,
+                          simulate_prefix_responses(trained, prefixes, lv).spikes)
+
+    # reference loop on a shorter run of the same workload, scaled linearly
+    ref_present = 8 if quick else 40
+    sched = np.concatenate([_schedule(pools[0][k], level_neurons[0], PRESENTATION_MS)
+                            for k in orders[0][:ref_present]])
+    t0 = time.perf_counter()
+    reference_run(networks[0], sched, stdp=STDPConfig())
+    ref_train = (time.perf_counter() - t0) * 1000 / ref_present
+    ref_events = 10 if quick else 40
+    scheds = [_schedule(ev, lv, 250) for ev in events[:ref_events]]
+    t0 = time.perf_counter()
+    reference_responses(trained, scheds)
+    ref_infer = (time.perf_counter() - t0) * 1000 / ref_events
+
+    return {
+        "train_s_per_network": train_2,
+        "train_s_per_network_1_thread": train_1,
+        "infer_s_per_1000": infer_2,
+        "infer_s_per_1000_1_thread": infer_1,
+        "prefix_reuse_speedup": separate / reused,
+        "prefix_reuse_identical": bool(same),
+        "prefix_separate_s_per_1000_events": separate * 1000 / n_prefix_events,
+        "prefix_reuse_s_per_1000_events": reused * 1000 / n_prefix_events,
+        "reference_train_s_per_network": ref_train,
+        "reference_infer_s_per_1000": ref_infer,
+        "reference_ratio_train": ref_train / train_1,
+        "reference_ratio_infer": ref_infer / infer_1,
+        "profile": {
+            "silent_network_infer_s_per_1000": silent_s * scale_inf,
+            "spikes_per_event": n_spikes / n_events,
+            "share_of_inference_in_neuron_loop": silent_s * scale_inf / infer_1,
+        },
+        "compile_s": compile_s,
+        "workload": {
+            "networks_trained": n_networks,
+            "presentations": n_present,
+            "inference_events": n_events,
+            "prefix_events": n_prefix_events,
+            "reference_train_presentations": ref_present,
+            "reference_infer_events": ref_events,
+        },
+    }
+
+
+def bench_brian2(quick: bool) -> dict[str, Any] | None:
+    """Brian2 on the same network and workload, per code-generation target."""
+    try:
+        import brian2  # noqa: F401
+    except ImportError:
+        return None
+    from benchmarks_brian2 import run_brian2_benchmark  # type: ignore[import-not-found]
+
+    return run_brian2_benchmark(quick)
+
+
+def machine() -> dict[str, Any]:
+    import numba
+
+    return {
+        "cpu": _cpu_model(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numba": numba.__version__,
+        "numpy": np.__version__,
+        "platform": platform.platform(),
+    }
+
+
+def print_table(result: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="cttm.snn benchmark (lower is better; ratios: higher is better)")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    table.add_column("target", justify="right")
+    rows = [
+        ("training s / network (250 s, 2 threads)", result["train_s_per_network"], "≤ 0.4"),
+        ("training s / network (1 thread)", result["train_s_per_network_1_thread"], ""),
+        ("inference s / 1000 events (250 ms, 2 threads)", result["infer_s_per_1000"], "≤ 1.0"),
+        ("inference s / 1000 events (1 thread)", result["infer_s_per_1000_1_thread"], ""),
+        ("prefix reuse speedup (10 τ)", result["prefix_reuse_speedup"], "> 1"),
+        ("reference training s / network", result["reference_train_s_per_network"], ""),
+        ("reference inference s / 1000", result["reference_infer_s_per_1000"], ""),
+        ("reference / fast, training (1 thread)", result["reference_ratio_train"], "≥ 50"),
+        ("reference / fast, inference (1 thread)", result["reference_ratio_infer"], "≥ 50"),
+        ("numba compile / cache load s", result["compile_s"], ""),
+    ]
+    for target, figures in (result.get("brian2") or {}).items():
+        if isinstance(figures, dict):
+            for key, value in figures.items():
+                if isinstance(value, int | float):
+                    rows.append((f"brian2 {target}: {key}", value, ""))
+    for name, value, target in rows:
+        table.add_row(name, f"{value:.4g}", target)
+    Console().print(table)
+    Console().print(f"machine: {result['machine']}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--quick", action="store_true", help="a shorter workload")
+    args = parser.parse_args(argv)
+    result = bench_cttm(args.quick)
+    result["brian2"] = bench_brian2(args.quick)
+    result["machine"] = machine()
+    result["quick"] = bool(args.quick)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print_table(result)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
