@@ -12,7 +12,7 @@ from cttm.features import FeatureExtractor
 from cttm.models._common import prefix_length
 from cttm.models.ishii import IshiiClassifier, ishii_features
 
-SMALL_GRID = {"c_exponents": (-1, 3), "gamma_exponents": (-3, -1), "inner_folds": 3}
+SMALL_GRID = {"grid": ((-1, 3), (-3, -1)), "inner_folds": 3}
 
 
 def _bump_events(seed=0, n=36, m=4, bump=3.0, subjects=4):
@@ -82,6 +82,7 @@ def test_separable_bumps_are_classified_at_full_and_early_tau():
     clf = IshiiClassifier(taus=(0.5, 1.0), n_features=3, random_state=0, **SMALL_GRID)
     clf.fit(X, y, g)
     assert clf.cv_strategy_ == "group"
+    assert [s["cv"] for s in clf.search_] == ["GroupKFold(3)"] * 2
     assert (clf.predict(Xt) == yt).mean() >= 0.85
     half = [x[: prefix_length(len(x), 0.5)] for x in Xt]
     assert (clf.predict(half, tau=0.5) == yt).mean() >= 0.75
@@ -92,11 +93,13 @@ def test_separable_bumps_are_classified_at_full_and_early_tau():
 def test_each_tau_has_its_own_grid_searched_svm():
     X, y, g = _bump_events(seed=2)
     clf = IshiiClassifier(taus=(0.3, 1.0), n_features=2, **SMALL_GRID).fit(X, y, g)
-    assert len(clf.models_) == len(clf.best_params_) == len(clf.cv_results_) == 2
-    for best in clf.best_params_:
-        assert np.log2(best["C"]) in (-1, 3) and np.log2(best["gamma"]) in (-3, -1)
+    assert len(clf.models_) == len(clf.search_) == 2
+    for model, search in zip(clf.models_, clf.search_, strict=True):
+        assert np.log2(search["C"]) in (-1, 3) and np.log2(search["gamma"]) in (-3, -1)
+        assert (model.C, model.gamma) == (search["C"], search["gamma"])
+        assert np.array(search["grid_f1"]).shape == (2, 2)
     # The τ = 0.3 SVM was trained on 0.3-prefixes: its support vectors differ from τ = 1's.
-    sv = [m.named_steps["svc"].support_vectors_ for m in clf.models_]
+    sv = [m.support_vectors for m in clf.models_]
     assert sv[0].shape[1] == sv[1].shape[1] == 6
     assert not (sv[0].shape == sv[1].shape and np.allclose(sv[0], sv[1]))
 
@@ -116,19 +119,27 @@ def test_no_groups_falls_back_to_stratified_folds():
     X, y, _ = _bump_events(seed=4)
     clf = IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, y)
     assert clf.cv_strategy_ == "stratified"
-    assert clf.cv_results_[0].attrs["reason"] == "no groups were given"
+    assert clf.search_[0]["cv"].startswith("StratifiedKFold")
+    one = IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, y, np.zeros(len(y)))
+    assert one.cv_strategy_ == "stratified"
 
 
-def test_probability_option():
+def test_probabilities_and_predict_follow_the_margin():
     X, y, g = _bump_events(seed=5)
-    plain = IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, y, g)
-    assert not hasattr(plain, "predict_proba")
-    calibrated = clone(plain).set_params(probability=True, random_state=0).fit(X, y, g)
-    p = calibrated.predict_proba(X)
-    assert p.shape == (len(X), 2)
-    np.testing.assert_allclose(p.sum(axis=1), 1.0)
-    with pytest.raises(ConfigError, match="not available with probability=True"):
-        calibrated.decision_function(X)
+    clf = IshiiClassifier(taus=(0.5, 1.0), n_features=2, **SMALL_GRID).fit(X, y, g)
+    for tau in (0.5, 1.0):
+        Xo = X if tau == 1.0 else [x[: prefix_length(len(x), tau)] for x in X]
+        p = clf.predict_proba(Xo, tau=tau)
+        assert p.shape == (len(X), 2)
+        np.testing.assert_allclose(p.sum(axis=1), 1.0)
+        assert np.all((p >= 0) & (p <= 1))
+        margin = clf.decision_function(Xo, tau=tau)
+        # predict is the sign of the margin (not argmax of the Platt probabilities, which
+        # may disagree near the margin).
+        np.testing.assert_array_equal(clf.predict(Xo, tau=tau), (margin > 0).astype(int))
+        # The sigmoid is increasing in the margin for this separable toy problem.
+        order = np.argsort(margin)
+        assert np.all(np.diff(p[order, 1]) >= -1e-12)
 
 
 def test_determinism_and_clone_round_trip():
@@ -137,6 +148,8 @@ def test_determinism_and_clone_round_trip():
     a = IshiiClassifier(**params).fit(X, y)
     b = IshiiClassifier(**params).fit(X, y)
     np.testing.assert_array_equal(a.decision_function(X), b.decision_function(X))
+    np.testing.assert_array_equal(a.predict_proba(X), b.predict_proba(X))
+    assert a.search_ == b.search_
     np.testing.assert_array_equal(a.predict(X, tau=0.5), b.predict(X, tau=0.5))
     twin = clone(IshiiClassifier(features=FeatureConfig(filters=("identity",)), **params))
     assert twin.get_params()["taus"] == (0.5, 1.0)
@@ -154,6 +167,12 @@ def test_clear_errors():
         IshiiClassifier(taus=(1.0, 0.5)).fit(X, y)
     with pytest.raises(ConfigError, match="'sample_rate_hz' parameter must be a positive"):
         IshiiClassifier(sample_rate_hz=0.0).fit(X, y)
+    with pytest.raises(DataError, match="'grid' parameter must be 'small', 'paper'"):
+        IshiiClassifier(taus=(1.0,), n_features=2, grid="huge").fit(X, y, g)
+    with pytest.raises(DataError, match="groups must have one entry per event"):
+        IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, y, g[:5])
+    with pytest.raises(DataError, match="both classes"):
+        IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, np.ones(len(y), int), g)
 
 
 def test_fitted_state_comes_from_training_events_only():
@@ -167,8 +186,8 @@ def test_fitted_state_comes_from_training_events_only():
     np.testing.assert_array_equal(before.clip_scale_, clf.clip_scale_)
     np.testing.assert_array_equal(before.feature_extractor_.mean_, clf.feature_extractor_.mean_)
     for m0, m1 in zip(before.models_, clf.models_, strict=True):
-        np.testing.assert_array_equal(m0.named_steps["scale"].mean_,
-                                      m1.named_steps["scale"].mean_)
+        for key, value in m0.to_arrays().items():
+            np.testing.assert_array_equal(value, m1.to_arrays()[key])
     ref = FeatureExtractor(features=FeatureConfig(n_selected=2)).fit(X, y)
     np.testing.assert_array_equal(clf.feature_extractor_.mean_, ref.mean_)
     assert clf.feature_extractor_.selected_names_ == ref.selected_names_

@@ -4,7 +4,8 @@ After Ishii et al.'s head-movement features for next-speaker prediction: each of
 selected encodings is clipped to [μ − σ, μ + σ] with training statistics and scaled to
 [−1, 1]; per encoding the average movement, average amplitude and average frequency of
 the observed samples form a 3·m descriptor, classified by an RBF SVM chosen with the same
-grouped grid search as CTTM. One SVM per τ, trained on training prefixes at that τ.
+grouped grid search as CTTM (`cttm.models.svm.fit_rbf_svm`). One SVM per τ, trained on
+training prefixes at that τ.
 """
 
 from __future__ import annotations
@@ -14,12 +15,11 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
-from sklearn.utils.metaestimators import available_if
 
 from cttm._types import FloatArray
-from cttm._validation import check_fitted, check_labels
+from cttm._validation import check_fitted, check_labels, check_positive_int
 from cttm.config import PAPER_TAUS, EvaluationConfig, FeatureConfig, PreprocessConfig
-from cttm.exceptions import ConfigError
+from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import (
     check_raw_events,
     fitted_taus,
@@ -27,7 +27,7 @@ from cttm.models._common import (
     tau_index,
     truncate_events,
 )
-from cttm.models._svm_search import grouped_svm_search
+from cttm.models.svm import RBFSVMState, fit_rbf_svm
 
 __all__ = ["IshiiClassifier", "ishii_features"]
 
@@ -101,8 +101,9 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
     (full length); then, for each τ in `taus`, cuts every training event to its τ-prefix,
     encodes it on its own (filters never see samples after the cut), clips to [μ − σ,
     μ + σ], scales to [−1, 1], computes the 3·m descriptor (`ishii_features`) and
-    grid-searches an RBF SVM (`grouped_svm_search`, z-scored inputs, GroupKFold over the
-    training subjects in `groups`; stratified folds without groups).
+    grid-searches an RBF SVM (`fit_rbf_svm`: z-scored inputs, F1(give) by GroupKFold over
+    the training subjects in `groups`, stratified folds without groups or with one subject;
+    a Platt sigmoid on the out-of-fold decisions gives `predict_proba`).
 
     Parameters
     ----------
@@ -110,22 +111,18 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         Observation fractions to train one SVM each for (§V-C).
     sample_rate_hz : float, default 20.0
         For the frequency feature (§V-B: 20 Hz).
-    c_exponents, gamma_exponents : sequence of int, optional
-        The grid C = 2^c, γ = 2^g; default `EvaluationConfig`'s (§V-C).
+    grid : {'small', 'paper'} or (C exponents, γ exponents), default 'small'
+        SVM grid C = 2^c, γ = 2^g, as CTTMClassifier's: 'paper' is §V-C's 11 × 10 grid,
+        'small' a 3 × 3 part of it.
     inner_folds : int, optional
         Inner CV folds; default `EvaluationConfig.inner_folds` (5).
-    probability : bool, default False
-        Calibrate each SVM (Platt) so that `predict_proba` exists; its `predict` then
-        follows the calibrated probabilities. Without it, use `decision_function`.
     n_features : int or None, default None
         m; None takes ``features.n_selected`` (10, §V-B).
     preprocess : PreprocessConfig, optional
     features : FeatureConfig, optional
     channel_names : sequence of str, optional
     random_state : int or None
-        Seeds the stratified fallback folds and the calibration.
-    n_jobs : int or None
-        Parallel fits in the grid search.
+        Seeds the stratified fallback folds (None → 0).
 
     Attributes
     ----------
@@ -133,11 +130,11 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
     clip_mean_, clip_scale_ : ndarray of shape (m,)
         μ and σ of each selected encoding over the training frames (σ = 0 → 1).
     taus_ : ndarray of shape (n_taus,)
-    models_ : list of sklearn Pipeline, one per τ
-        StandardScaler → SVC with the chosen C, γ.
-    best_params_ : list of dict, one per τ
-    cv_results_ : list of pandas.DataFrame, one per τ
-        The grid tables; ``attrs["cv_strategy"]`` is "group" or "stratified".
+    models_ : list of RBFSVMState, one per τ
+        Standardisation, the SVM with the chosen C, γ and its Platt sigmoid, as arrays.
+    search_ : list of dict, one per τ
+        `fit_rbf_svm`'s search records: chosen ``C``, ``gamma``, ``cv`` (e.g.
+        "GroupKFold(5)"), ``f1_give_cv``, ``grid_f1``, ``c_values``, ``gamma_values``.
     cv_strategy_ : str
         "group" when every τ's search used GroupKFold, else "stratified".
     classes_ : ndarray ``[0, 1]``
@@ -148,29 +145,23 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         self,
         taus: Sequence[float] = PAPER_TAUS,
         sample_rate_hz: float = 20.0,
-        c_exponents: Sequence[int] | None = None,
-        gamma_exponents: Sequence[int] | None = None,
+        grid: Any = "small",
         inner_folds: int | None = None,
-        probability: bool = False,
         n_features: int | None = None,
         preprocess: PreprocessConfig | None = None,
         features: FeatureConfig | None = None,
         channel_names: Sequence[str] | None = None,
         random_state: int | None = None,
-        n_jobs: int | None = None,
     ) -> None:
         self.taus = taus
         self.sample_rate_hz = sample_rate_hz
-        self.c_exponents = c_exponents
-        self.gamma_exponents = gamma_exponents
+        self.grid = grid
         self.inner_folds = inner_folds
-        self.probability = probability
         self.n_features = n_features
         self.preprocess = preprocess
         self.features = features
         self.channel_names = channel_names
         self.random_state = random_state
-        self.n_jobs = n_jobs
 
     def _descriptors(self, encoded: Sequence[FloatArray]) -> FloatArray:
         rows = []
@@ -201,12 +192,15 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         if not np.isfinite(rate) or rate <= 0:
             raise ConfigError(f"The 'sample_rate_hz' parameter must be a positive number. "
                               f"Got {self.sample_rate_hz!r}.")
-        defaults = EvaluationConfig()
-        c_exp = defaults.c_exponents if self.c_exponents is None else self.c_exponents
-        g_exp = defaults.gamma_exponents if self.gamma_exponents is None else self.gamma_exponents
-        folds = defaults.inner_folds if self.inner_folds is None else self.inner_folds
+        folds = (EvaluationConfig().inner_folds if self.inner_folds is None
+                 else check_positive_int(self.inner_folds, "inner_folds", minimum=2))
+        seed = 0 if self.random_state is None else int(self.random_state)
         events = check_raw_events(X)
         labels = check_labels(y, len(events))
+        groups_arr = None if groups is None else np.asarray(groups)
+        if groups_arr is not None and groups_arr.shape != (len(events),):
+            raise DataError(f"groups must have one entry per event ({len(events)}). "
+                            f"Got shape {groups_arr.shape}.")
         extractor = make_feature_extractor(self.preprocess, self.features, self.n_features,
                                            self.channel_names).fit(events, labels)
         frames = np.concatenate(extractor.transform(events), axis=0)
@@ -215,21 +209,18 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         self.clip_mean_ = frames.mean(axis=0)
         self.clip_scale_ = np.where(scale > 0, scale, 1.0)  # a constant encoding maps to 0
 
-        models, params, tables = [], [], []
+        models: list[RBFSVMState] = []
+        searches: list[dict[str, Any]] = []
         for tau in taus:
             desc = self._descriptors(extractor.transform(truncate_events(events, tau)))
-            model, best, table = grouped_svm_search(
-                desc, labels, groups, c_exponents=c_exp, gamma_exponents=g_exp,
-                inner_folds=folds, random_state=self.random_state, n_jobs=self.n_jobs,
-                probability=bool(self.probability))
-            models.append(model)
-            params.append(best)
-            tables.append(table)
+            state, search = fit_rbf_svm(desc, labels, groups_arr, grid=self.grid,
+                                        inner_folds=folds, random_state=seed)
+            models.append(state)
+            searches.append(search)
         self.taus_ = taus
         self.models_ = models
-        self.best_params_ = params
-        self.cv_results_ = tables
-        self.cv_strategy_ = ("group" if all(t.attrs["cv_strategy"] == "group" for t in tables)
+        self.search_ = searches
+        self.cv_strategy_ = ("group" if all(s["cv"].startswith("GroupKFold") for s in searches)
                              else "stratified")
         self.classes_ = np.array([0, 1])
         self.n_channels_in_ = events[0].shape[1]
@@ -241,12 +232,15 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         events = check_raw_events(X, self.n_channels_in_)
         return self._descriptors(self.feature_extractor_.transform(events))
 
-    def _model(self, tau: float | None) -> Any:
+    def _model(self, tau: float | None) -> RBFSVMState:
         check_fitted(self, _FITTED)
         return self.models_[tau_index(self, tau, self.taus_)]
 
     def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
-        """Labels from the SVM trained at τ (τ = 1.0 when None).
+        """Labels from the SVM trained at τ (τ = 1.0 when None): 1 where its decision > 0.
+
+        The sign of the margin, not the Platt probability: the two can disagree for events
+        near the margin, so ``predict`` need not equal the argmax of `predict_proba`.
 
         Parameters
         ----------
@@ -263,15 +257,15 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         return model.predict(self.transform_descriptors(X)).astype(np.int64)
 
     def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
-        """Signed SVM margin (positive = give), shape (n_events,); needs probability=False."""
+        """Signed SVM margin at τ (positive = give), shape (n_events,)."""
         model = self._model(tau)
-        if self.probability:
-            raise ConfigError("decision_function is not available with probability=True "
-                              "(the SVM is wrapped by its calibration); use predict_proba.")
         return model.decision_function(self.transform_descriptors(X))
 
-    @available_if(lambda self: bool(self.probability))
     def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
-        """Platt-calibrated probabilities, shape (n_events, 2), columns (keep, give)."""
+        """Platt probabilities at τ, shape (n_events, 2), columns (keep, give).
+
+        The sigmoid was fitted on the grid search's out-of-fold decision values of the
+        chosen (C, γ).
+        """
         model = self._model(tau)
         return model.predict_proba(self.transform_descriptors(X))

@@ -1,0 +1,156 @@
+"""fit_rbf_svm: grouped inner folds, the grid choice, the reduced state and its exactness."""
+
+import numpy as np
+import pytest
+from sklearn.metrics import f1_score
+from sklearn.model_selection import GroupKFold
+from sklearn.svm import SVC
+
+from cttm.exceptions import DataError
+from cttm.models.svm import PAPER_GRID, SMALL_GRID, RBFSVMState, fit_rbf_svm, grid_values
+
+GRID = ((-3, 1, 5), (-5, -1))
+
+
+def _rows(seed=0, n=60, groups=6, d=3, shift=2.5):
+    rng = np.random.default_rng(seed)
+    y = np.array([0, 1] * (n // 2))
+    X = rng.normal(size=(n, d))
+    X[:, 0] += shift * y
+    return X, y, np.repeat(np.arange(groups), n // groups)
+
+
+def _standardised(X):
+    scale = X.std(axis=0)
+    scale[scale == 0] = 1.0
+    return (X - X.mean(axis=0)) / scale
+
+
+def test_named_grids():
+    c, g = grid_values("small")
+    np.testing.assert_array_equal(c, 2.0 ** np.array(SMALL_GRID[0]))
+    np.testing.assert_array_equal(g, 2.0 ** np.array(SMALL_GRID[1]))
+    c, g = grid_values("paper")
+    assert (c.size, g.size) == (11, 10) and (c[0], c[-1]) == (2.0 ** -5, 2.0 ** 15)
+    assert (g[0], g[-1]) == (2.0 ** -15, 2.0 ** 3) and PAPER_GRID[1][-1] == 3
+
+
+def test_inner_folds_are_grouped_with_groups_and_stratified_without():
+    X, y, g = _rows()
+    assert fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)[1]["cv"] == "GroupKFold(3)"
+    # Fewer subjects than folds: one fold per subject.
+    two = np.repeat([0, 1], 30)
+    assert fit_rbf_svm(X, y, two, grid=GRID, inner_folds=3)[1]["cv"] == "GroupKFold(2)"
+    assert fit_rbf_svm(X, y, None, grid=GRID, inner_folds=3)[1]["cv"] == "StratifiedKFold(3)"
+    one = np.zeros(len(y), dtype=int)
+    assert fit_rbf_svm(X, y, one, grid=GRID, inner_folds=3)[1]["cv"] == "StratifiedKFold(3)"
+
+
+def test_grid_scores_are_grouped_f1_of_the_give_class():
+    X, y, g = _rows(seed=1)
+    _, search = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)
+    Z = _standardised(X)  # standardised once on all rows, as fit_rbf_svm does
+    for gi, gamma in enumerate(search["gamma_values"]):
+        for ci, C in enumerate(search["c_values"]):
+            f1 = []
+            for tr, te in GroupKFold(3).split(Z, y, g):
+                pred = SVC(C=C, gamma=gamma).fit(Z[tr], y[tr]).predict(Z[te])
+                f1.append(f1_score(y[te], pred, zero_division=0))
+            assert search["grid_f1"][gi][ci] == pytest.approx(np.mean(f1), abs=1e-12)
+
+
+def test_chosen_point_is_on_the_grid_and_has_the_best_mean_f1():
+    X, y, g = _rows(seed=2, shift=1.0)
+    state, search = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)
+    assert search["c_values"] == [2.0 ** c for c in GRID[0]]
+    assert search["gamma_values"] == [2.0 ** e for e in GRID[1]]
+    scores = np.array(search["grid_f1"])
+    assert scores.shape == (2, 3)  # (γ, C)
+    assert search["C"] in search["c_values"] and search["gamma"] in search["gamma_values"]
+    gi, ci = search["gamma_values"].index(search["gamma"]), search["c_values"].index(search["C"])
+    assert search["f1_give_cv"] == scores[gi, ci] == scores.max()
+    # Ties go to the smaller C, then the smaller γ.
+    best = [(search["c_values"][c], search["gamma_values"][gm])
+            for gm in range(scores.shape[0]) for c in range(scores.shape[1])
+            if scores[gm, c] == scores.max()]
+    assert (search["C"], search["gamma"]) == min(best)
+    assert (state.C, state.gamma) == (search["C"], search["gamma"])
+
+
+def test_ties_go_to_the_smallest_c_then_gamma():
+    # Perfectly separable: every grid point scores F1 = 1, so the first corner wins.
+    X, y, g = _rows(seed=3, shift=20.0)
+    _, search = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)
+    assert np.all(np.array(search["grid_f1"]) == 1.0)
+    assert (search["C"], search["gamma"]) == (2.0 ** -3, 2.0 ** -5)
+
+
+def test_decision_function_equals_sklearn_svc_on_standardised_rows():
+    X, y, g = _rows(seed=4, d=5, shift=1.5)
+    X[:, 4] = 7.0  # a constant column: its scale is taken as 1
+    state, search = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)
+    Z = _standardised(X)
+    ref = SVC(C=search["C"], gamma=search["gamma"]).fit(Z, y)
+    Xt = np.random.default_rng(5).normal(size=(25, 5))
+    Xt[:, 4] = 7.0
+    np.testing.assert_allclose(state.decision_function(Xt),
+                               ref.decision_function(_standardised_like(Xt, X)),
+                               rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(state.predict(Xt),
+                                  (state.decision_function(Xt) > 0).astype(int))
+    p = state.predict_proba(Xt)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0)
+    assert state.platt_a > 0  # a higher margin means a likelier give
+
+
+def _standardised_like(Xt, X):
+    scale = X.std(axis=0)
+    scale[scale == 0] = 1.0
+    return (Xt - X.mean(axis=0)) / scale
+
+
+def test_arrays_round_trip_predicts_identically():
+    X, y, g = _rows(seed=6)
+    state, _ = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)
+    arrays = {k: np.array(v, copy=True) for k, v in state.to_arrays().items()}
+    assert all(isinstance(v, np.ndarray) for v in arrays.values())
+    back = RBFSVMState.from_arrays(arrays)
+    Xt = np.random.default_rng(7).normal(size=(30, 3))
+    np.testing.assert_array_equal(back.decision_function(Xt), state.decision_function(Xt))
+    np.testing.assert_array_equal(back.predict_proba(Xt), state.predict_proba(Xt))
+    np.testing.assert_array_equal(back.predict(Xt), state.predict(Xt))
+
+
+def test_one_row_scores_bit_identically_alone_and_in_a_batch():
+    X, y, g = _rows(seed=8, d=40)
+    state, _ = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)
+    Xt = np.random.default_rng(9).normal(size=(17, 40))
+    batch = state.decision_function(Xt)
+    alone = np.array([state.decision_function(Xt[i:i + 1])[0] for i in range(len(Xt))])
+    np.testing.assert_array_equal(alone, batch)
+    np.testing.assert_array_equal(state.decision_function(Xt[::-1])[::-1], batch)
+
+
+def test_same_seed_same_result():
+    X, y, _ = _rows(seed=10, shift=1.0)
+    a, sa = fit_rbf_svm(X, y, None, grid=GRID, inner_folds=3, random_state=4)
+    b, sb = fit_rbf_svm(X, y, None, grid=GRID, inner_folds=3, random_state=4)
+    assert sa == sb
+    for key, value in a.to_arrays().items():
+        np.testing.assert_array_equal(value, b.to_arrays()[key])
+
+
+def test_clear_errors():
+    X, y, g = _rows()
+    with pytest.raises(DataError, match="both classes"):
+        fit_rbf_svm(X, np.zeros(len(y), int), g, grid=GRID)
+    with pytest.raises(DataError, match="one label per row"):
+        fit_rbf_svm(X, y[:-1], g, grid=GRID)
+    with pytest.raises(DataError, match="one label per row"):
+        fit_rbf_svm(X[:, 0], y, g, grid=GRID)
+    with pytest.raises(DataError, match=r"'grid' parameter must be 'small', 'paper' or "
+                                        r"\(C exponents, gamma exponents\)\. Got 'huge'"):
+        fit_rbf_svm(X, y, g, grid="huge")
+    state, _ = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)
+    with pytest.raises(DataError, match="Descriptors must have 3 columns"):
+        state.decision_function(np.zeros(3))
