@@ -88,9 +88,10 @@ class RBFSVMState:
     platt_b: float
 
     def decision_function(self, X: np.ndarray) -> np.ndarray:
-        Z = (np.asarray(X, dtype=np.float64) - self.mean) / self.scale
-        if Z.ndim != 2 or Z.shape[1] != self.mean.shape[0]:
-            raise DataError(f"Descriptors must have {self.mean.shape[0]} columns. Got {Z.shape}.")
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.mean.shape[0]:
+            raise DataError(f"Descriptors must have {self.mean.shape[0]} columns. Got {X.shape}.")
+        Z = (X - self.mean) / self.scale
         return _rbf_decision(Z, self.support_vectors, self.dual_coef, self.gamma) + \
             self.intercept
 

@@ -1,0 +1,103 @@
+"""Wall time of the full leave-one-subject-out protocol, per method and per CTTM stage.
+
+    python benchmarks/bench_protocol.py                # 12 subjects, all methods, 10 τ
+    python benchmarks/bench_protocol.py --quick        # 4 subjects × 2 trials
+    python benchmarks/bench_protocol.py --json         # one JSON object on stdout
+
+Two measurements, both on the built-in simulated dataset:
+1. the whole protocol per method (every outer fold, folds in parallel over all cores), as
+   `cttm evaluate` runs it;
+2. one CTTM fold run sequentially with a stage hook, to show where the time goes
+   (features, STDP, responses, SVM search, prediction).
+Numbers depend on the machine; the script prints it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numpy as np
+
+from cttm.data.synthetic import SimulatorConfig, simulate
+from cttm.evaluation import evaluate_early
+from cttm.experiment import METHODS, make_estimator
+
+
+def cttm_stage_breakdown(events, seed: int) -> dict[str, float]:
+    """Fit one fold (first subject held out) sequentially and time each stage."""
+    held = events.subjects == np.unique(events.subjects)[0]
+    X_train = [x for x, h in zip(events.X, held, strict=True) if not h]
+    X_test = [x for x, h in zip(events.X, held, strict=True) if h]
+    model = make_estimator("cttm", channel_names=events.channel_names, seed=seed, n_jobs=-1)
+    marks: dict[str, float] = {}
+    last = [time.perf_counter()]
+
+    def hook(stage: str, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if done > 0:
+            marks[stage] = marks.get(stage, 0.0) + now - last[0]
+        last[0] = now
+
+    model.set_progress_hook(hook)
+    t0 = time.perf_counter()
+    model.fit(X_train, events.y[~held], groups=events.subjects[~held])
+    marks["fit_total"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    model.set_progress_hook(None)
+    model.predict_proba_taus(X_test, model.taus)
+    marks["predict_test_subject"] = time.perf_counter() - t1
+    return marks
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="4 subjects × 2 trials")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--methods", default=",".join(METHODS))
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    cfg = SimulatorConfig(n_subjects=4, n_trials=2) if args.quick else SimulatorConfig()
+    events = simulate(cfg, seed=args.seed).events
+    out: dict[str, object] = {
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+                    "python": platform.python_version()},
+        "dataset": {"n_events": len(events), "n_subjects": int(np.unique(events.groups).size)},
+        "protocol_seconds": {},
+    }
+    for method in [m for m in args.methods.split(",") if m]:
+        est = make_estimator(method, channel_names=events.channel_names, seed=args.seed,
+                             n_jobs=1)
+        t0 = time.perf_counter()
+        evaluate_early(est, list(events.X), events.y, events.groups, n_jobs=-1)
+        out["protocol_seconds"][method] = time.perf_counter() - t0  # type: ignore[index]
+    if "cttm" in args.methods:
+        out["cttm_one_fold_stages_s"] = cttm_stage_breakdown(events, args.seed)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    table = Table(title=f"Full protocol, {out['dataset']} on {out['machine']['cpus']} cores")
+    table.add_column("method")
+    table.add_column("seconds", justify="right")
+    table.add_column("minutes", justify="right")
+    for method, secs in out["protocol_seconds"].items():  # type: ignore[union-attr]
+        table.add_row(method, f"{secs:.1f}", f"{secs / 60:.2f}")
+    console.print(table)
+    if "cttm_one_fold_stages_s" in out:
+        stages = Table(title="CTTM, one fold run sequentially (all cores for its threads)")
+        stages.add_column("stage")
+        stages.add_column("seconds", justify="right")
+        for stage, secs in out["cttm_one_fold_stages_s"].items():  # type: ignore[union-attr]
+            stages.add_row(stage, f"{secs:.1f}")
+        console.print(stages)
+
+
+if __name__ == "__main__":
+    main()
