@@ -1,0 +1,331 @@
+"""SNN-PNG baseline (§V-C, methods.md §8; Rekabdar et al. 2017) as a scikit-learn estimator.
+
+The same front end and STDP-trained networks as CTTM — FeatureExtractor → PercentileQuantizer
+→ one network per selected feature, built by `train_snn_bank` with the same config and
+`random_state`, hence the very same networks — but the response of each network is read
+as a spike string (one character per ms with firing: the set of neurons firing then) and
+compared with templates by the Jaccard-weighted LCS of `cttm.descriptors.spike_strings`.
+
+Templates are `n_templates` seeded random training events per class. At fit time every
+template's τ-prefix, for every τ in `taus`, is encoded from its own samples only and its
+strings stored, so a test prefix observed at τ is compared with the templates' prefixes at
+the same τ. Similarity of a query and a template = Σ over the m networks of the
+normalised weighted LCS of their strings; the class score is the mean of the
+`n_neighbors` highest similarities to templates of that class (1-NN by default).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+
+from cttm._types import FloatArray
+from cttm._validation import check_fitted, check_fraction, check_labels, check_positive_int
+from cttm.config import PAPER_TAUS, CTTMConfig
+from cttm.descriptors.spike_strings import SpikeStrings, similarity_matrix, spike_strings
+from cttm.encoding.quantize import PercentileQuantizer
+from cttm.exceptions import ConfigError, DataError
+from cttm.features.extractor import FeatureExtractor
+from cttm.models._common import (
+    check_raw_events,
+    fitted_taus,
+    tau_index,
+    truncate_events,
+)
+from cttm.models.snn_bank import SNNBank, train_snn_bank
+
+__all__ = ["SNNPNGClassifier", "fit_snn_front_end"]
+
+_FITTED = ("extractor_", "quantizer_", "bank_", "template_strings_", "taus_", "n_channels_in_")
+
+
+def fit_snn_front_end(
+    events: list[np.ndarray],
+    labels: np.ndarray,
+    config: CTTMConfig,
+    *,
+    channel_names: Sequence[str] | None = None,
+    random_state: int = 0,
+    n_jobs: int = 1,
+) -> tuple[FeatureExtractor, PercentileQuantizer, SNNBank]:
+    """Fit CTTM's front end on training events: features, quantiser and STDP-trained bank.
+
+    The steps, configs and seeds are those of `CTTMClassifier.fit`, so for the same
+    training events, config and `random_state` the bank holds the same networks.
+
+    Parameters
+    ----------
+    events : list of ndarray of shape (L_k, M)
+        Validated full training events X_k (§III).
+    labels : ndarray of shape (K,)
+        1 = give, 0 = keep (the χ² feature selection uses them).
+    config : CTTMConfig
+
+    Returns
+    -------
+    (FeatureExtractor, PercentileQuantizer, SNNBank)
+    """
+    extractor = FeatureExtractor(config.preprocess, config.features, channel_names)
+    extractor.fit(events, labels)
+    features = extractor.transform(events)
+    quantizer = PercentileQuantizer.from_config(
+        config.quantize, feature_names=list(extractor.selected_names_))
+    quantizer.fit(features)
+    bank = train_snn_bank(
+        quantizer.transform(features), network=config.network, stdp=config.stdp,
+        training=config.training, quantize=config.quantize, descriptor=config.descriptor,
+        random_state=random_state, n_jobs=n_jobs,
+    )
+    return extractor, quantizer, bank
+
+
+class SNNPNGClassifier(ClassifierMixin, BaseEstimator):
+    """SNN-PNG baseline: nearest templates by Jaccard-weighted LCS of spike strings.
+
+    Decision rule: with S(q, t) = Σ_i sim_i(q, t) over the m networks (each sim in
+    [0, 1], so S in [0, m]), the score of class c is s_c = mean of the `n_neighbors`
+    largest S(q, t) over templates t of class c; predict argmax_c s_c, exact ties → 0
+    (keep). ``n_neighbors=1`` is the paper's 1-NN.
+
+    Parameters
+    ----------
+    config : CTTMConfig, optional
+        Front-end and network settings, shared with CTTM (default: the paper's).
+    taus : sequence of float
+        Observation fractions τ at which template strings are precomputed (§V-C:
+        0.1, …, 1.0); `predict(X, tau=τ)` needs τ among them (None means 1.0).
+    n_templates : int, default 20
+        Templates per class (methods.md §8); all events of a class when it has fewer.
+    n_neighbors : int, default 1
+        Number of most similar templates per class averaged in the rule above.
+    jaccard_threshold : float in (0, 1], default 0.5
+        θ: two firing sets match when their Jaccard index is at least θ.
+    channel_names : sequence of str, optional
+        Names of the M raw channels.
+    random_state : int, default 0
+        Seed of the networks (as CTTM's) and of the template draw.
+    n_jobs : int, default 1
+        Threads for STDP training, response simulation and string comparison (−1: all).
+
+    Attributes
+    ----------
+    extractor_, quantizer_ : fitted front end (training events only)
+    bank_ : SNNBank
+        The m STDP-trained networks.
+    classes_ : ndarray of shape (2,)
+        ``[0, 1]`` (keep, give).
+    n_channels_in_ : int
+        M raw channels seen in fit.
+    taus_ : ndarray of shape (n_taus,)
+    template_indices_ : ndarray of int, shape (n_templates_total,)
+        Positions of the templates in the training X, class 0 first, each class sorted.
+    template_labels_ : ndarray of int, shape (n_templates_total,)
+    template_strings_ : list over τ of list over networks of SpikeStrings
+        ``template_strings_[t][i]`` holds the strings of network i for every template's
+        prefix at ``taus_[t]``, in template order.
+
+    Examples
+    --------
+    >>> from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig
+    >>> rng = np.random.default_rng(0)
+    >>> y = np.array([0, 1] * 6)
+    >>> X = [rng.normal(size=(10, 3)) + 2.0 * label for label in y]
+    >>> cfg = CTTMConfig(features=FeatureConfig(n_selected=2),
+    ...                  training=TrainingConfig(n_presentations=20))
+    >>> clf = SNNPNGClassifier(cfg, taus=(0.5, 1.0), n_templates=3).fit(X, y)
+    >>> clf.predict_proba([x[:5] for x in X[:2]], tau=0.5).shape
+    (2, 2)
+    """
+
+    def __init__(
+        self,
+        config: CTTMConfig | None = None,
+        *,
+        taus: Sequence[float] = PAPER_TAUS,
+        n_templates: int = 20,
+        n_neighbors: int = 1,
+        jaccard_threshold: float = 0.5,
+        channel_names: Sequence[str] | None = None,
+        random_state: int = 0,
+        n_jobs: int = 1,
+    ) -> None:
+        self.config = config
+        self.taus = taus
+        self.n_templates = n_templates
+        self.n_neighbors = n_neighbors
+        self.jaccard_threshold = jaccard_threshold
+        self.channel_names = channel_names
+        self.random_state = random_state
+        self.n_jobs = n_jobs
+
+    # -- parameters --------------------------------------------------------------------
+    def _config(self) -> CTTMConfig:
+        cfg = self.config if self.config is not None else CTTMConfig()
+        if not isinstance(cfg, CTTMConfig):
+            raise ConfigError(f"The 'config' parameter must be a CTTMConfig. Got {cfg!r}.")
+        return cfg
+
+    def _check_params(self) -> tuple[int, int, float]:
+        n_templates = check_positive_int(self.n_templates, "n_templates")
+        k = check_positive_int(self.n_neighbors, "n_neighbors")
+        if k > n_templates:
+            raise ConfigError(f"The 'n_neighbors' parameter ({k}) exceeds 'n_templates' "
+                              f"({n_templates}); at most n_templates neighbours per class exist.")
+        theta = check_fraction(self.jaccard_threshold, "jaccard_threshold")
+        if self.n_jobs != -1:
+            check_positive_int(self.n_jobs, "n_jobs")
+        return n_templates, k, theta
+
+    # -- encoding ----------------------------------------------------------------------
+    def _strings(self, events: list[np.ndarray], taus: np.ndarray) -> list[list[SpikeStrings]]:
+        """Strings of each τ-prefix of each event, each prefix encoded from its own samples.
+
+        Returns [τ][network] SpikeStrings with one string per event, in event order.
+        """
+        per_tau = [self.quantizer_.transform(self.extractor_.transform(
+            truncate_events(events, float(tau)))) for tau in taus]
+        prefix_levels = [[per_tau[t][e] for t in range(taus.size)] for e in range(len(events))]
+        out: list[list[SpikeStrings]] = [[] for _ in taus]
+        for i in range(self.bank_.n_features):
+            batch = self.bank_.responses(prefix_levels, i, n_jobs=self.n_jobs)
+            strings = spike_strings(batch.spikes, len(batch), batch.n_neurons)
+            # Responses come in the simulator's order; index them by (prefix, event).
+            where = np.empty((taus.size, len(events)), dtype=np.int64)
+            where[batch.prefix_index, batch.event_index] = np.arange(len(batch))
+            for t in range(taus.size):
+                out[t].append(strings.take(where[t]))
+        return out
+
+    # -- fit ---------------------------------------------------------------------------
+    def fit(self, X: Sequence[Any], y: Any, groups: Any = None) -> SNNPNGClassifier:
+        """Train the networks, draw the templates and store their strings at every τ.
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Full training events X_k (§III), raw channels, time-major.
+        y : array-like of int, shape (K,)
+            1 = give, 0 = keep.
+        groups : array-like, optional
+            Subject ids; accepted for the runner's uniform interface, not used.
+
+        Returns
+        -------
+        self
+        """
+        n_templates, k, _ = self._check_params()
+        cfg = self._config()
+        events = check_raw_events(X)
+        labels = check_labels(y, len(events))
+        counts = np.bincount(labels, minlength=2)
+        if np.any(counts < k):
+            raise DataError(
+                f"y has {counts[0]} keep and {counts[1]} give events; n_neighbors={k} needs "
+                f"at least {k} of each class."
+            )
+        taus = fitted_taus(self.taus)
+        extractor, quantizer, bank = fit_snn_front_end(
+            events, labels, cfg, channel_names=self.channel_names,
+            random_state=self.random_state, n_jobs=self.n_jobs)
+        self.extractor_, self.quantizer_, self.bank_ = extractor, quantizer, bank
+
+        # Same draw as DTWClassifier with the same seed, so both baselines use one template set.
+        rng = np.random.default_rng(self.random_state)
+        chosen = []
+        for c in (0, 1):
+            members = np.flatnonzero(labels == c)
+            size = min(n_templates, members.size)
+            chosen.append(np.sort(rng.choice(members, size=size, replace=False)))
+        indices = np.concatenate(chosen)
+        self.template_indices_ = indices
+        self.template_labels_ = labels[indices]
+        self.template_strings_ = self._strings([events[i] for i in indices], taus)
+        self.taus_ = taus
+        self.classes_ = np.array([0, 1])
+        self.n_channels_in_ = events[0].shape[1]
+        return self
+
+    # -- predict -----------------------------------------------------------------------
+    def similarities(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
+        """S(q, t): summed string similarity of each observed event with each template.
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Observed events X_k^τ (already truncated by the caller), raw channels.
+        tau : float in (0, 1], optional
+            Observed fraction; templates are compared at their prefix of this τ, which
+            must be in `taus`. None: τ = 1.
+
+        Returns
+        -------
+        ndarray of shape (n_events, n_templates_total)
+            Values in [0, m]; columns follow `template_indices_`.
+        """
+        check_fitted(self, _FITTED)
+        _, _, theta = self._check_params()
+        events = check_raw_events(X, self.n_channels_in_)
+        t = tau_index(self, tau, self.taus_)
+        queries = self._strings(events, np.array([1.0]))[0]
+        total = np.zeros((len(events), self.template_indices_.size))
+        for i, strings in enumerate(queries):
+            total += similarity_matrix(strings, self.template_strings_[t][i], theta,
+                                       n_jobs=self.n_jobs)
+        return total
+
+    def class_similarities(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
+        """s_c: mean of the `n_neighbors` largest similarities to templates of class c.
+
+        Returns
+        -------
+        ndarray of shape (n_events, 2)
+            Column c is s_c (0 = keep, 1 = give), in [0, m].
+        """
+        _, k, _ = self._check_params()
+        S = self.similarities(X, tau)
+        out = np.zeros((S.shape[0], 2))
+        for c in (0, 1):
+            block = np.sort(S[:, self.template_labels_ == c], axis=1)[:, ::-1]
+            out[:, c] = block[:, :k].mean(axis=1)
+        return out
+
+    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
+        """Similarity-ratio probabilities: P(give) = s_give / (s_keep + s_give).
+
+        Not calibrated; monotone in the ratio s_give / s_keep and 0.5 on ties (both 0
+        included), so its argmax (ties → keep) is `predict`.
+
+        Returns
+        -------
+        ndarray of shape (n_events, 2)
+            Columns follow `classes_` (keep, give).
+        """
+        s = self.class_similarities(X, tau)
+        total = s.sum(axis=1)
+        give = np.where(total > 0, s[:, 1] / np.where(total > 0, total, 1.0), 0.5)
+        return np.column_stack([1.0 - give, give])
+
+    def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
+        """s_give − s_keep: positive when the give templates are more similar. Shape (n,)."""
+        s = self.class_similarities(X, tau)
+        return s[:, 1] - s[:, 0]
+
+    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
+        """Labels by the most-similar-template rule (1-NN by default); ties → 0 (keep).
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Observed events X_k^τ, raw channels.
+        tau : float in (0, 1], optional
+            Observation fraction: compare with template prefixes at this τ.
+
+        Returns
+        -------
+        ndarray of int, shape (n_events,)
+        """
+        s = self.class_similarities(X, tau)
+        return (s[:, 1] > s[:, 0]).astype(np.int64)
