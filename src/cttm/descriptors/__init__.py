@@ -1,5 +1,26 @@
-"""Descriptors of spiking responses: the NHNF histogram (§IV-C.3) and spike strings."""
+"""Descriptors of spiking responses: the NHNF histogram (§IV-C.3) and spike strings (SNN-PNG)."""
 
 from cttm.descriptors.nhnf import bin_edges, concatenate_descriptors, nhnf, nhnf_from_counts
+from cttm.descriptors.spike_strings import (
+    DEFAULT_JACCARD_THRESHOLD,
+    SpikeStrings,
+    similarity_matrix,
+    spike_strings,
+    string_similarity,
+    strings_from_sets,
+    weighted_lcs,
+)
 
-__all__ = ["bin_edges", "concatenate_descriptors", "nhnf", "nhnf_from_counts"]
+__all__ = [
+    "DEFAULT_JACCARD_THRESHOLD",
+    "SpikeStrings",
+    "bin_edges",
+    "concatenate_descriptors",
+    "nhnf",
+    "nhnf_from_counts",
+    "similarity_matrix",
+    "spike_strings",
+    "string_similarity",
+    "strings_from_sets",
+    "weighted_lcs",
+]

@@ -9,7 +9,8 @@ from cttm.models.dtw import DTWClassifier, dtw_distance
 from cttm.models.ishii import IshiiClassifier, ishii_features
 from cttm.models.persist import load_model, save_model
 from cttm.models.prefix_lr import PrefixLogisticClassifier, prefix_statistics
-from cttm.models.snn_bank import SNNBank, train_snn_bank
+from cttm.models.snn_bank import SNNBank, fit_snn_front_end, train_snn_bank
+from cttm.models.snn_png import SNNPNGClassifier
 from cttm.models.svm import RBFSVMState, fit_rbf_svm
 
 __all__ = [
@@ -19,8 +20,10 @@ __all__ = [
     "PrefixLogisticClassifier",
     "RBFSVMState",
     "SNNBank",
+    "SNNPNGClassifier",
     "dtw_distance",
     "fit_rbf_svm",
+    "fit_snn_front_end",
     "ishii_features",
     "load_model",
     "prefix_statistics",

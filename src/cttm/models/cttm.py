@@ -20,11 +20,9 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 
 from cttm._validation import check_choice, check_events, check_fitted, check_labels, check_taus
 from cttm.config import PAPER_TAUS, CTTMConfig
-from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import ConfigError, DataError
-from cttm.features.extractor import FeatureExtractor
 from cttm.models._common import truncate_events
-from cttm.models.snn_bank import SNNBank, train_snn_bank
+from cttm.models.snn_bank import SNNBank, fit_snn_front_end
 from cttm.models.svm import RBFSVMState, fit_rbf_svm
 
 __all__ = ["CTTMClassifier"]
@@ -158,23 +156,9 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
         if not per_tau and taus[-1] != 1.0:
             taus = np.append(taus, 1.0)
 
-        self._report("features", 0, 1)
-        extractor = FeatureExtractor(cfg.preprocess, cfg.features, self.channel_names)
-        extractor.fit(events, labels)
-        features = extractor.transform(events)
-        quantizer = PercentileQuantizer.from_config(
-            cfg.quantize, feature_names=list(extractor.selected_names_))
-        quantizer.fit(features)
-        levels = quantizer.transform(features)
-        self._report("features", 1, 1)
-
-        self._report("STDP", 0, 1)
-        bank = train_snn_bank(
-            levels, network=cfg.network, stdp=cfg.stdp, training=cfg.training,
-            quantize=cfg.quantize, descriptor=cfg.descriptor,
-            random_state=self.random_state, n_jobs=self.n_jobs,
-        )
-        self._report("STDP", 1, 1)
+        extractor, quantizer, bank = fit_snn_front_end(
+            events, labels, cfg, channel_names=self.channel_names,
+            random_state=self.random_state, n_jobs=self.n_jobs, report=self._report)
         self.extractor_, self.quantizer_, self.bank_ = extractor, quantizer, bank
 
         fit_taus = taus if per_tau else np.array([1.0])

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cttm.config import (
+    CTTMConfig,
     DescriptorConfig,
     NetworkConfig,
     QuantizeConfig,
@@ -22,12 +23,14 @@ from cttm.config import (
 )
 from cttm.descriptors.nhnf import nhnf_from_counts
 from cttm.encoding.mapping import level_neuron_map
+from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import DataError
+from cttm.features.extractor import FeatureExtractor
 from cttm.snn.raster import RasterBatch
 from cttm.snn.simulate import simulate_prefix_responses, train_networks
 from cttm.snn.topology import Network, build_network
 
-__all__ = ["SNNBank", "presentation_order", "train_snn_bank"]
+__all__ = ["SNNBank", "fit_snn_front_end", "presentation_order", "train_snn_bank"]
 
 
 def presentation_order(n_patterns: int, n_presentations: int,
@@ -147,3 +150,52 @@ def train_snn_bank(
     return SNNBank(networks=tuple(trained), level_neurons=tuple(maps), descriptor=descriptor,
                    sample_period_ms=quantize.sample_period_ms,
                    stimulus_current=quantize.stimulus_current)
+
+
+def fit_snn_front_end(
+    events: list[np.ndarray],
+    labels: np.ndarray,
+    config: CTTMConfig,
+    *,
+    channel_names: Sequence[str] | None = None,
+    random_state: int = 0,
+    n_jobs: int = 1,
+    report: Callable[[str, int, int], None] | None = None,
+) -> tuple[FeatureExtractor, PercentileQuantizer, SNNBank]:
+    """Fit CTTM's front end on training events: features, quantiser and STDP-trained bank.
+
+    CTTM and SNN-PNG both call this, so for the same training events, config and
+    `random_state` they hold the same networks (§V-C: SNN-PNG uses CTTM's networks).
+
+    Parameters
+    ----------
+    events : list of ndarray of shape (L_k, M)
+        Validated full training events X_k (§III).
+    labels : ndarray of shape (K,)
+        1 = give, 0 = keep (the χ² feature selection uses them).
+    config : CTTMConfig
+
+    Returns
+    -------
+    (FeatureExtractor, PercentileQuantizer, SNNBank)
+    """
+    def stage(name: str, done: int) -> None:
+        if report is not None:
+            report(name, done, 1)
+
+    stage("features", 0)
+    extractor = FeatureExtractor(config.preprocess, config.features, channel_names)
+    extractor.fit(events, labels)
+    features = extractor.transform(events)
+    quantizer = PercentileQuantizer.from_config(
+        config.quantize, feature_names=list(extractor.selected_names_))
+    quantizer.fit(features)
+    stage("features", 1)
+    stage("STDP", 0)
+    bank = train_snn_bank(
+        quantizer.transform(features), network=config.network, stdp=config.stdp,
+        training=config.training, quantize=config.quantize, descriptor=config.descriptor,
+        random_state=random_state, n_jobs=n_jobs,
+    )
+    stage("STDP", 1)
+    return extractor, quantizer, bank

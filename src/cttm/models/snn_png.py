@@ -26,60 +26,18 @@ from cttm._types import FloatArray
 from cttm._validation import check_fitted, check_fraction, check_labels, check_positive_int
 from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.descriptors.spike_strings import SpikeStrings, similarity_matrix, spike_strings
-from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import ConfigError, DataError
-from cttm.features.extractor import FeatureExtractor
 from cttm.models._common import (
     check_raw_events,
     fitted_taus,
     tau_index,
     truncate_events,
 )
-from cttm.models.snn_bank import SNNBank, train_snn_bank
+from cttm.models.snn_bank import fit_snn_front_end
 
-__all__ = ["SNNPNGClassifier", "fit_snn_front_end"]
+__all__ = ["SNNPNGClassifier"]
 
 _FITTED = ("extractor_", "quantizer_", "bank_", "template_strings_", "taus_", "n_channels_in_")
-
-
-def fit_snn_front_end(
-    events: list[np.ndarray],
-    labels: np.ndarray,
-    config: CTTMConfig,
-    *,
-    channel_names: Sequence[str] | None = None,
-    random_state: int = 0,
-    n_jobs: int = 1,
-) -> tuple[FeatureExtractor, PercentileQuantizer, SNNBank]:
-    """Fit CTTM's front end on training events: features, quantiser and STDP-trained bank.
-
-    The steps, configs and seeds are those of `CTTMClassifier.fit`, so for the same
-    training events, config and `random_state` the bank holds the same networks.
-
-    Parameters
-    ----------
-    events : list of ndarray of shape (L_k, M)
-        Validated full training events X_k (§III).
-    labels : ndarray of shape (K,)
-        1 = give, 0 = keep (the χ² feature selection uses them).
-    config : CTTMConfig
-
-    Returns
-    -------
-    (FeatureExtractor, PercentileQuantizer, SNNBank)
-    """
-    extractor = FeatureExtractor(config.preprocess, config.features, channel_names)
-    extractor.fit(events, labels)
-    features = extractor.transform(events)
-    quantizer = PercentileQuantizer.from_config(
-        config.quantize, feature_names=list(extractor.selected_names_))
-    quantizer.fit(features)
-    bank = train_snn_bank(
-        quantizer.transform(features), network=config.network, stdp=config.stdp,
-        training=config.training, quantize=config.quantize, descriptor=config.descriptor,
-        random_state=random_state, n_jobs=n_jobs,
-    )
-    return extractor, quantizer, bank
 
 
 class SNNPNGClassifier(ClassifierMixin, BaseEstimator):
