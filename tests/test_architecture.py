@@ -101,3 +101,14 @@ def test_the_checker_catches_a_forbidden_import():
     assert layer_of(targets[0]) in FORBIDDEN["models"]
     assert LAYERS.index(layer_of("cttm.evaluation.loso")) > LAYERS.index(
         layer_of("cttm.snn.simulate"))
+
+
+def test_importing_models_does_not_import_data():
+    import subprocess
+    import sys
+
+    code = ("import sys, cttm.models; "
+            "print(','.join(m for m in sys.modules if m.startswith('cttm.data')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "", f"importing cttm.models imported {out}"

@@ -1,7 +1,15 @@
 """cttm: early turn-taking prediction with the Cognitive Turn-taking Model (Zhou & Wachs).
 
-The public surface is listed in ``__all__``; submodules hold the rest.
+The public surface is listed in ``__all__``. Heavy parts (numba-compiled simulator,
+scikit-learn estimators) load on first use, so ``import cttm`` stays fast.
+
+>>> import cttm
+>>> cttm.CTTMClassifier.__name__
+'CTTMClassifier'
 """
+
+from importlib import import_module
+from typing import Any
 
 from cttm._version import __version__
 from cttm.config import CTTMConfig
@@ -14,6 +22,28 @@ from cttm.exceptions import (
     NotFittedError,
 )
 
+_LAZY = {
+    "EventSet": "cttm.data.events",
+    "Recording": "cttm.data.segment",
+    "Annotations": "cttm.data.segment",
+    "segment": "cttm.data.segment",
+    "load_dataset": "cttm.data.tables",
+    "save_dataset": "cttm.data.tables",
+    "SimulatorConfig": "cttm.data.synthetic",
+    "simulate": "cttm.data.synthetic",
+    "FeatureExtractor": "cttm.features.extractor",
+    "PercentileQuantizer": "cttm.encoding.quantize",
+    "CTTMClassifier": "cttm.models.cttm",
+    "DTWClassifier": "cttm.models.dtw",
+    "IshiiClassifier": "cttm.models.ishii",
+    "SNNPNGClassifier": "cttm.models.snn_png",
+    "PrefixLogisticClassifier": "cttm.models.prefix_lr",
+    "save_model": "cttm.models.persist",
+    "load_model": "cttm.models.persist",
+    "evaluate_early": "cttm.evaluation.loso",
+    "run_experiment": "cttm.experiment",
+}
+
 __all__ = [
     "__version__",
     "CTTMConfig",
@@ -23,4 +53,17 @@ __all__ = [
     "DatasetFormatError",
     "ModelFileError",
     "NotFittedError",
+    *sorted(_LAZY),
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'cttm' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
