@@ -92,7 +92,7 @@ def _best(fn: Any, repeats: int) -> float:
     return float(best)
 
 
-def bench_cttm(quick: bool) -> dict[str, Any]:
+def bench_cttm(quick: bool) -> tuple[dict[str, Any], dict[str, Any]]:
     rng = np.random.default_rng(2024)
     cfg = NetworkConfig()
     n_networks = 2 if quick else 4
@@ -158,7 +158,18 @@ def bench_cttm(quick: bool) -> dict[str, Any]:
     reference_responses(trained, scheds)
     ref_infer = (time.perf_counter() - t0) * 1000 / ref_events
 
-    return {
+    context = {
+        "network": networks[0],
+        "trained": trained,
+        "train_schedule": np.concatenate(
+            [_schedule(pools[0][k], level_neurons[0], PRESENTATION_MS) for k in orders[0]]
+        ),
+        "level_neurons": lv,
+        "events": events,
+        "train_1": train_1,
+        "infer_1": infer_1,
+    }
+    return context, {
         "train_s_per_network": train_2,
         "train_s_per_network_1_thread": train_1,
         "infer_s_per_1000": infer_2,
@@ -188,15 +199,52 @@ def bench_cttm(quick: bool) -> dict[str, Any]:
     }
 
 
-def bench_brian2(quick: bool) -> dict[str, Any] | None:
-    """Brian2 on the same network and workload, per code-generation target."""
+def bench_brian2(quick: bool, context: dict[str, Any]) -> dict[str, Any] | None:
+    """Brian2 on the same network and workload, per code-generation target.
+
+    Inference: the same trained network and events (a subset, scaled to 1000; the
+    reset gaps between events are not counted). Training: Brian2 has no spnet STDP
+    (a pre trace read D ms in the past, weights changed once a second), so its figure is
+    the same 250 s schedule simulated with frozen weights — a lower bound of what
+    training would cost in Brian2 (``train_s_per_network_lower_bound``).
+    """
     try:
         import brian2  # noqa: F401
-    except ImportError:
+    except Exception:  # absent, or unusable with this NumPy
         return None
-    from benchmarks_brian2 import run_brian2_benchmark  # type: ignore[import-not-found]
+    from cttm.snn.brian2_bridge import brian2_responses
 
-    return run_brian2_benchmark(quick)
+    trained = context["trained"]
+    lv = context["level_neurons"]
+    n_events = 20 if quick else 100
+    train_ms = 5_000 if quick else 25_000
+    events = context["events"][:n_events]
+    scheds = [_schedule(ev, lv, 250) for ev in events]
+    out: dict[str, Any] = {}
+    for target in ("cython", "cpp_standalone"):
+        try:
+            if target == "cython":  # compile once outside the timing (Brian2 caches it)
+                brian2_responses(trained, scheds[:2], [250, 250], target=target)
+            batch, timing = brian2_responses(trained, scheds, [250] * n_events, target=target)
+            gap_ms = trained.max_delay_ms + 1
+            infer = timing["sim_s"] * 250 / (250 + gap_ms) * 1000 / n_events
+            _, ttiming = brian2_responses(
+                context["network"], [context["train_schedule"][:train_ms]], [train_ms],
+                target=target,
+            )
+            train = ttiming["sim_s"] * 250_000 / train_ms
+            ours = simulate_responses(trained, events, lv, duration_ms=250)
+            out[target] = {
+                "infer_s_per_1000": infer,
+                "train_s_per_network_lower_bound": train,
+                "cttm_speedup_infer": infer / context["infer_1"],
+                "cttm_speedup_train": train / context["train_1"],
+                "identical_spikes": bool(np.array_equal(batch.spikes, ours.spikes)),
+                "run_s_with_codegen": timing["run_s"] + ttiming["run_s"],
+            }
+        except Exception as exc:  # report, do not hide, a target that fails here
+            out[target] = {"error": f"{type(exc).__name__}: {exc}"}
+    return out
 
 
 def machine() -> dict[str, Any]:
@@ -248,8 +296,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--quick", action="store_true", help="a shorter workload")
     args = parser.parse_args(argv)
-    result = bench_cttm(args.quick)
-    result["brian2"] = bench_brian2(args.quick)
+    context, result = bench_cttm(args.quick)
+    result["brian2"] = bench_brian2(args.quick, context)
     result["machine"] = machine()
     result["quick"] = bool(args.quick)
     if args.json:

@@ -99,13 +99,16 @@ def _advance(  # pragma: no cover - compiled
     sd_f = sd.reshape(sd.size)
     exc_syn = n_exc * n_syn
     fired_now = np.empty(n, dtype=np.int64)
+    # neurons at or above threshold, counted during the update so that the detection
+    # scan is skipped in the (many) steps without a spike; unknown on entry: scan
+    above = 1
     for t in range(t0, t1):
         if count + n > buf.shape[0]:
             return t, count
         # 1. detect (neurons ascending) and reset
         slot = t % ring
         nf = 0
-        for i in range(n):
+        for i in range(n if above else 0):
             if v[i] >= SPIKE_THRESHOLD_MV:
                 fired_now[nf] = i
                 nf += 1
@@ -140,9 +143,8 @@ def _advance(  # pragma: no cover - compiled
                     s -= ring
                 pending[s, pending_cnt[s]] = base + m
                 pending_cnt[s] += 1
-        # 3. synaptic input of this step, summed from 0 in arrival-list order
-        for i in range(n):
-            current[i] = 0.0
+        # 3. synaptic input of this step, summed from 0 in arrival-list order (`current`
+        # is all zeros here: the update below clears it after use)
         arrivals = pending_cnt[slot]
         if stdp:
             row = t % hist
@@ -163,6 +165,7 @@ def _advance(  # pragma: no cover - compiled
         if t < noise.shape[0] and noise[t] >= 0:
             current[noise[t]] += noise_current
         # 5. two 0.5 ms half-steps of v, then u (written out: no fused multiply-add)
+        above = 0
         for i in range(n):
             vi = v[i]
             ui = u[i]
@@ -171,6 +174,8 @@ def _advance(  # pragma: no cover - compiled
             vi = vi + 0.5 * ((0.04 * vi + 5.0) * vi + 140.0 - ui + ii)
             u[i] = ui + a[i] * (b[i] * vi - ui)
             v[i] = vi
+            current[i] = 0.0
+            above += vi >= SPIKE_THRESHOLD_MV
         if stdp:
             # 6. trace decay into the next history row; 7. the periodic weight update
             row = t % hist
