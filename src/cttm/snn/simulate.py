@@ -32,7 +32,7 @@ from numba import njit
 
 from cttm._types import IntArray
 from cttm._validation import check_positive_int
-from cttm.config import QuantizeConfig, STDPConfig, TrainingConfig
+from cttm.config import DescriptorConfig, QuantizeConfig, STDPConfig, TrainingConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.snn.izhikevich import SPIKE_THRESHOLD_MV
 from cttm.snn.raster import RasterBatch
@@ -53,9 +53,8 @@ __all__ = [
 _QUANTIZE = QuantizeConfig()
 _STIMULUS_CURRENT = _QUANTIZE.stimulus_current  # §IV-A: I = 20
 _SAMPLE_PERIOD_MS = _QUANTIZE.sample_period_ms  # §IV-B: one sample per 5 ms
-_TAIL_MS = 50  # §IV-C.1: 50 ms without input after the event (DescriptorConfig.tail_ms)
+_TAIL_MS = DescriptorConfig().tail_ms  # §IV-C.1: 50 ms without input after the event
 _EMPTY_INT = np.zeros(0, dtype=np.int64)
-_EMPTY_FLOAT2 = np.zeros((0, 0), dtype=np.float64)
 
 
 # --------------------------------------------------------------------------- kernels
