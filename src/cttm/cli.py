@@ -141,7 +141,7 @@ def plot_trial_command(
 ) -> None:
     """Plot one trial's key channels with its give/keep events shaded."""
     from cttm.exceptions import DataError
-    from cttm.figures import plot_trial
+    from cttm.plots import plot_trial
 
     if str(dataset) == "synthetic":
         from cttm.data.synthetic import SimulatorConfig
@@ -380,8 +380,8 @@ def raster(
     """Plot the firing map of one event in one network, with its NHNF (paper Fig. 5)."""
     from cttm.exceptions import DataError
     from cttm.experiment import resolve_dataset
-    from cttm.figures import plot_nhnf_over_raster
     from cttm.models.persist import load_model
+    from cttm.plots import plot_nhnf_over_raster
 
     model = load_model(model_path)
     ev = resolve_dataset(dataset, seed=seed).events

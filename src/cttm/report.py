@@ -98,14 +98,10 @@ def write_report(results: dict[str, Any], path: str | Path) -> Path:
 def write_figures(results: dict[str, Any], evaluations: dict[str, EarlyEvaluation],
                   events: EventSet, out_dir: Path) -> dict[str, str]:
     """F1(τ) curve(s), and for CTTM the firing maps of 6 keep / 6 give events and an NHNF."""
-    from cttm.figures import plot_f1_curves, plot_firing_maps, plot_nhnf_over_raster
+    from cttm.plots import plot_f1_curves, plot_firing_maps_grid, plot_nhnf_over_raster
 
     paths: dict[str, str] = {}
-    import matplotlib.pyplot as plt
-
-    fig = plot_f1_curves(results, metrics=("f1_give", "macro_f1"),
-                         out=out_dir / "f1_curve.png")
-    plt.close(fig)
+    plot_f1_curves(results, metrics=("f1_give", "macro_f1"), out=out_dir / "f1_curve.png")
     paths["f1_curve"] = str(out_dir / "f1_curve.png")
     cttm = evaluations.get("cttm")
     if cttm is not None and cttm.folds[-1].estimator is not None:
@@ -120,17 +116,21 @@ def write_figures(results: dict[str, Any], evaluations: dict[str, EarlyEvaluatio
         batch = model.responses(X, feature=0)
         labels = events.y[picks]
         name = model.extractor_.selected_names_[0]
-        fig = plot_firing_maps(batch, labels, title=f"network of {name}, held-out subject "
-                                                    f"{cttm.folds[-1].group}",
-                               out=out_dir / "firing_maps.png")
-        plt.close(fig)
+        rasters = [batch[r] for r in range(len(batch))]
+        input_end = [5.0 * len(events.X[i]) for i in picks]
+        keep = [r for r, lab in zip(rasters, labels, strict=True) if lab == 0]
+        give = [r for r, lab in zip(rasters, labels, strict=True) if lab == 1]
+        ends = [e for e, lab in zip(input_end, labels, strict=True) if lab == 0] + \
+            [e for e, lab in zip(input_end, labels, strict=True) if lab == 1]
+        fig = plot_firing_maps_grid(
+            keep, give, input_end_ms=ends,
+            suptitle=f"Network of {name}, held-out subject {cttm.folds[-1].group}: "
+                     "keep (top), give (bottom)")
+        fig.savefig(out_dir / "firing_maps.png", dpi=90)
         paths["firing_maps"] = str(out_dir / "firing_maps.png")
         r = int(np.flatnonzero(labels == 1)[0]) if np.any(labels == 1) else 0
-        fig = plot_nhnf_over_raster(batch.spikes_of(r), int(batch.durations_ms[r]),
-                                    n_neurons=batch.n_neurons,
-                                    n_bins=model.bank_.descriptor.n_bins,
-                                    title=f"give event, network of {name}",
-                                    out=out_dir / "nhnf.png")
-        plt.close(fig)
+        plot_nhnf_over_raster(batch.spikes_of(r), int(batch.durations_ms[r]),
+                              n_neurons=batch.n_neurons, n_bins=model.bank_.descriptor.n_bins,
+                              title=f"give event, network of {name}", out=out_dir / "nhnf.png")
         paths["nhnf"] = str(out_dir / "nhnf.png")
     return paths

@@ -101,12 +101,13 @@ def test_runner_fits_on_training_subjects_only_and_predicts_prefixes():
         test_keys = {tuple(np.round(X[i][0], 12)) for i in fold.test_index}
         assert not (seen & test_keys), "a test subject's event reached fit"
         assert len(seen) == 60
-    # each fold predicts at τ = 0.2 then τ = 1.0, on truncated events
+    # each fold predicts at τ = 0.2 then τ = 1.0, on truncated events (predict and
+    # predict_proba each see the events once per τ)
     lengths = np.array([len(x) for x in X])
     first = ev.folds[0]
-    assert PrefixMeanLR.seen_predict[0] == [max(1, int(np.ceil(0.2 * n - 1e-9)))
-                                            for n in lengths[first.test_index]]
-    assert PrefixMeanLR.seen_predict[1] == lengths[first.test_index].tolist()
+    cut = [max(1, int(np.ceil(0.2 * n - 1e-9))) for n in lengths[first.test_index]]
+    assert PrefixMeanLR.seen_predict[0] == PrefixMeanLR.seen_predict[1] == cut
+    assert PrefixMeanLR.seen_predict[2] == lengths[first.test_index].tolist()
     rows = ev.per_tau()
     # the class lives in the second half: τ = 1 beats τ = 0.2 and the all-give floor
     assert rows[1]["f1_give"] > rows[0]["f1_give"]

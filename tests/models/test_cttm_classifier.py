@@ -96,7 +96,12 @@ def test_predict_proba_of_a_prefix_equals_the_tau_path(fitted, events):
     via_taus = fitted.predict_proba_taus(test, TAUS)
     cut = [x[: max(1, int(np.ceil(0.6 * len(x) - 1e-9)))] for x in test]
     np.testing.assert_allclose(fitted.predict_proba(cut, tau=0.6), via_taus[1], atol=1e-12)
-    assert fitted.predict(test).tolist() == np.argmax(via_taus[2], axis=1).tolist()
+    labels, proba = fitted.predict_with_proba_taus(test, TAUS)
+    np.testing.assert_array_equal(proba, via_taus)
+    assert fitted.predict(test).tolist() == labels[2].tolist()
+    # labels follow the SVM's sign: they agree with P(give) > 0.5 only where Platt does
+    decision = fitted.svms_[2][0].decision_function(fitted._descriptors(test, np.array([1.0]))[0])
+    assert labels[2].tolist() == (decision > 0).astype(int).tolist()
 
 
 def test_model_file_round_trip_gives_identical_predictions(tmp_path, fitted, events):

@@ -6,10 +6,15 @@ STDP weights, SVM) therefore sees training subjects alone — and then predicts 
 subject's partial observations X^τ for every τ. How the prediction at τ is obtained
 depends on what the estimator offers, in this order:
 
-1. `predict_proba_taus(X, taus)` → (n_taus, n, 2): the estimator handles all τ itself
-   (CTTM does, reusing the shared prefix of each response);
-2. `predict_proba(X_tau, tau=τ)` when its signature has `tau` (per-τ models);
-3. plain `predict_proba(X_tau)` / `predict(X_tau)` on the truncated events.
+1. `predict_with_proba_taus(X, taus)` → labels (n_taus, n), probabilities (n_taus, n, 2),
+   or `predict_proba_taus(X, taus)`: the estimator handles all τ itself (CTTM does,
+   reusing the shared prefix of each response);
+2. `predict(X_tau, tau=τ)` and `predict_proba(X_tau, tau=τ)` when their signatures have
+   `tau` (per-τ models);
+3. plain `predict(X_tau)` / `predict_proba(X_tau)` on the truncated events.
+
+Labels always come from the estimator's own `predict` rule (an SVM's sign, say), never
+re-derived from probabilities: a calibrated sigmoid may put the boundary elsewhere.
 
 An estimator with a `taus` parameter is given the evaluation's taus before fitting.
 Folds run through joblib with no hard-coded backend, so
@@ -131,6 +136,15 @@ def predict_all_taus(estimator: Any, X: Sequence[np.ndarray], taus: np.ndarray) 
     (keep, give) whatever the estimator's `classes_` order.
     """
     n = len(X)
+    if hasattr(estimator, "predict_with_proba_taus"):
+        pred, proba = estimator.predict_with_proba_taus(X, taus)
+        pred, proba = np.asarray(pred, dtype=np.int64), np.asarray(proba, dtype=np.float64)
+        if pred.shape != (taus.size, n) or proba.shape != (taus.size, n, 2):
+            raise DataError(
+                f"{type(estimator).__name__}.predict_with_proba_taus returned shapes "
+                f"{pred.shape}, {proba.shape}; expected {(taus.size, n)}, {(taus.size, n, 2)}."
+            )
+        return pred, proba
     if hasattr(estimator, "predict_proba_taus"):
         proba = np.asarray(estimator.predict_proba_taus(X, taus), dtype=np.float64)
         if proba.shape != (taus.size, n, 2):
@@ -142,22 +156,17 @@ def predict_all_taus(estimator: Any, X: Sequence[np.ndarray], taus: np.ndarray) 
     has_proba = hasattr(estimator, "predict_proba")
     pred = np.empty((taus.size, n), dtype=np.int64)
     proba_out = np.empty((taus.size, n, 2)) if has_proba else None
+    classes = list(getattr(estimator, "classes_", [0, 1]))
     for t, tau in enumerate(taus):
         Xt = truncate_events(X, float(tau))
-        if has_proba:
-            fn = estimator.predict_proba
-            p = fn(Xt, tau=float(tau)) if _accepts(fn, "tau") else fn(Xt)
-            p = np.asarray(p, dtype=np.float64)
-            classes = list(getattr(estimator, "classes_", [0, 1]))
-            p2 = np.zeros((n, 2))
+        fn = estimator.predict
+        pred[t] = np.asarray(fn(Xt, tau=float(tau)) if _accepts(fn, "tau") else fn(Xt))
+        if proba_out is not None:
+            fp = estimator.predict_proba
+            p = np.asarray(fp(Xt, tau=float(tau)) if _accepts(fp, "tau") else fp(Xt),
+                           dtype=np.float64)
             for c_idx, c in enumerate(classes):
-                p2[:, int(c)] = p[:, c_idx]
-            assert proba_out is not None
-            proba_out[t] = p2
-            pred[t] = np.argmax(p2, axis=1)
-        else:
-            fn = estimator.predict
-            pred[t] = np.asarray(fn(Xt, tau=float(tau)) if _accepts(fn, "tau") else fn(Xt))
+                proba_out[t, :, int(c)] = p[:, c_idx]
     return pred, proba_out
 
 

@@ -199,21 +199,28 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
             )
         return int(hits[0])
 
-    def _proba_from_descriptors(self, H: np.ndarray, tau: float) -> np.ndarray:
+    def _scores_from_descriptors(self, H: np.ndarray, tau: float) -> tuple[np.ndarray,
+                                                                             np.ndarray]:
+        """(labels, proba) at τ. Labels follow the SVM's sign (its class-weighted boundary),
+        as scikit-learn's SVC.predict does, not the argmax of the Platt probabilities: the
+        sigmoid re-imposes the class prior and would undo the balanced weighting."""
         states = self.svms_[self._svm_index(tau)]
         if len(states) == 1:
-            return states[0].predict_proba(H)
+            decision = states[0].decision_function(H)
+            return (decision > 0).astype(np.int64), states[0].proba_from_decision(decision)
         B = self.bank_.descriptor.n_bins
-        return np.mean([s.predict_proba(H[:, i * B:(i + 1) * B])
-                        for i, s in enumerate(states)], axis=0)
+        proba = np.mean([s.predict_proba(H[:, i * B:(i + 1) * B])
+                         for i, s in enumerate(states)], axis=0)
+        return (proba[:, 1] > proba[:, 0]).astype(np.int64), proba
 
     def _checked(self, X: Sequence[Any]) -> list[np.ndarray]:
         check_fitted(self, _FITTED)
         return check_events(X, n_channels=self.n_channels_in_,
                             fitted_hint="Pass the same raw channels as in fit.")
 
-    def predict_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> np.ndarray:
-        """P(keep), P(give) of every event's τ-prefix for every τ.
+    def predict_with_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> tuple[
+            np.ndarray, np.ndarray]:
+        """Labels and probabilities of every event's τ-prefix for every τ, in one pass.
 
         Parameters
         ----------
@@ -223,31 +230,44 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
 
         Returns
         -------
-        ndarray of shape (n_taus, n_events, 2)
+        labels : ndarray of shape (n_taus, n_events), int
+            As `predict` at each τ.
+        proba : ndarray of shape (n_taus, n_events, 2)
+            P(keep), P(give), as `predict_proba` at each τ.
         """
         events = self._checked(X)
         taus_arr = check_taus(taus)
         for tau in taus_arr:
             self._svm_index(float(tau))
         H = self._descriptors(events, taus_arr)
-        return np.stack([self._proba_from_descriptors(H[t], float(tau))
-                         for t, tau in enumerate(taus_arr)])
+        scores = [self._scores_from_descriptors(H[t], float(tau))
+                  for t, tau in enumerate(taus_arr)]
+        return np.stack([s[0] for s in scores]), np.stack([s[1] for s in scores])
+
+    def predict_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> np.ndarray:
+        """P(keep), P(give) of every event's τ-prefix for every τ: (n_taus, n_events, 2)."""
+        return self.predict_with_proba_taus(X, taus)[1]
+
+    def _scores(self, X: Sequence[Any], tau: float | None) -> tuple[np.ndarray, np.ndarray]:
+        events = self._checked(X)
+        tau_value = 1.0 if tau is None else float(tau)
+        self._svm_index(tau_value)
+        H = self._descriptors(events, np.array([1.0]))[0]
+        return self._scores_from_descriptors(H, tau_value)
 
     def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
         """P(keep), P(give) of the events as given (partial observations or whole events).
 
         `tau` names the observed fraction, choosing the SVM trained at that τ; by default
-        the events are taken as complete (τ = 1).
+        the events are taken as complete (τ = 1). Probabilities come from a Platt sigmoid
+        on the SVM's decision value, fitted on out-of-fold decisions of the training set.
         """
-        events = self._checked(X)
-        tau_value = 1.0 if tau is None else float(tau)
-        self._svm_index(tau_value)
-        H = self._descriptors(events, np.array([1.0]))[0]
-        return self._proba_from_descriptors(H, tau_value)
+        return self._scores(X, tau)[1]
 
     def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
-        """Predicted labels (1 = give, 0 = keep); see `predict_proba`."""
-        return np.argmax(self.predict_proba(X, tau=tau), axis=1).astype(np.int64)
+        """Predicted labels (1 = give, 0 = keep): the sign of the SVM's decision (see
+        `predict_proba` for τ); with fusion='average', the larger averaged probability."""
+        return self._scores(X, tau)[0]
 
     def responses(self, X: Sequence[Any], feature: int = 0, tau: float = 1.0):
         """The firing maps (RasterBatch) of network `feature` for the τ-prefix of each event."""

@@ -97,7 +97,11 @@ class RBFSVMState:
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         """(n, 2): columns P(keep), P(give)."""
-        z = self.platt_a * self.decision_function(X) + self.platt_b
+        return self.proba_from_decision(self.decision_function(X))
+
+    def proba_from_decision(self, decision: np.ndarray) -> np.ndarray:
+        """The Platt sigmoid of decision values: (n, 2), columns P(keep), P(give)."""
+        z = self.platt_a * np.asarray(decision, dtype=np.float64) + self.platt_b
         give = 1.0 / (1.0 + np.exp(-np.clip(z, -500, 500)))
         return np.column_stack([1.0 - give, give])
 
@@ -139,6 +143,7 @@ def fit_rbf_svm(
     grid: str | tuple[Sequence[int], Sequence[int]] = "small",
     inner_folds: int = 5,
     random_state: int = 0,
+    class_weight: str | None = "balanced",
 ) -> tuple[RBFSVMState, dict[str, Any]]:
     """Standardise, grid-search (C, γ) by grouped inner CV on F1(give), refit, calibrate.
 
@@ -150,6 +155,11 @@ def fit_rbf_svm(
     groups : ndarray of shape (n,), optional
         Subjects: inner folds never split a subject (GroupKFold); without groups, or with
         one subject only, stratified folds are used and the search record says so.
+    class_weight : {'balanced', None}
+        'balanced' (default) weighs each class's errors by the inverse of its frequency, so
+        that where the descriptors carry little information (early τ) the SVM does not
+        collapse onto the majority class (keep), which would score F1(give) ≈ 0; None is
+        libsvm's unweighted default.
 
     Returns
     -------
@@ -163,6 +173,8 @@ def fit_rbf_svm(
         raise DataError(f"X must be (n, D) with one label per row. Got {X.shape}, {y.shape}.")
     if np.unique(y).size < 2:
         raise DataError("The SVM needs training events of both classes (give and keep).")
+    if class_weight not in ("balanced", None):
+        raise DataError(f"class_weight must be 'balanced' or None. Got {class_weight!r}.")
     mean = X.mean(axis=0)
     scale = X.std(axis=0)
     scale[scale == 0] = 1.0  # constant descriptor dimensions carry no information
@@ -180,7 +192,8 @@ def fit_rbf_svm(
         for ci, C in enumerate(c_values):
             fold_f1 = []
             for (train, test), (k_train, k_test) in zip(usable, kernels, strict=True):
-                svc = SVC(kernel="precomputed", C=C).fit(k_train, y[train])
+                svc = SVC(kernel="precomputed", C=C, class_weight=class_weight).fit(
+                    k_train, y[train])
                 dec = svc.decision_function(k_test)
                 oof[gi, ci, test] = dec
                 fold_f1.append(f1_score(y[test], (dec > 0).astype(int), zero_division=0))
@@ -190,7 +203,7 @@ def fit_rbf_svm(
                     for g in range(gamma_values.size) for c in range(c_values.size))
     _, C, gamma, gi, ci = order[0]
     K = np.exp(-gamma * D)
-    svc = SVC(kernel="precomputed", C=C).fit(K, y)
+    svc = SVC(kernel="precomputed", C=C, class_weight=class_weight).fit(K, y)
     platt = LogisticRegression(C=1e4).fit(oof[gi, ci][:, None], y)
     state = RBFSVMState(
         mean=mean, scale=scale, support_vectors=Z[svc.support_].copy(),
