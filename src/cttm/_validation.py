@@ -119,6 +119,8 @@ def check_events(
     out: list[np.ndarray] = []
     expected = n_channels
     for k, xk in enumerate(X):
+        if np.iscomplexobj(xk):
+            raise DataError(f"{describe(k)} holds complex values; event matrices must be real.")
         try:
             arr = np.asarray(xk, dtype=np.float64)
         except (TypeError, ValueError):
