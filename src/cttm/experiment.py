@@ -36,6 +36,7 @@ class DatasetInfo:
     source: str = ""
     licence: str = ""
     notes: str = ""
+    split: np.ndarray | None = None  # a given "train"/"test" split, used as the one fold
 
 
 def resolve_dataset(spec: str, *, seed: int = 0) -> DatasetInfo:
@@ -52,7 +53,9 @@ def resolve_dataset(spec: str, *, seed: int = 0) -> DatasetInfo:
 
         pub = load_named_dataset(spec)
         return DatasetInfo(name=pub.name, events=pub.events, source=pub.source,
-                           licence=pub.licence, notes=pub.notes)
+                           licence=pub.licence, notes="; ".join(pub.notes)
+                           if isinstance(pub.notes, list | tuple) else str(pub.notes),
+                           split=pub.split)
     path = Path(spec)
     if not path.exists():
         raise ConfigError(
@@ -134,6 +137,11 @@ def run_experiment(
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
     inner_jobs = -1 if n_jobs == 1 else 1
+    splits = None
+    if info.split is not None:
+        # A dataset with its own train/test split is evaluated on that split (one fold).
+        split = np.asarray(info.split)
+        splits = [(np.flatnonzero(split == "train"), np.flatnonzero(split == "test"))]
     evaluations: dict[str, EarlyEvaluation] = {}
     seconds: dict[str, float] = {"dataset": t_data - t_start}
     for method in methods:
@@ -148,6 +156,7 @@ def run_experiment(
             stage_hook=None if on_stage is None else
             (lambda s, d, t, m=method: on_stage(m, s, d, t)),
             keep_estimators="last" if (figures and method == "cttm") else "none",
+            splits=splits,
         )
         seconds[method] = time.perf_counter() - t0
     counts = events.counts()
@@ -157,6 +166,8 @@ def run_experiment(
         "counts": {"give": counts["give"], "keep": counts["keep"]},
         "n_channels": events.n_channels, "sample_rate_hz": events.sample_rate_hz,
         "source": info.source, "licence": info.licence, "notes": info.notes,
+        "protocol": "given train/test split" if splits is not None
+        else "leave-one-group-out",
     }
     cfg = config if config is not None else CTTMConfig()
     results = build_results(

@@ -283,8 +283,9 @@ def plot_f1_curves(
         ax.set_ylim(0, 1.0)
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7, loc="lower right")
-    fig.suptitle(f"{results['dataset'].get('name', 'dataset')}: leave-one-subject-out",
-                 fontsize=10)
+    protocol = results["dataset"].get("protocol", "leave-one-group-out")
+    protocol = "leave-one-subject-out" if protocol == "leave-one-group-out" else protocol
+    fig.suptitle(f"{results['dataset'].get('name', 'dataset')}: {protocol}", fontsize=10)
     fig.tight_layout()
     if out is not None:
         fig.savefig(out, dpi=90)

@@ -36,7 +36,9 @@ def write_report(results: dict[str, Any], path: str | Path) -> Path:
     ds = results["dataset"]
     taus = results["taus"]
     methods = results["methods"]
-    parts = [f"# {ds['name']}: early turn-taking prediction, leave-one-subject-out", ""]
+    protocol = ds.get("protocol", "leave-one-group-out")
+    title = "leave-one-subject-out" if protocol == "leave-one-group-out" else protocol
+    parts = [f"# {ds['name']}: early turn-taking prediction, {title}", ""]
     parts.append(
         f"{ds['n_events']} events ({ds['counts']['give']} give, {ds['counts']['keep']} keep) "
         f"from {ds['n_subjects']} subjects/groups, {ds.get('n_channels', '?')} channels at "

@@ -135,3 +135,19 @@ def test_runner_needs_two_groups():
     X, y, g = toy(n_subjects=1)
     with pytest.raises(DataError, match="at least 2 subjects"):
         evaluate_early(PrefixMeanLR(), X, y, g)
+
+
+def test_runner_uses_given_splits_and_rejects_overlap():
+    X, y, g = toy(n_subjects=3)
+    train, test = np.arange(0, 40), np.arange(40, 60)
+    ev = evaluate_early(PrefixMeanLR(), X, y, g, taus=[1.0], splits=[(train, test)])
+    assert len(ev.folds) == 1
+    np.testing.assert_array_equal(ev.folds[0].test_index, test)
+    pred, _ = ev.pooled_predictions()
+    assert np.all(pred[0, :40] == -1) and np.all(pred[0, 40:] >= 0)
+    # metrics and the all-give floor use the tested events only
+    row = ev.per_tau()[0]
+    assert sum(map(sum, row["confusion"])) == 20
+    assert ev.to_dict()["all_give_f1"] == pytest.approx(all_give_f1(y[test]))
+    with pytest.raises(DataError, match="tests on events it also trains on"):
+        evaluate_early(PrefixMeanLR(), X, y, g, taus=[1.0], splits=[(train, train[:5])])

@@ -85,9 +85,11 @@ class EarlyEvaluation:
     def per_tau(self) -> list[dict[str, Any]]:
         """Pooled metrics per τ plus the mean and sd over folds of F1(give)."""
         pred, _ = self.pooled_predictions()
+        tested = self.tested_index()
         rows = []
         for t, tau in enumerate(self.taus):
-            row: dict[str, Any] = {"tau": float(tau), **classification_metrics(self.y, pred[t])}
+            row: dict[str, Any] = {"tau": float(tau),
+                                   **classification_metrics(self.y[tested], pred[t, tested])}
             fold_f1 = [classification_metrics(self.y[f.test_index], f.pred[t])["f1_give"]
                        for f in self.folds]
             row["f1_give_fold_mean"] = float(np.mean(fold_f1))
@@ -95,11 +97,16 @@ class EarlyEvaluation:
             rows.append(row)
         return rows
 
+    def tested_index(self) -> np.ndarray:
+        """Events some fold tested (all of them under leave-one-group-out), sorted."""
+        return np.unique(np.concatenate([f.test_index for f in self.folds]))
+
     def early_decision(self) -> list[dict[str, float]] | None:
         _, proba = self.pooled_predictions()
         if proba is None:
             return None
-        return early_decision_sweep(self.y, proba, self.taus)
+        tested = self.tested_index()
+        return early_decision_sweep(self.y[tested], proba[:, tested], self.taus)
 
     def to_dict(self) -> dict[str, Any]:
         """The method's block of results.json."""
@@ -108,7 +115,7 @@ class EarlyEvaluation:
                 "balanced_accuracy", "precision", "recall", "accuracy")
         out: dict[str, Any] = {k: [r[k] for r in rows] for k in keys}
         out["confusion"] = [r["confusion"] for r in rows]
-        out["all_give_f1"] = all_give_f1(self.y)
+        out["all_give_f1"] = all_give_f1(self.y[self.tested_index()])
         out["fit_seconds"] = float(sum(f.fit_seconds for f in self.folds))
         out["predict_seconds"] = float(sum(f.predict_seconds for f in self.folds))
         out["folds"] = [
@@ -205,6 +212,7 @@ def evaluate_early(
     progress: Callable[[int, int], None] | None = None,
     stage_hook: Callable[[str, int, int], None] | None = None,
     keep_estimators: str = "none",
+    splits: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> EarlyEvaluation:
     """Leave-one-group-out early evaluation.
 
@@ -229,6 +237,10 @@ def evaluate_early(
         estimators with `set_progress_hook` when folds run sequentially.
     keep_estimators : {'none', 'last', 'all'}
         Keep the fitted fold estimators in `FoldOutput.estimator` (e.g. for figures).
+    splits : sequence of (train indices, test indices), optional
+        Outer folds to use instead of leave-one-group-out, e.g. a dataset's own given
+        train/test split; groups still drive the inner CV. A test index may not appear
+        in its own fold's training indices.
 
     Returns
     -------
@@ -238,12 +250,21 @@ def evaluate_early(
     X_checked = check_events(X)
     y_arr = check_labels(y, len(X_checked))
     groups_arr = check_groups(groups, len(X_checked))
-    if np.unique(groups_arr).size < 2:
+    if splits is None and np.unique(groups_arr).size < 2:
         raise DataError("Leave-one-subject-out needs events from at least 2 subjects.")
     est = estimator
     if "taus" in est.get_params(deep=False):
         est = clone(est).set_params(taus=tuple(float(t) for t in taus_arr))
-    splits = list(LeaveOneGroupOut().split(X_checked, y_arr, groups_arr))
+    if splits is None:
+        splits = list(LeaveOneGroupOut().split(X_checked, y_arr, groups_arr))
+    else:
+        splits = [(np.asarray(tr, dtype=np.int64), np.asarray(te, dtype=np.int64))
+                  for tr, te in splits]
+        for k, (tr, te) in enumerate(splits):
+            if tr.size == 0 or te.size == 0:
+                raise DataError(f"Outer split {k} has an empty training or test part.")
+            if np.intersect1d(tr, te).size:
+                raise DataError(f"Outer split {k} tests on events it also trains on.")
     sequential = n_jobs in (None, 1)
     hook = stage_hook if sequential else None
     if keep_estimators not in ("none", "last", "all"):
