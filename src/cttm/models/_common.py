@@ -27,6 +27,7 @@ __all__ = [
     "check_raw_events",
     "make_feature_extractor",
     "fitted_taus",
+    "TemplateVoteMixin",
 ]
 
 RAW_HINT = "Pass the same raw channels, in the same order, as in fit."
@@ -100,3 +101,45 @@ def make_feature_extractor(
     if n_features is not None and feat.fixed_features is None:
         feat = dataclasses.replace(feat, n_selected=check_positive_int(n_features, "n_features"))
     return FeatureExtractor(preprocess=preprocess, features=feat, channel_names=channel_names)
+
+
+class TemplateVoteMixin:
+    """`predict`, `predict_proba` and `decision_function` of a nearest-template classifier.
+
+    The subclass supplies `_class_evidence(X, tau)` → (n, 2): how strongly each event
+    supports keep (column 0) and give (column 1), larger meaning more support, e.g. the
+    summed similarity to the class's nearest templates (SNN-PNG) or the distance to the
+    *other* class's (DTW). Then P(give) = e_give / (e_keep + e_give) (0.5 when both are 0),
+    decision = e_give − e_keep, and the prediction is give when e_give > e_keep (ties →
+    keep), so `predict` is the argmax of `predict_proba`. The probabilities are not
+    calibrated; they are monotone in the evidence ratio.
+    """
+
+    def _class_evidence(self, X: Sequence[Any], tau: float | None) -> FloatArray:
+        raise NotImplementedError  # pragma: no cover - every subclass defines it
+
+    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
+        """Evidence-ratio probabilities, shape (n_events, 2), columns (keep, give).
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Observed events X_k^τ (already truncated), raw channels.
+        tau : float in (0, 1], optional
+            Observation fraction: compare with template prefixes at this τ (1 when None).
+        """
+        e = self._class_evidence(X, tau)
+        total = e.sum(axis=1)
+        give = np.where(total > 0, e[:, 1] / np.where(total > 0, total, 1.0), 0.5)
+        return np.column_stack([1.0 - give, give])
+
+    def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
+        """e_give − e_keep: positive when the give templates are nearer. Shape (n_events,)."""
+        e = self._class_evidence(X, tau)
+        return e[:, 1] - e[:, 0]
+
+    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
+        """Labels by the nearest-template rule (1-NN by default); ties → 0 (keep)."""
+        e = self._class_evidence(X, tau)
+        return (e[:, 1] > e[:, 0]).astype(np.int64)
+

@@ -23,6 +23,7 @@ from cttm._validation import check_choice, check_fitted, check_labels, check_pos
 from cttm.config import FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import (
+    TemplateVoteMixin,
     check_raw_events,
     check_tau,
     make_feature_extractor,
@@ -263,7 +264,7 @@ def _pack(series: Sequence[FloatArray]) -> tuple[FloatArray, np.ndarray]:
 
 
 # -- estimator -----------------------------------------------------------------------------
-class DTWClassifier(ClassifierMixin, BaseEstimator):
+class DTWClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
     """DTW-kNN baseline (§V-C): nearest training templates by multi-dimensional DTW.
 
     `fit` learns the FeatureExtractor (z-score statistics, χ² selection of m encodings) on
@@ -427,40 +428,7 @@ class DTWClassifier(ClassifierMixin, BaseEstimator):
                              self.template_labels_.astype(np.int64), 2, k, frac, samples, code)
         return nearest.mean(axis=2)
 
-    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
-        """Distance-ratio probabilities: P(give) = D_keep / (D_keep + D_give).
-
-        Not calibrated; monotone in the distance ratio and 0.5 on ties (both 0 included),
-        so its argmax is `predict`.
-
-        Returns
-        -------
-        ndarray of shape (n_events, 2)
-            Columns follow `classes_` (keep, give).
-        """
-        d = self.class_distances(X, tau)
-        total = d.sum(axis=1)
-        give = np.where(total > 0, d[:, 0] / np.where(total > 0, total, 1.0), 0.5)
-        return np.column_stack([1.0 - give, give])
-
-    def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
-        """D_keep − D_give: positive when the give templates are nearer. Shape (n_events,)."""
-        d = self.class_distances(X, tau)
-        return d[:, 0] - d[:, 1]
-
-    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
-        """Labels by the nearest-template rule (1-NN by default); ties → 0 (keep).
-
-        Parameters
-        ----------
-        X : sequence of ndarray of shape (L_k, M)
-            Observed events X_k^τ, raw channels.
-        tau : float in (0, 1], optional
-            Observation fraction: compare with template prefixes at this τ.
-
-        Returns
-        -------
-        ndarray of int, shape (n_events,)
-        """
-        d = self.class_distances(X, tau)
-        return (d[:, 1] < d[:, 0]).astype(np.int64)
+    def _class_evidence(self, X: Sequence[Any], tau: float | None) -> FloatArray:
+        # The distance to the other class's templates is this class's evidence:
+        # P(give) = D_keep / (D_keep + D_give), decision = D_keep − D_give.
+        return self.class_distances(X, tau)[:, ::-1]

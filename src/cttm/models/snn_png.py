@@ -28,6 +28,7 @@ from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.descriptors.spike_strings import SpikeStrings, similarity_matrix, spike_strings
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import (
+    TemplateVoteMixin,
     check_raw_events,
     fitted_taus,
     tau_index,
@@ -40,7 +41,7 @@ __all__ = ["SNNPNGClassifier"]
 _FITTED = ("extractor_", "quantizer_", "bank_", "template_strings_", "taus_", "n_channels_in_")
 
 
-class SNNPNGClassifier(ClassifierMixin, BaseEstimator):
+class SNNPNGClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
     """SNN-PNG baseline: nearest templates by Jaccard-weighted LCS of spike strings.
 
     Decision rule: with S(q, t) = Σ_i sim_i(q, t) over the m networks (each sim in
@@ -250,40 +251,6 @@ class SNNPNGClassifier(ClassifierMixin, BaseEstimator):
             out[:, c] = block[:, :k].mean(axis=1)
         return out
 
-    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
-        """Similarity-ratio probabilities: P(give) = s_give / (s_keep + s_give).
-
-        Not calibrated; monotone in the ratio s_give / s_keep and 0.5 on ties (both 0
-        included), so its argmax (ties → keep) is `predict`.
-
-        Returns
-        -------
-        ndarray of shape (n_events, 2)
-            Columns follow `classes_` (keep, give).
-        """
-        s = self.class_similarities(X, tau)
-        total = s.sum(axis=1)
-        give = np.where(total > 0, s[:, 1] / np.where(total > 0, total, 1.0), 0.5)
-        return np.column_stack([1.0 - give, give])
-
-    def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
-        """s_give − s_keep: positive when the give templates are more similar. Shape (n,)."""
-        s = self.class_similarities(X, tau)
-        return s[:, 1] - s[:, 0]
-
-    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
-        """Labels by the most-similar-template rule (1-NN by default); ties → 0 (keep).
-
-        Parameters
-        ----------
-        X : sequence of ndarray of shape (L_k, M)
-            Observed events X_k^τ, raw channels.
-        tau : float in (0, 1], optional
-            Observation fraction: compare with template prefixes at this τ.
-
-        Returns
-        -------
-        ndarray of int, shape (n_events,)
-        """
-        s = self.class_similarities(X, tau)
-        return (s[:, 1] > s[:, 0]).astype(np.int64)
+    def _class_evidence(self, X: Sequence[Any], tau: float | None) -> FloatArray:
+        # P(give) = s_give / (s_keep + s_give), decision = s_give − s_keep.
+        return self.class_similarities(X, tau)
