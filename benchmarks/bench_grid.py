@@ -28,14 +28,17 @@ def main() -> None:
     parser.add_argument("--folds", type=int, default=3)
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--grids", default="small,paper",
+                        help="which grids to run (the paper grid takes ~6 min a fold)")
     args = parser.parse_args()
     ev = simulate(seed=args.seed).events
     subjects = np.unique(ev.subjects)[: args.folds]
     taus = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0])
     y_true: list[np.ndarray] = []
-    preds: dict[str, list[list[np.ndarray]]] = {"small": [], "paper": []}
-    seconds = {"small": 0.0, "paper": 0.0}
-    chosen: dict[str, list] = {"small": [], "paper": []}
+    grids = [g for g in args.grids.split(",") if g]
+    preds: dict[str, list[list[np.ndarray]]] = {g: [] for g in grids}
+    seconds = dict.fromkeys(grids, 0.0)
+    chosen: dict[str, list] = {g: [] for g in grids}
     for held in subjects:
         test = ev.subjects == held
         X_train = [x for x, t in zip(ev.X, test, strict=True) if not t]
@@ -46,7 +49,7 @@ def main() -> None:
         H_train = model._descriptors(X_train, taus)
         H_test = model._descriptors(X_test, taus)
         y_true.append(ev.y[test])
-        for grid in ("small", "paper"):
+        for grid in grids:
             fold_preds = []
             for t in range(taus.size):
                 t0 = time.perf_counter()
@@ -59,7 +62,7 @@ def main() -> None:
     y = np.concatenate(y_true)
     out = {"folds": [str(s) for s in subjects], "taus": taus.tolist(), "seconds": seconds,
            "f1_give": {}, "chosen": chosen}
-    for grid in ("small", "paper"):
+    for grid in grids:
         out["f1_give"][grid] = [
             classification_metrics(y, np.concatenate([f[t] for f in preds[grid]]))["f1_give"]
             for t in range(taus.size)]
@@ -74,7 +77,7 @@ def main() -> None:
     for t in taus:
         table.add_column(f"{t:g}", justify="right")
     table.add_column("search s", justify="right")
-    for grid in ("small", "paper"):
+    for grid in grids:
         table.add_row(grid, *[f"{v:.3f}" for v in out["f1_give"][grid]],
                       f"{seconds[grid]:.0f}")
     Console().print(table)

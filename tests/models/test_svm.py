@@ -30,6 +30,11 @@ def test_named_grids():
     c, g = grid_values("small")
     np.testing.assert_array_equal(c, 2.0 ** np.array(SMALL_GRID[0]))
     np.testing.assert_array_equal(g, 2.0 ** np.array(SMALL_GRID[1]))
+    # the small grid's γ is relative to the descriptor size; explicit exponents are not
+    _, g500 = grid_values("small", 500)
+    np.testing.assert_allclose(g500, 2.0 ** np.array(SMALL_GRID[1]) / 500)
+    _, g_explicit = grid_values(((0,), (-3,)), 500)
+    np.testing.assert_array_equal(g_explicit, [2.0 ** -3])
     c, g = grid_values("paper")
     assert (c.size, g.size) == (11, 10) and (c[0], c[-1]) == (2.0 ** -5, 2.0 ** 15)
     assert (g[0], g[-1]) == (2.0 ** -15, 2.0 ** 3) and PAPER_GRID[1][-1] == 3

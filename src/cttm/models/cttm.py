@@ -40,7 +40,8 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
     taus : sequence of float
         Observation fractions τ with their own SVM (§V-C: 0.1, …, 1.0).
     grid : {'small', 'paper'} or (C exponents, γ exponents)
-        SVM grid. 'paper' is §V-C's 11 × 10 grid; 'small' (default) a 3 × 3 part of it.
+        SVM grid. 'paper' is §V-C's 11 × 10 grid; 'small' (default) 4 × 4 points of it
+        (C ∈ 2^{−5,−3,−1,1}, γ ∈ 2^{−4,−2,0,2} / D; see `cttm.models.svm.SMALL_GRID`).
     per_tau : bool, optional
         One SVM per τ (paper; default from config.evaluation.per_tau_classifier) or one
         SVM trained at τ = 1 for all τ.

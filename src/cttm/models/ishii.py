@@ -113,7 +113,7 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         For the frequency feature (§V-B: 20 Hz).
     grid : {'small', 'paper'} or (C exponents, γ exponents), default 'small'
         SVM grid C = 2^c, γ = 2^g, as CTTMClassifier's: 'paper' is §V-C's 11 × 10 grid,
-        'small' a 3 × 3 part of it.
+        'small' (default) 4 × 4 points of it with γ relative to the descriptor size.
     inner_folds : int, optional
         Inner CV folds; default `EvaluationConfig.inner_folds` (5).
     n_features : int or None, default None

@@ -32,9 +32,12 @@ __all__ = ["PAPER_GRID", "SMALL_GRID", "RBFSVMState", "fit_rbf_svm", "grid_value
 
 # §V-C: C ∈ 2^{−5,−3,…,15}, γ ∈ 2^{−15,−13,…,3} (the LIBSVM guide's grid).
 PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
-# Default: the part of the paper grid where the selected (C, γ) of standardised 500-d NHNF
-# descriptors fall on the simulated data (see the README's grid comparison).
-SMALL_GRID = ((1, 3, 5), (-11, -9, -7))
+# Default: 4 × 4 points where the paper grid's search lands on the simulated data
+# (benchmarks/bench_grid.py): C ∈ 2^{−5,−3,−1,1} and γ ∈ 2^{−4,−2,0,2} / D for D-dimensional
+# standardised descriptors (CTTM's D = 500: γ ≈ 2^{−13} … 2^{−7}). γ scales with 1/D so that
+# one default serves descriptors of any size (Ishii's are 3·m = 30-d). A first 3 × 3 choice
+# at C ≥ 2 lost about 0.1 F1 at τ ≤ 0.2 against the paper grid.
+SMALL_GRID = ((-5, -3, -1, 1), (-4, -2, 0, 2))
 
 
 @njit(cache=True)
@@ -58,15 +61,24 @@ def _rbf_decision(Z, sv, coef, gamma):  # pragma: no cover - compiled
     return out
 
 
-def grid_values(grid: str | tuple[Sequence[int], Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
-    """(C values, γ values) of a named grid ('small', 'paper') or of (C exps, γ exps)."""
+def grid_values(grid: str | tuple[Sequence[int], Sequence[int]],
+                n_features: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(C values, γ values) of a named grid ('small', 'paper') or of (C exps, γ exps).
+
+    The 'small' grid's γ values are relative to the descriptor size (2^g / n_features);
+    'paper' and explicit exponents are absolute, as in §V-C.
+    """
+    relative = isinstance(grid, str) and grid == "small"
     if isinstance(grid, str):
         if grid not in ("small", "paper"):
             raise DataError(f"The 'grid' parameter must be 'small', 'paper' or (C exponents, "
                             f"gamma exponents). Got {grid!r}.")
         grid = SMALL_GRID if grid == "small" else PAPER_GRID
     c_exp, g_exp = grid
-    return 2.0 ** np.asarray(c_exp, dtype=float), 2.0 ** np.asarray(g_exp, dtype=float)
+    gammas = 2.0 ** np.asarray(g_exp, dtype=float)
+    if relative:
+        gammas = gammas / max(1, int(n_features))
+    return 2.0 ** np.asarray(c_exp, dtype=float), gammas
 
 
 @dataclass(frozen=True, eq=False)
@@ -180,7 +192,7 @@ def fit_rbf_svm(
     scale[scale == 0] = 1.0  # constant descriptor dimensions carry no information
     Z = (X - mean) / scale
     D = euclidean_distances(Z, squared=True)
-    c_values, gamma_values = grid_values(grid)
+    c_values, gamma_values = grid_values(grid, X.shape[1])
     splits, scheme = _inner_splits(y, groups, inner_folds, random_state)
     scores = np.zeros((gamma_values.size, c_values.size))
     oof = np.zeros((gamma_values.size, c_values.size, y.size))
