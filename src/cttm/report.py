@@ -68,8 +68,9 @@ def write_report(results: dict[str, Any], path: str | Path) -> Path:
     if results.get("early_decision"):
         parts += ["", "## Early decisions", "",
                   "An event is decided at the first τ whose top class probability reaches the "
-                  "threshold (else at τ = 1). Earliness = mean τ at decision; HM = harmonic mean "
-                  "of accuracy and 1 − earliness (TEASER).", ""]
+                  "threshold (else at τ = 1), with the method's label at that τ. Earliness = "
+                  "mean τ at decision; HM = harmonic mean of accuracy and 1 − earliness "
+                  "(TEASER).", ""]
         rows = []
         for name, sweep in results["early_decision"].items():
             best = max(sweep, key=lambda r: r["harmonic_mean"])

@@ -50,6 +50,10 @@ def test_early_decision_at_first_confident_tau():
     assert rows[0]["harmonic_mean"] == pytest.approx(
         harmonic_mean_accuracy_earliness(1.0, (0.5 + 0.1 + 1.0) / 3))
     assert harmonic_mean_accuracy_earliness(1.0, 0.0) == 1.0
+    # with the estimator's own labels, the decision is its label at the decision point
+    labels = np.array([[0, 0, 1], [0, 0, 1], [0, 0, 1]])
+    decision, when = early_decisions(proba, taus, threshold=0.8, labels=labels)
+    assert decision.tolist() == [0, 0, 1] and when.tolist() == [0.5, 0.1, 1.0]
 
 
 class PrefixMeanLR(ClassifierMixin, BaseEstimator):

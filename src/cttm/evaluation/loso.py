@@ -102,11 +102,12 @@ class EarlyEvaluation:
         return np.unique(np.concatenate([f.test_index for f in self.folds]))
 
     def early_decision(self) -> list[dict[str, float]] | None:
-        _, proba = self.pooled_predictions()
+        pred, proba = self.pooled_predictions()
         if proba is None:
             return None
         tested = self.tested_index()
-        return early_decision_sweep(self.y[tested], proba[:, tested], self.taus)
+        return early_decision_sweep(self.y[tested], proba[:, tested], self.taus,
+                                    labels=pred[:, tested])
 
     def to_dict(self) -> dict[str, Any]:
         """The method's block of results.json."""

@@ -66,7 +66,8 @@ def harmonic_mean_accuracy_earliness(accuracy: float, earliness: float) -> float
 
 
 def early_decisions(
-    proba: np.ndarray, taus: Sequence[float], threshold: float
+    proba: np.ndarray, taus: Sequence[float], threshold: float,
+    labels: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Decide each event at the first τ whose max class probability ≥ threshold.
 
@@ -76,6 +77,10 @@ def early_decisions(
         P(keep), P(give) of every event at every τ, in increasing τ.
     taus : sequence of float
     threshold : float
+    labels : ndarray of shape (n_taus, n_events), optional
+        The estimator's own predictions; the decision is its label at the decision point
+        (an SVM's sign can differ from the argmax of calibrated probabilities). Default:
+        the argmax of `proba`.
 
     Returns
     -------
@@ -93,7 +98,13 @@ def early_decisions(
     confident[-1] = True
     first = np.argmax(confident, axis=0)
     events = np.arange(proba.shape[1])
-    decision = np.argmax(proba[first, events], axis=1)
+    if labels is None:
+        decision = np.argmax(proba[first, events], axis=1)
+    else:
+        labels = np.asarray(labels)
+        if labels.shape != proba.shape[:2]:
+            raise DataError(f"labels must have shape {proba.shape[:2]}. Got {labels.shape}.")
+        decision = labels[first, events]
     return decision.astype(np.int64), taus_arr[first]
 
 
@@ -102,12 +113,17 @@ def early_decision_sweep(
     proba: np.ndarray,
     taus: Sequence[float],
     thresholds: Sequence[float] = tuple(np.round(np.arange(0.5, 1.0001, 0.05), 2)),
+    labels: np.ndarray | None = None,
 ) -> list[dict[str, float]]:
-    """Accuracy, F1(give), mean earliness and their harmonic mean per threshold."""
+    """Accuracy, F1(give), mean earliness and their harmonic mean per threshold.
+
+    `labels` (n_taus, n_events), when given, are the labels decided on (see
+    `early_decisions`); the threshold always applies to the top class probability.
+    """
     rows = []
     y_true = np.asarray(y_true)
     for thr in thresholds:
-        decision, when = early_decisions(proba, taus, float(thr))
+        decision, when = early_decisions(proba, taus, float(thr), labels)
         acc = float(np.mean(decision == y_true))
         earliness = float(np.mean(when))
         rows.append({
