@@ -16,7 +16,7 @@ import numpy as np
 from cttm._types import FloatArray
 from cttm._validation import check_events, check_fraction, check_positive_int, check_taus
 from cttm.config import FeatureConfig, PreprocessConfig
-from cttm.exceptions import ConfigError
+from cttm.exceptions import ConfigError, DataError
 from cttm.features import FeatureExtractor
 
 __all__ = [
@@ -28,6 +28,8 @@ __all__ = [
     "make_feature_extractor",
     "fitted_taus",
     "TemplateVoteMixin",
+    "check_class_counts",
+    "draw_templates",
 ]
 
 RAW_HINT = "Pass the same raw channels, in the same order, as in fit."
@@ -101,6 +103,31 @@ def make_feature_extractor(
     if n_features is not None and feat.fixed_features is None:
         feat = dataclasses.replace(feat, n_selected=check_positive_int(n_features, "n_features"))
     return FeatureExtractor(preprocess=preprocess, features=feat, channel_names=channel_names)
+
+
+def check_class_counts(labels: np.ndarray, n_neighbors: int) -> None:
+    """A k-nearest-template rule needs at least k training events of each class."""
+    counts = np.bincount(labels, minlength=2)
+    if np.any(counts < n_neighbors):
+        raise DataError(
+            f"y has {counts[0]} keep and {counts[1]} give events; n_neighbors={n_neighbors} "
+            f"needs at least {n_neighbors} of each class."
+        )
+
+
+def draw_templates(labels: np.ndarray, n_templates: int, random_state: int | None) -> np.ndarray:
+    """Seeded random templates: up to `n_templates` training events per class (§V-C: 20).
+
+    DTW-kNN and SNN-PNG both call this, so with the same seed they use one template set.
+    Returns the sorted indices of the keep templates, then of the give templates.
+    """
+    rng = np.random.default_rng(random_state)
+    chosen = []
+    for c in (0, 1):
+        members = np.flatnonzero(labels == c)
+        size = min(n_templates, members.size)
+        chosen.append(np.sort(rng.choice(members, size=size, replace=False)))
+    return np.concatenate(chosen)
 
 
 class TemplateVoteMixin:

@@ -24,8 +24,10 @@ from cttm.config import FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import (
     TemplateVoteMixin,
+    check_class_counts,
     check_raw_events,
     check_tau,
+    draw_templates,
     make_feature_extractor,
     truncate_events,
 )
@@ -378,21 +380,10 @@ class DTWClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         n_templates, k, _, _, _ = self._check_params()
         events = check_raw_events(X)
         labels = check_labels(y, len(events))
-        counts = np.bincount(labels, minlength=2)
-        if np.any(counts < k):
-            raise DataError(
-                f"y has {counts[0]} keep and {counts[1]} give events; n_neighbors={k} needs "
-                f"at least {k} of each class."
-            )
+        check_class_counts(labels, k)
         extractor = make_feature_extractor(self.preprocess, self.features, self.n_features,
                                            self.channel_names).fit(events, labels)
-        rng = np.random.default_rng(self.random_state)
-        chosen = []
-        for c in (0, 1):
-            members = np.flatnonzero(labels == c)
-            size = min(n_templates, members.size)
-            chosen.append(np.sort(rng.choice(members, size=size, replace=False)))
-        indices = np.concatenate(chosen)
+        indices = draw_templates(labels, n_templates, self.random_state)
         self.feature_extractor_ = extractor
         self.classes_ = np.array([0, 1])
         self.n_channels_in_ = events[0].shape[1]

@@ -26,10 +26,12 @@ from cttm._types import FloatArray
 from cttm._validation import check_fitted, check_fraction, check_labels, check_positive_int
 from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.descriptors.spike_strings import SpikeStrings, similarity_matrix, spike_strings
-from cttm.exceptions import ConfigError, DataError
+from cttm.exceptions import ConfigError
 from cttm.models._common import (
     TemplateVoteMixin,
+    check_class_counts,
     check_raw_events,
+    draw_templates,
     fitted_taus,
     tau_index,
     truncate_events,
@@ -179,26 +181,14 @@ class SNNPNGClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         cfg = self._config()
         events = check_raw_events(X)
         labels = check_labels(y, len(events))
-        counts = np.bincount(labels, minlength=2)
-        if np.any(counts < k):
-            raise DataError(
-                f"y has {counts[0]} keep and {counts[1]} give events; n_neighbors={k} needs "
-                f"at least {k} of each class."
-            )
+        check_class_counts(labels, k)
         taus = fitted_taus(self.taus)
         extractor, quantizer, bank = fit_snn_front_end(
             events, labels, cfg, channel_names=self.channel_names,
             random_state=self.random_state, n_jobs=self.n_jobs)
         self.extractor_, self.quantizer_, self.bank_ = extractor, quantizer, bank
 
-        # Same draw as DTWClassifier with the same seed, so both baselines use one template set.
-        rng = np.random.default_rng(self.random_state)
-        chosen = []
-        for c in (0, 1):
-            members = np.flatnonzero(labels == c)
-            size = min(n_templates, members.size)
-            chosen.append(np.sort(rng.choice(members, size=size, replace=False)))
-        indices = np.concatenate(chosen)
+        indices = draw_templates(labels, n_templates, self.random_state)
         self.template_indices_ = indices
         self.template_labels_ = labels[indices]
         self.template_strings_ = self._strings([events[i] for i in indices], taus)
