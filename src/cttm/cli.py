@@ -6,70 +6,14 @@ CTTMError becomes one red line on stderr and exit status 1 (no traceback).
 
 from __future__ import annotations
 
-import functools
 import sys
-from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any
 
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from cttm._version import __version__
-from cttm.exceptions import CTTMError
-
-F = TypeVar("F", bound=Callable[..., Any])
-
-app = typer.Typer(
-    name="cttm",
-    help="Early turn-taking prediction with the Cognitive Turn-taking Model (CTTM).",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-)
-# Off a terminal (CI logs, pipes) rich assumes 80 columns, which truncates the 11-column
-# results table; a wider fixed width keeps every number readable there.
-console = Console(width=None if sys.stdout.isatty() else 140)
-err_console = Console(stderr=True)
-
-
-def _version_callback(value: bool) -> None:
-    if value:
-        console.print(f"cttm {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _root(
-    version: Annotated[
-        bool, typer.Option("--version", callback=_version_callback, is_eager=True,
-                           help="Print the version and exit.")
-    ] = False,
-) -> None:
-    """Early turn-taking prediction with the Cognitive Turn-taking Model (CTTM)."""
-
-
-def clean_errors(fn: F) -> F:
-    """Turn library errors (and unreadable paths) into one line and exit status 1."""
-
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except (CTTMError, FileNotFoundError, PermissionError) as exc:
-            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-            raise typer.Exit(code=1) from None
-
-    return wrapper  # type: ignore[return-value]
-
-
-def progress_bar() -> Progress:
-    return Progress(
-        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-        TimeElapsedColumn(), console=err_console, transient=False,
-    )
+from cttm._cli_common import app, clean_errors, console, progress_bar
 
 
 def _summary_table(summary, title: str) -> Table:
@@ -399,10 +343,8 @@ def raster(
     console.print(f"wrote {out}")
 
 
-from cttm.cli_data import agreement_command, import_command  # noqa: E402
-
-app.command("import")(import_command)
-app.command("agreement")(agreement_command)
+# Command modules register their commands on the shared app when imported.
+import cttm.cli_data  # noqa: E402, F401
 
 
 def main() -> None:  # the console-script entry point

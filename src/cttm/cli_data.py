@@ -1,35 +1,19 @@
 """The `cttm import` and `cttm agreement` commands: argument parsing over cttm.data.
 
-Plain command functions; `cttm.cli` registers them (``app.command("import")(import_command)``)
-after importing this module at its bottom. No logic lives here. `cttm.cli` is imported
-only when a command runs, so the two modules can be imported in either order.
+Registered on the shared app of `cttm._cli_common` when `cttm.cli` imports this module.
+No logic lives here.
 """
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated
 
 import typer
 from rich.table import Table
 
+from cttm._cli_common import app, clean_errors
 from cttm.exceptions import DataError
-
-F = TypeVar("F", bound=Callable[..., Any])
-
-
-def clean_errors(fn: F) -> F:
-    """`cttm.cli.clean_errors`, looked up at call time (no import cycle with cttm.cli)."""
-
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        from cttm.cli import clean_errors as cli_clean_errors
-
-        return cli_clean_errors(fn)(*args, **kwargs)
-
-    return wrapper  # type: ignore[return-value]
 
 __all__ = ["agreement_command", "import_command"]
 
@@ -46,6 +30,7 @@ def _parse_label_map(pairs: list[str] | None) -> dict[str, str] | None:
     return mapping
 
 
+@app.command("import")
 @clean_errors
 def import_command(
     manifest: Annotated[Path, typer.Argument(help="Manifest of sessions (.toml or .csv).")],
@@ -72,6 +57,7 @@ def import_command(
         console.print(f"[yellow]{message}[/]")
 
 
+@app.command("agreement")
 @clean_errors
 def agreement_command(
     first: Annotated[Path, typer.Argument(help="First annotator's file (.eaf/.TextGrid/.tsv).")],
