@@ -1,4 +1,4 @@
-"""The layering of architecture.md holds: no module imports from a later layer.
+"""The layering of docs/architecture.md holds: no module imports from a later layer.
 
 Parses every module under src/cttm with `ast` (nothing is imported) and checks each
 `import cttm...` against the layer order; also checks the special rules (models never

@@ -1,7 +1,7 @@
 """One validation path with one message shape for everything users pass to cttm.
 
 Messages follow the pattern "<what> <is wrong>. Got <value>[. <hint>]" so that a user
-reading one error knows where to look (style.md rule 2). Callers pass a `describe`
+reading one error knows where to look (docs/architecture.md). Callers pass a `describe`
 function when they can name an event better than by its index (subject, trial).
 """
 

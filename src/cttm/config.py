@@ -2,7 +2,7 @@
 
 Each default carries its source in the field's metadata (``source``): a paper section
 ("§IV-A"), or "not in paper: <where it comes from>" (spnet = Izhikevich's 2006
-polychronization code; methods.md = the project's method notes). `CTTMConfig` composes the
+polychronization code; docs/methods.md = the project's method notes). `CTTMConfig` composes the
 stages; every config round-trips through TOML (`to_toml` / `from_toml`) so that a result
 file records exactly what ran.
 """
@@ -92,9 +92,9 @@ class FeatureConfig:
 
     filters: tuple[str, ...] = cited(FILTER_NAMES, "§V-B: 6-filter bank")
     n_selected: int = cited(10, "§V-B: m = 10")
-    binning: str = cited("kmeans", "not in paper: methods.md §2, 2-means binarisation")
+    binning: str = cited("kmeans", "not in paper: docs/methods.md §2, 2-means binarisation")
     fixed_features: tuple[str, ...] | None = cited(None, "not in paper: option")
-    filter_alignment: str = cited("centred", "not in paper: methods.md §2")
+    filter_alignment: str = cited("centred", "not in paper: docs/methods.md §2")
 
     def __post_init__(self) -> None:
         unknown = [f for f in self.filters if f not in FILTER_NAMES]
@@ -123,7 +123,7 @@ class QuantizeConfig:
     neurons_per_level: int = cited(5, "§IV-B: 5 excitatory neurons per level")
     sample_period_ms: int = cited(5, "§IV-B: 5 neurons stimulated one by one at 1 ms")
     stimulus_current: float = cited(20.0, "§IV-A: I = 20 when stimulated")
-    constant_feature: str = cited("error", "not in paper: methods.md §3")
+    constant_feature: str = cited("error", "not in paper: docs/methods.md §3")
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.low_percentile < self.high_percentile <= 100.0:
@@ -196,7 +196,7 @@ class TrainingConfig:
 
     n_presentations: int = cited(1000, "§IV-C.1: 1000 training inputs")
     presentation_ms: int = cited(250, "§IV-C.1: 250 ms per input")
-    background_noise: bool = cited(False, "not in paper: methods.md §4 option")
+    background_noise: bool = cited(False, "not in paper: docs/methods.md §4 option")
     noise_current: float = cited(20.0, "not in paper: spnet, one random neuron at I = 20")
 
 
@@ -206,7 +206,7 @@ class DescriptorConfig:
 
     n_bins: int = cited(50, "§V-C: B = 50")
     tail_ms: int = cited(50, "§IV-C.1: 50 ms without input")
-    fixed_duration_ms: int | None = cited(None, "not in paper: methods.md §6, T = 5n + 50")
+    fixed_duration_ms: int | None = cited(None, "not in paper: docs/methods.md §6, T = 5n + 50")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -221,8 +221,8 @@ class EvaluationConfig:
         tuple(range(-15, 4, 2)), "§V-C: γ ∈ 2^{-15,-13,…,3} (LIBSVM guide grid)"
     )
     inner_folds: int = cited(5, "§V-C: 5-fold within-group grid search")
-    per_tau_classifier: bool = cited(True, "not in paper: methods.md §7, one SVM per τ")
-    fusion: str = cited("concatenate", "§IV-B / methods.md §6: concatenation")
+    per_tau_classifier: bool = cited(True, "not in paper: docs/methods.md §7, one SVM per τ")
+    fusion: str = cited("concatenate", "§IV-B / docs/methods.md §6: concatenation")
 
     def __post_init__(self) -> None:
         taus = np.asarray(self.taus, dtype=float)

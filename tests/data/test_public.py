@@ -119,7 +119,7 @@ def test_hri_shared_sessions():
     n_sessions = len(list((HRI_PATH / "sequential-features").glob("*.json")))
     assert len(np.unique(ev.subjects)) == n_sessions
     assert ev.n_channels == 47 and set(ev.lengths.tolist()) == {9}
-    assert 0.6 < ev.y.mean() < 0.75  # SOURCE.md: about 68 % turn-giving
+    assert 0.6 < ev.y.mean() < 0.75  # docs/methods.md §9: about 68 % turn-giving
     assert not any(c.endswith("_stamp") or c.endswith("_after") for c in ev.channel_names)
 
 

@@ -1,4 +1,4 @@
-"""Level → neuron map and stimulus schedule (§IV-B, methods.md §3)."""
+"""Level → neuron map and stimulus schedule (§IV-B, docs/methods.md §3)."""
 
 import numpy as np
 import pytest

@@ -1,7 +1,7 @@
 """Leakage: a τ-prefix's encoding (features + levels) never depends on samples after its cut.
 
 Property-tested with hypothesis over random events, τ and alterations, for both filter
-alignments. Also pins down the branch point methods.md §6 relies on: a prefix's encoding
+alignments. Also pins down the branch point docs/methods.md §6 relies on: a prefix's encoding
 agrees with the full event's on its first n_τ − 2 samples (centred) or n_τ (causal).
 """
 

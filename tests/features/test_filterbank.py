@@ -1,4 +1,4 @@
-"""The 6-kernel filter bank (methods.md §2): true convolution, edge padding, both alignments.
+"""The 6-kernel filter bank (docs/methods.md §2): true convolution, edge padding, both alignments.
 
 Expected values are worked out by hand from y[t] = Σ_j k[j]·x[t + c − j] (centred, c the
 half-width) with x clamped to its first/last sample outside the signal.
@@ -116,7 +116,7 @@ def test_causal_output_uses_no_future_sample():
 
 
 def test_centred_prefix_is_not_a_truncation_of_the_full_encoding():
-    # Documented consequence (methods.md §2): the last 2 samples of a prefix differ.
+    # Documented consequence (docs/methods.md §2): the last 2 samples of a prefix differ.
     x = np.arange(10.0)
     full = apply_filter(x, "canny")
     prefix = apply_filter(x[:6], "canny")

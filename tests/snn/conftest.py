@@ -15,7 +15,7 @@ ORACLE_PATH = Path(__file__).resolve().parents[1] / "data" / "snn_v1.npz"
 
 @pytest.fixture(scope="session")
 def oracle() -> dict[str, np.ndarray]:
-    """The arrays of snn_v1.npz (../shared/testvectors/README.md)."""
+    """The arrays of snn_v1.npz (docs/methods.md §4)."""
     with np.load(ORACLE_PATH) as data:
         return {k: data[k] for k in data.files}
 

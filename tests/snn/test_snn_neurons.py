@@ -1,4 +1,4 @@
-"""Neuron, delay and STDP behaviour of methods.md §4–§5 on hand-wired networks."""
+"""Neuron, delay and STDP behaviour of docs/methods.md §4–§5 on hand-wired networks."""
 
 from __future__ import annotations
 

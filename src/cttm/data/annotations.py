@@ -320,7 +320,7 @@ def agreement(a: Annotations, b: Annotations, duration_s: float, rate: float = 2
     duration_s : float
         Length of the annotated span, from time 0 (s).
     rate : float
-        Grid rate in Hz (20 Hz: the recordings' rate, methods.md §1; the paper reports
+        Grid rate in Hz (20 Hz: the recordings' rate, docs/methods.md §1; the paper reports
         κ = 0.95 between its two annotators).
 
     Returns

@@ -1,4 +1,4 @@
-"""The 50 sensor channels of the paper's set-up (§V-B, methods.md §1), named once."""
+"""The 50 sensor channels of the paper's set-up (§V-B, docs/methods.md §1), named once."""
 
 from __future__ import annotations
 

@@ -41,9 +41,9 @@ __all__ = [
     "watch_dataset",
 ]
 
-TARGET_RATE_HZ = 20.0  # methods.md §1: recordings at 20 Hz
+TARGET_RATE_HZ = 20.0  # docs/methods.md §1: recordings at 20 Hz
 
-# --- HRI topic-change release (SOURCE.md in shared/data/hri-topic-change) -------------
+# --- HRI topic-change release (docs/methods.md §9) -------------------------------------
 HRI_RATE_HZ = 4.0
 HRI_SAMPLES = 17           # 4 s at 4 Hz, −2 s … +2 s around the utterance end
 HRI_END_INDEX = 8          # sample at 0 s (the utterance end)
@@ -138,7 +138,7 @@ def hri_dataset(path: str | Path) -> PublicDataset:
     4.0 — non-commercial use with attribution, no modified copies: this loader converts
     in memory only.
 
-    The task (our derivation, SOURCE.md): one event per utterance end; X_k = the 9 samples
+    The task (ours, docs/methods.md §9): one event per utterance end; X_k = the 9 samples
     from −2 s to 0 s before the end (sample indices 0–8 of the 17 at 4 Hz) of the 47
     feature lists (speaker prosody, speaker and listener Kinect joints and head-to-robot
     angle; the two ``*_stamp`` lists are left out). y = 1 ("give") when ``next_speaker`` !=
@@ -253,7 +253,7 @@ def watch_dataset(event_s: float = 1.5) -> PublicDataset:
     Parameters
     ----------
     event_s : float
-        Event length in seconds, 1 to 2 (1.5 s = 30 samples < 40, methods.md §1).
+        Event length in seconds, 1 to 2 (1.5 s = 30 samples < 40, docs/methods.md §1).
     """
     if not 1.0 <= event_s <= 2.0:
         raise DataError(f"The 'event_s' parameter must be in [1, 2] seconds. Got {event_s}.")
@@ -356,7 +356,7 @@ def blink_dataset(path: str | Path | None = None, *, max_samples: int = 39) -> P
 
     The task: "give" (y = 1) = ``LongBlink``, "keep" (y = 0) = ``ShortBlink``; 950 cases
     of 4 EEG channels, 510 samples = 2 s at 255 Hz, resampled causally to 20 Hz by
-    sample-and-hold and cut to the first `max_samples` samples (L_k < 40, methods.md §1;
+    sample-and-hold and cut to the first `max_samples` samples (L_k < 40, docs/methods.md §1;
     39 samples = 1.95 s). The given split is kept in ``split`` and
     ``events.metadata["split"]`` (500 train, 450 test). The files carry no subject ids:
     groups are pseudo-groups ``<split>-<k>`` pairing the k-th 50-blink long experiment

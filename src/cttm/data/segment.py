@@ -1,5 +1,5 @@
 """Recordings (one trial's continuous signals), annotation tables, and their segmentation
-into turn events (§III, methods.md §1)."""
+into turn events (§III, docs/methods.md §1)."""
 
 from __future__ import annotations
 
@@ -234,7 +234,7 @@ def segment(
     """Cut a recording into turn events as its annotations give them (§III).
 
     An event [onset, onset + duration) holds the samples whose times lie in that window;
-    events longer than `max_samples` keep their first `max_samples` (methods.md §1:
+    events longer than `max_samples` keep their first `max_samples` (docs/methods.md §1:
     L_k < 40). Zero-length events, overlapping annotations and events outside the
     recording are errors naming the trial and time.
 

@@ -1,7 +1,7 @@
 """Surgical turn-taking simulator: continuous multimodal trials with known ground truth.
 
 The paper's recordings are private, so this module generates data with their structure
-(§III, §V-A, §V-B; methods.md §1) for every part of the library to run and be tested on:
+(§III, §V-A, §V-B; docs/methods.md §1) for every part of the library to run and be tested on:
 
 - 12 subjects × 5 trials, each trial a sequence of subtasks: one or two operating
   actions (turn-keeping events, 1–2 s each) → an instrument request (turn-giving event,

@@ -1,7 +1,7 @@
 """Read Lab Streaming Layer recordings (XDF files) into a Recording and an annotation table.
 
 Streams are chosen by name or type (never by position: stream order differs between
-files). Numeric streams are resampled onto one common grid (20 Hz by default, methods.md
+files). Numeric streams are resampled onto one common grid (20 Hz by default, docs/methods.md
 §1) by causal sample-and-hold; string marker streams become an annotation table. Gaps and
 clock resets are reported in an `XdfReport`, never filled silently.
 
@@ -452,7 +452,7 @@ def read_xdf(
         Stream names or types to read (a name wins over a type). Default: every stream
         holding samples. An unknown name is an error listing the available streams.
     sample_rate_hz : float
-        Rate of the common grid (20 Hz, methods.md §1).
+        Rate of the common grid (20 Hz, docs/methods.md §1).
     subject, trial
         Ids stored in the Recording.
     label_map : mapping, optional

@@ -1,4 +1,4 @@
-"""Spike strings and their weighted-LCS similarity (SNN-PNG baseline, methods.md §8).
+"""Spike strings and their weighted-LCS similarity (SNN-PNG baseline, docs/methods.md §8).
 
 Following Rekabdar et al. (2017), a response of a network is read as a string of
 "characters", one per millisecond in which at least one neuron fired; a character is the
@@ -14,7 +14,7 @@ The dynamic programme is numba-compiled and releases the GIL, so batches are spl
 over threads without copying.
 
 This module knows nothing of networks, events or labels: it takes spike lists as plain
-integer arrays (architecture.md, descriptors layer).
+integer arrays (docs/architecture.md, descriptors layer).
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ __all__ = [
     "similarity_matrix",
 ]
 
-#: θ of methods.md §8 (Rekabdar 2017): two firing sets match when Jaccard ≥ 0.5.
+#: θ of docs/methods.md §8 (Rekabdar 2017): two firing sets match when Jaccard ≥ 0.5.
 DEFAULT_JACCARD_THRESHOLD = 0.5
 
 _WORD_BITS = 64
@@ -408,7 +408,7 @@ def weighted_lcs(a: Any, b: Any, threshold: float = DEFAULT_JACCARD_THRESHOLD) -
 
 
 def string_similarity(a: Any, b: Any, threshold: float = DEFAULT_JACCARD_THRESHOLD) -> float:
-    """Normalised similarity: weighted LCS / length of the longer string (methods.md §8).
+    """Normalised similarity: weighted LCS / length of the longer string (docs/methods.md §8).
 
     In [0, 1]; 1 for identical strings, and (by convention) for two empty strings, which
     are two identical silent responses; 0 when exactly one string is empty. Symmetric.

@@ -1,4 +1,4 @@
-"""Level → neuron map and the stimulus schedule that drives a network (§IV-B, methods.md §3).
+"""Level → neuron map and the stimulus schedule that drives a network (§IV-B, docs/methods.md §3).
 
 Each of the V = 40 levels owns 5 excitatory neurons, drawn as a seeded random partition of
 the 200 excitatory neurons (Beyeler 2013: "one level maps to 5 randomly chosen neurons").

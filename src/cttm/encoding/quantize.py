@@ -1,4 +1,4 @@
-"""Percentile quantiser: continuous features → V discrete levels (§IV-B, methods.md §3).
+"""Percentile quantiser: continuous features → V discrete levels (§IV-B, docs/methods.md §3).
 
 Per feature, the fences r1 and r99 are the 1st and 99th percentiles of the training frames
 (numpy's default linear interpolation); a sample s maps to

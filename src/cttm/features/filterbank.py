@@ -1,6 +1,6 @@
 """The 6-kernel filter bank of §V-B (Morency 2008) and the `<channel>_<filter>` encodings.
 
-Each channel of the normalised signal is convolved with six 1-D kernels (methods.md §2):
+Each channel of the normalised signal is convolved with six 1-D kernels (docs/methods.md §2):
 a *true* convolution (the kernel is flipped), so with kernel k of half-width c
 
     centred:  y[t] = Σ_j k[j] · x[t + c − j]          (looks c samples ahead)
@@ -37,7 +37,7 @@ __all__ = [
     "split_encoding_name",
 ]
 
-# Kernels of methods.md §2, written in the order np.convolve expects (it flips them).
+# Kernels of docs/methods.md §2, written in the order np.convolve expects (it flips them).
 # The Gabor numbers are hard-coded: the first author's FilterBank.py builds them from
 # Gabor parameters that, at this 5-tap size, degenerate to exactly these values, so the
 # numbers themselves are the specification.

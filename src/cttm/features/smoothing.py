@@ -1,4 +1,4 @@
-"""EWMA smoothing and per-channel z-scoring of raw channels (§V-B, methods.md §2).
+"""EWMA smoothing and per-channel z-scoring of raw channels (§V-B, docs/methods.md §2).
 
 Both steps are causal or stateless per sample, so a partial observation X_k^τ is smoothed
 exactly as the first n_τ samples of the full event: nothing here looks ahead.

@@ -1,7 +1,7 @@
 """Estimators (scikit-learn API): CTTM and the baselines of §V-C.
 
 Each takes X as a sequence of (L_k, M) raw event matrices and y as 0/1 labels; subjects
-travel as `groups`. Nothing here imports `cttm.data` (architecture.md).
+travel as `groups`. Nothing here imports `cttm.data` (docs/architecture.md).
 """
 
 from cttm.models.cttm import CTTMClassifier

@@ -1,7 +1,7 @@
 """Pieces every baseline estimator shares: τ-prefixes, the per-τ model lookup, raw-input checks.
 
-`cttm.models` may not import `cttm.data` (architecture.md), so the one-line prefix rule
-n_τ = max(1, ceil(τ·L_k)) of methods.md §1 is restated here; a test keeps the two equal.
+`cttm.models` may not import `cttm.data` (docs/architecture.md), so the one-line prefix rule
+n_τ = max(1, ceil(τ·L_k)) of docs/methods.md §1 is restated here; a test keeps the two equal.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ training event at every τ → per τ, a standardised RBF SVM chosen by a groupe
 search scored by F1(give). Everything is fitted on the events given to `fit` only.
 
 predict: a partial observation X^τ is encoded from its own samples (filters see nothing
-after the cut), its responses simulated (all τ of an event in one pass, methods.md §6),
+after the cut), its responses simulated (all τ of an event in one pass, docs/methods.md §6),
 and classified by the SVM of its τ.
 """
 

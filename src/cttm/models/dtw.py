@@ -1,4 +1,4 @@
-"""DTW-kNN baseline (§V-C, methods.md §8): multi-dimensional DTW over the selected features.
+"""DTW-kNN baseline (§V-C, docs/methods.md §8): multi-dimensional DTW over the selected features.
 
 Multi-dimensional DTW in the sense of ten Holt et al. (2007): one warping path shared by
 all m dimensions, local cost the 1-norm Σ_k |a_k(i) − b_k(j)|, standard step pattern
@@ -234,7 +234,7 @@ def dtw_distance(a: Any, b: Any, *, window: int | float | None = None,
         the longer series (radius = ceil(window·max(n, m))); widened by |n − m| towards
         the longer side so that the end cell is reachable (as tslearn). None: no band.
     normalize : {None, "path", "n+m"}
-        None: the cumulative cost of the best path (default, as methods.md §8). "path":
+        None: the cumulative cost of the best path (default, as docs/methods.md §8). "path":
         divided by the length of that path; "n+m": divided by n + m.
 
     Returns
@@ -274,7 +274,7 @@ class DTWClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
     templates. A query — an observed (possibly truncated) event — is encoded with the
     same extractor and compared with every template's encoding; with ``tau`` the templates
     are first cut to their own τ-prefix (n_τ = max(1, ceil(τ·L))), so a prefix is compared
-    with training prefixes at the same τ (methods.md §8). Each prefix is encoded on its
+    with training prefixes at the same τ (docs/methods.md §8). Each prefix is encoded on its
     own, so filters never see samples after the cut.
 
     Decision rule: D_c = the mean of the `n_neighbors` smallest distances to templates of
@@ -285,7 +285,7 @@ class DTWClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
     Parameters
     ----------
     n_templates : int, default 20
-        Templates per class (methods.md §8: 20); all events of a class when it has fewer.
+        Templates per class (docs/methods.md §8: 20); all events of a class when it has fewer.
     n_neighbors : int, default 1
         k nearest templates per class in the rule above.
     window : int, float or None, default None

@@ -1,4 +1,4 @@
-"""Ishii baseline (§V-C, methods.md §8): movement, amplitude and frequency per feature + RBF SVM.
+"""Ishii baseline (§V-C, docs/methods.md §8): movement, amplitude, frequency per feature + RBF SVM.
 
 After Ishii et al.'s head-movement features for next-speaker prediction: each of the m
 selected encodings is clipped to [μ − σ, μ + σ] with training statistics and scaled to

@@ -1,4 +1,4 @@
-"""SNN-PNG baseline (§V-C, methods.md §8; Rekabdar et al. 2017) as a scikit-learn estimator.
+"""SNN-PNG baseline (§V-C, docs/methods.md §8; Rekabdar et al. 2017) as a scikit-learn estimator.
 
 The same front end and STDP-trained networks as CTTM — FeatureExtractor → PercentileQuantizer
 → one network per selected feature, built by `train_snn_bank` with the same config and
@@ -59,7 +59,7 @@ class SNNPNGClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         Observation fractions τ at which template strings are precomputed (§V-C:
         0.1, …, 1.0); `predict(X, tau=τ)` needs τ among them (None means 1.0).
     n_templates : int, default 20
-        Templates per class (methods.md §8); all events of a class when it has fewer.
+        Templates per class (docs/methods.md §8); all events of a class when it has fewer.
     n_neighbors : int, default 1
         Number of most similar templates per class averaged in the rule above.
     jaccard_threshold : float in (0, 1], default 0.5

@@ -1,6 +1,6 @@
 """The Izhikevich (2003) neuron: parameter arrays, the reset state and the 1 ms update.
 
-The update here (methods.md §4; step 5 of the test-vector conventions) is plain NumPy and
+The update here (docs/methods.md §4, step 5) is plain NumPy and
 is what the reference loop uses. The fast engine in `simulate.py` writes the same formula
 as a compiled scalar loop on purpose: two independent spellings of one equation, checked
 against each other and against the outside oracle `snn_v1.npz` by the tests.
@@ -69,7 +69,7 @@ def izhikevich_step(
     """Advance membrane potential v and recovery u by one 1 ms step.
 
     Two 0.5 ms Euler half-steps of v, then one step of u (spnet, Izhikevich 2003), in the
-    exact operation order of the test-vector conventions (step 5). NumPy evaluates each
+    exact operation order of docs/methods.md §4 (step 5). NumPy evaluates each
     operation separately, so no multiply-add is fused. A pure function: inputs are not
     modified.
 

@@ -1,7 +1,7 @@
 """The reference simulator: a plain, obviously correct step loop, used only as a test oracle.
 
 One network, one stimulus schedule, 1 ms steps, written to be read against the
-conventions of ../testvectors/README.md (spnet, Izhikevich 2006) line by line:
+conventions of docs/methods.md §4 (spnet, Izhikevich 2006) line by line:
 
 1. fired = {n : v ≥ 30}; v ← c, u ← u + d for them (recorded at this step t).
 2. STDP: the trace of each fired neuron is set to 0.1; for each fired neuron k and each

@@ -2,7 +2,7 @@
 
 One compiled step loop (`_advance`, numba, ``cache=True``, no fastmath so no fused
 multiply-add) serves all three uses and follows exactly the step order written out in
-`reference.py` (the test-vector conventions), so the two agree spike for spike and bit
+`reference.py` (docs/methods.md §4), so the two agree spike for spike and bit
 for bit in the weights.
 
 Why it is fast and still exact: delivery is event-driven. When neuron p fires at step
@@ -536,7 +536,7 @@ def response_durations_ms(
     duration_ms: int | None = None,
     sample_period_ms: int = _SAMPLE_PERIOD_MS,
 ) -> IntArray:
-    """Simulated duration of each response: T = 5·n + 50 ms, or a fixed T (methods.md §6).
+    """Simulated duration of each response: T = 5·n + 50 ms, or a fixed T (docs/methods.md §6).
 
     Parameters
     ----------
@@ -643,7 +643,7 @@ def run_stdp(
         simulated duration.
     stdp_config : STDPConfig
     noise_neuron_per_ms : ndarray of shape (T,), int, optional
-        A second driven neuron per ms (background noise, methods.md §4), −1 for none.
+        A second driven neuron per ms (background noise, docs/methods.md §4), −1 for none.
 
     Returns
     -------
@@ -851,9 +851,9 @@ def simulate_responses(
         Quantised event q_j per event, levels in [0, V), −1 = padding / no input.
     level_neurons : ndarray of shape (V, neurons_per_level), int
     tail_ms : int
-        Silent tail after the input: T = 5·n + tail_ms (methods.md §6).
+        Silent tail after the input: T = 5·n + tail_ms (docs/methods.md §6).
     duration_ms : int, optional
-        A fixed T for every event instead (methods.md §6 alternative: 250).
+        A fixed T for every event instead (docs/methods.md §6 alternative: 250).
     n_jobs : int
         Threads over chunks of events (−1: all cores); results do not depend on it.
 
@@ -981,7 +981,7 @@ def simulate_prefix_responses(
     stimulus_current: float = _STIMULUS_CURRENT,
     sample_period_ms: int = _SAMPLE_PERIOD_MS,
 ) -> RasterBatch:
-    """Responses of several τ-prefixes of each event in one pass per event (methods.md §6).
+    """Responses of several τ-prefixes of each event in one pass per event (docs/methods.md §6).
 
     With frozen weights, two inputs that agree on their first j samples have identical
     state up to ms 5·j. Per event the longest prefix (the trunk) is simulated once and
@@ -995,7 +995,7 @@ def simulate_prefix_responses(
     prefix_levels : sequence over events of sequences of 1-D int arrays
         ``prefix_levels[e][i]`` is the quantised level sequence of prefix i of event e.
         With centred filters the last 2 samples of a prefix differ from the full event
-        (methods.md §2), which is why each prefix is given in full rather than as a length.
+        (docs/methods.md §2), which is why each prefix is given in full rather than as a length.
     level_neurons : ndarray of shape (V, neurons_per_level), int
     shared_samples : sequence over events of sequences of int, optional
         ``shared_samples[e][i]`` = leading samples prefix i shares with the event's longest
@@ -1078,7 +1078,7 @@ def simulate_prefix_responses(
                     f"shared_samples[{e}][{i}] = {given[i]}, but prefix {i} of event {e} "
                     f"shares only {true[i]} leading samples with the longest prefix. "
                     "With centred filters the last 2 samples of a prefix differ "
-                    "(methods.md §6)."
+                    "(docs/methods.md §6)."
                 )
             not_trunk = event_ptr[e] + np.arange(counts[e]) != trunk[e]
             shared[event_ptr[e] : event_ptr[e + 1]][not_trunk] = given[not_trunk]

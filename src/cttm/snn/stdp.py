@@ -1,4 +1,4 @@
-"""Spike-timing-dependent plasticity rules of spnet (§IV-C.1; methods.md §5).
+"""Spike-timing-dependent plasticity rules of spnet (§IV-C.1; docs/methods.md §5).
 
 Plain NumPy spellings of the STDP pieces that act on whole arrays: the once-a-second
 weight update and the per-ms trace decay. The per-spike parts (potentiation when the

@@ -46,7 +46,7 @@ class Network:
         Target neuron of slot m of neuron i.
     delay_ms : ndarray of shape (N, M), int
         Axonal delay D ≥ 1 of each synapse; a spike detected at step t_f arrives in the
-        input of step t_f + D − 1 (spnet convention, methods.md §4).
+        input of step t_f + D − 1 (spnet convention, docs/methods.md §4).
     weights : ndarray of shape (N, M), float64
         Synaptic weights s; excitatory rows are plastic in [0, w_max], inhibitory fixed.
     a, b, c, d : ndarray of shape (N,), float64
