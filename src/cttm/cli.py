@@ -153,7 +153,7 @@ def _results_table(results: dict[str, Any]) -> Table:
 
 
 def _evaluate(dataset: str, methods: list[str], out: Path, taus: tuple[float, ...], seed: int,
-              n_jobs: int, figures: bool = True) -> dict[str, Any]:
+              n_jobs: int, figures: bool = True, **options: Any) -> dict[str, Any]:
     from cttm.experiment import run_experiment
 
     with progress_bar() as bar:
@@ -175,7 +175,7 @@ def _evaluate(dataset: str, methods: list[str], out: Path, taus: tuple[float, ..
             on_fold(m, 0, 1)
         results = run_experiment(dataset, methods=methods, out=out, taus=taus, seed=seed,
                                  n_jobs=n_jobs, figures=figures, on_fold=on_fold,
-                                 on_stage=on_stage if n_jobs == 1 else None)
+                                 on_stage=on_stage if n_jobs == 1 else None, **options)
     console.print(_results_table(results))
     secs = results["seconds"]
     console.print("time (s): " + ", ".join(f"{k} {v:.1f}" for k, v in secs.items()))
@@ -198,10 +198,18 @@ def evaluate(
                                                          "cores; 1 shows per-stage bars).")]
     = -1,
     figures: Annotated[bool, typer.Option(help="Write figures.")] = True,
+    n_boot: Annotated[int, typer.Option("--n-boot", help="Subject-bootstrap replicates of "
+                                                         "the 95 % intervals (0: none).")]
+    = 2000,
+    reference: Annotated[str, typer.Option(help="Method the paired differences are taken "
+                                                "against.")] = "prefix-lr",
+    repeats: Annotated[int, typer.Option(help="Rerun each method with K model seeds and "
+                                              "report the spread.")] = 1,
 ) -> None:
     """Leave-one-subject-out early evaluation: results.json, report.md and figures."""
     _evaluate(dataset, [m.strip() for m in methods.split(",") if m.strip()], out,
-              _parse_taus(taus), seed, n_jobs, figures)
+              _parse_taus(taus), seed, n_jobs, figures, n_boot=n_boot, reference=reference,
+              repeats=repeats)
 
 
 @app.command()

@@ -19,7 +19,7 @@ import numpy as np
 from cttm.config import PAPER_TAUS, CTTMConfig, config_to_dict
 from cttm.data.events import EventSet
 from cttm.evaluation.loso import EarlyEvaluation, evaluate_early
-from cttm.evaluation.results import build_results, write_results
+from cttm.evaluation.results import DEFAULT_REFERENCE, build_results, write_results
 from cttm.exceptions import ConfigError
 
 __all__ = ["METHODS", "DatasetInfo", "make_estimator", "resolve_dataset", "run_experiment"]
@@ -96,6 +96,23 @@ def make_estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jo
     raise ConfigError(f"Unknown method {method!r}; known methods are {', '.join(METHODS)}.")
 
 
+def seed_spread(runs: dict[str, list[EarlyEvaluation]], seeds: Sequence[int]) -> dict[str, Any]:
+    """Mean, sd, min, max and the values of each pooled metric over the model seeds."""
+    out: dict[str, Any] = {"seeds": [int(s) for s in seeds], "methods": {}}
+    for method, evs in runs.items():
+        per_seed = [ev.per_tau() for ev in evs]
+        block = {}
+        for metric in ("f1_give", "macro_f1", "balanced_accuracy"):
+            values = np.array([[row[metric] for row in rows] for rows in per_seed])
+            block[metric] = {"mean": values.mean(axis=0).tolist(),
+                             "sd": (values.std(axis=0, ddof=1) if len(evs) > 1
+                                    else np.zeros(values.shape[1])).tolist(),
+                             "min": values.min(axis=0).tolist(),
+                             "max": values.max(axis=0).tolist(), "values": values.tolist()}
+        out["methods"][method] = block
+    return out
+
+
 def run_experiment(
     dataset: str | DatasetInfo,
     *,
@@ -108,6 +125,9 @@ def run_experiment(
     figures: bool = True,
     on_fold: Callable[[str, int, int], None] | None = None,
     on_stage: Callable[[str, str, int, int], None] | None = None,
+    n_boot: int = 2000,
+    reference: str | None = DEFAULT_REFERENCE,
+    repeats: int = 1,
 ) -> dict[str, Any]:
     """Evaluate `methods` on `dataset` and write results.json, report.md and figures.
 
@@ -121,6 +141,14 @@ def run_experiment(
         on_fold(method, folds_done, n_folds).
     on_stage : callable, optional
         on_stage(method, stage, done, total), sequential runs only.
+    n_boot : int
+        Subject-bootstrap replicates for the 95 % intervals (≥ 1000; 0 turns them off).
+    reference : str, optional
+        Method the paired bootstrap differences are taken against (default prefix-lr).
+    repeats : int
+        K ≥ 1: rerun every method with K model seeds (seed, seed + 1, …) on the same data
+        and folds, and report the spread of each metric in ``results["repeats"]``; the
+        main tables are those of `seed`.
 
     Returns
     -------
@@ -128,6 +156,11 @@ def run_experiment(
         The results object written to results.json.
     """
     unknown = [m for m in methods if m not in METHODS]
+    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
+        raise ConfigError(f"The 'repeats' parameter must be an int >= 1. Got {repeats!r}.")
+    if n_boot and (isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 1000):
+        raise ConfigError(f"The 'n_boot' parameter must be 0 (no intervals) or an int >= 1000. "
+                          f"Got {n_boot!r}.")
     if unknown:
         raise ConfigError(f"Unknown method(s) {unknown}; known methods are {', '.join(METHODS)}.")
     t_start = time.perf_counter()
@@ -144,20 +177,26 @@ def run_experiment(
         splits = [(np.flatnonzero(split == "train"), np.flatnonzero(split == "test"))]
     evaluations: dict[str, EarlyEvaluation] = {}
     seconds: dict[str, float] = {"dataset": t_data - t_start}
+    repeat_runs: dict[str, list[EarlyEvaluation]] = {}
     for method in methods:
-        est = make_estimator(method, channel_names=events.channel_names, seed=seed,
-                             n_jobs=inner_jobs, config=config,
-                             sample_rate_hz=events.sample_rate_hz)
+        runs = []
         t0 = time.perf_counter()
-        evaluations[method] = evaluate_early(
-            est, list(events.X), events.y, events.groups, taus=taus, method=method,
-            n_jobs=n_jobs,
-            progress=None if on_fold is None else (lambda d, t, m=method: on_fold(m, d, t)),
-            stage_hook=None if on_stage is None else
-            (lambda s, d, t, m=method: on_stage(m, s, d, t)),
-            keep_estimators="last" if (figures and method == "cttm") else "none",
-            splits=splits,
-        )
+        for k in range(repeats):
+            est = make_estimator(method, channel_names=events.channel_names, seed=seed + k,
+                                 n_jobs=inner_jobs, config=config,
+                                 sample_rate_hz=events.sample_rate_hz)
+            runs.append(evaluate_early(
+                est, list(events.X), events.y, events.groups, taus=taus, method=method,
+                n_jobs=n_jobs,
+                progress=None if on_fold is None else (lambda d, t, m=method: on_fold(m, d, t)),
+                stage_hook=None if on_stage is None else
+                (lambda s, d, t, m=method: on_stage(m, s, d, t)),
+                keep_estimators="last" if (k == 0 and figures and method == "cttm")
+                else "none",
+                splits=splits,
+            ))
+        evaluations[method] = runs[0]
+        repeat_runs[method] = runs
         seconds[method] = time.perf_counter() - t0
     counts = events.counts()
     dataset_block = {
@@ -173,9 +212,11 @@ def run_experiment(
     results = build_results(
         dataset=dataset_block, evaluations=evaluations,
         config={"cttm": config_to_dict(cfg), "methods": list(methods),
-                "n_jobs": n_jobs, "taus": [float(t) for t in taus]},
-        seed=seed, seconds=seconds,
+                "n_jobs": n_jobs, "taus": [float(t) for t in taus], "repeats": repeats},
+        seed=seed, seconds=seconds, n_boot=n_boot, reference=reference,
     )
+    if repeats > 1:
+        results["repeats"] = seed_spread(repeat_runs, [seed + k for k in range(repeats)])
     figure_paths: dict[str, str] = {}
     if figures:
         from cttm.report import write_figures

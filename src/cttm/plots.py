@@ -238,7 +238,8 @@ def plot_trial(
 
 
 _METHOD_STYLE = {"cttm": ("tab:red", "o"), "dtw": ("tab:blue", "s"), "ishii": ("tab:green", "^"),
-                 "snn-png": ("tab:purple", "D"), "prefix-lr": ("tab:gray", "v")}
+                 "snn-png": ("tab:purple", "D"), "prefix-lr": ("tab:gray", "v"),
+                 "cttm-plus": ("tab:orange", "P")}
 
 
 def plot_f1_curves(
@@ -251,7 +252,9 @@ def plot_f1_curves(
     """F1(τ) (and other per-τ metrics) of every method in a results.json object.
 
     The paper's reference points are drawn as hollow black markers labelled "paper, private
-    data": they come from other recordings and are a guide, not a target.
+    data": they come from other recordings and are a guide, not a target. Where the results
+    carry bootstrap intervals (``ci``), each curve has its 95 % band; otherwise CTTM's
+    F1(give) has the fold mean ± sd band.
     """
     _, Figure = _matplotlib()
     taus = np.asarray(results["taus"])
@@ -264,7 +267,11 @@ def plot_f1_curves(
             color, marker = _METHOD_STYLE.get(method, ("tab:orange", "x"))
             values = np.asarray(block[metric])
             ax.plot(taus, values, marker=marker, color=color, label=method, lw=1.6, ms=5)
-            if metric == "f1_give" and "f1_give_fold_sd" in block and method == "cttm":
+            ci = block.get("ci", {}).get(metric)
+            if ci is not None:
+                band = np.asarray(ci, dtype=float)
+                ax.fill_between(taus, band[:, 0], band[:, 1], color=color, alpha=0.15, lw=0)
+            elif metric == "f1_give" and "f1_give_fold_sd" in block and method == "cttm":
                 mean = np.asarray(block["f1_give_fold_mean"])
                 sd = np.asarray(block["f1_give_fold_sd"])
                 ax.fill_between(taus, mean - sd, mean + sd, color=color, alpha=0.12, lw=0,

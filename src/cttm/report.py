@@ -30,6 +30,18 @@ def markdown_table(header: list[str], rows: list[list[Any]]) -> str:
     return "\n".join(lines)
 
 
+def _with_interval(value: float, interval: list[float] | None) -> str | float:
+    if interval is None:
+        return float(value)
+    return f"{value:.3f} [{interval[0]:.3f}, {interval[1]:.3f}]"
+
+
+def _with_intervals(values: list[float], intervals: list[list[float]] | None) -> list[Any]:
+    if intervals is None:
+        return list(values)
+    return [_with_interval(v, ci) for v, ci in zip(values, intervals, strict=True)]
+
+
 def write_report(results: dict[str, Any], path: str | Path) -> Path:
     """A Markdown report of a results object."""
     path = Path(path)
@@ -50,14 +62,48 @@ def write_report(results: dict[str, Any], path: str | Path) -> Path:
     if ds.get("notes"):
         parts.append(f"\nNote: {ds['notes']}")
     floor = next(iter(methods.values()))["all_give_f1"]
+    boot = results.get("bootstrap")
+    if boot:
+        parts.append(
+            f"\nIntervals: {boot['level']:.0%} percentile intervals of a {boot['unit']} "
+            f"bootstrap over the pooled predictions ({boot['n_boot']} replicates of the "
+            f"{boot['n_units']} {boot['unit']}s, seed {boot['seed']}).")
     for metric, title in (("f1_give", "F1 of the turn-giving class (pooled over folds)"),
                           ("macro_f1", "macro-F1"),
                           ("balanced_accuracy", "balanced accuracy")):
         parts += ["", f"## {title}", ""]
         header = ["method"] + [f"τ={t:g}" for t in taus]
-        rows = [[name] + list(block[metric]) for name, block in methods.items()]
+        rows = [[name] + _with_intervals(block[metric], block.get("ci", {}).get(metric))
+                for name, block in methods.items()]
         if metric == "f1_give":
             rows.append(["all-give floor"] + [floor] * len(taus))
+        parts.append(markdown_table(header, rows))
+    if results.get("differences"):
+        ref = boot["reference"]
+        parts += ["", f"## Paired differences to {ref} (method − {ref})", "",
+                  "Same bootstrap replicates for both methods; P(>0) is the share of "
+                  "replicates in which the method is ahead.", ""]
+        for metric, title in (("macro_f1", "macro-F1"), ("f1_give", "F1(give)")):
+            parts += [f"**{title}**", ""]
+            header = ["method"] + [f"τ={t:g}" for t in taus]
+            rows = []
+            for name, block in results["differences"].items():
+                d = block[metric]
+                rows.append([name] + [f"{v:+.3f} [{lo:+.3f}, {hi:+.3f}] P(>0)={p:.2f}"
+                                      for v, (lo, hi), p in zip(d["diff"], d["ci"],
+                                                                d["p_greater"], strict=True)])
+            parts += [markdown_table(header, rows), ""]
+    if results.get("repeats"):
+        parts += ["", "## Spread over model seeds", ""]
+        rep = results["repeats"]
+        parts.append(f"Each method rerun with {len(rep['seeds'])} model seeds "
+                     f"({', '.join(str(s) for s in rep['seeds'])}) on the same data and "
+                     "folds: mean ± sd [min, max] of macro-F1.")
+        parts.append("")
+        header = ["method"] + [f"τ={t:g}" for t in taus]
+        rows = [[name] + [f"{m:.3f} ± {s:.3f} [{lo:.3f}, {hi:.3f}]" for m, s, lo, hi in zip(
+            b["macro_f1"]["mean"], b["macro_f1"]["sd"], b["macro_f1"]["min"],
+            b["macro_f1"]["max"], strict=True)] for name, b in rep["methods"].items()]
         parts.append(markdown_table(header, rows))
     parts += ["", "## F1(give) per fold: mean ± sd", ""]
     header = ["method"] + [f"τ={t:g}" for t in taus]
@@ -74,8 +120,10 @@ def write_report(results: dict[str, Any], path: str | Path) -> Path:
         rows = []
         for name, sweep in results["early_decision"].items():
             best = max(sweep, key=lambda r: r["harmonic_mean"])
-            rows.append([name, best["threshold"], best["accuracy"], best["f1_give"],
-                         best["earliness"], best["harmonic_mean"]])
+            ci = best.get("ci", {})
+            rows.append([name, best["threshold"]] + [
+                _with_interval(best[k], ci.get(k))
+                for k in ("accuracy", "f1_give", "earliness", "harmonic_mean")])
         parts.append(markdown_table(["method", "best threshold", "accuracy", "F1(give)",
                                      "earliness", "HM"], rows))
     cttm = methods.get("cttm")

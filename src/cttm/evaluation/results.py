@@ -11,11 +11,21 @@ from typing import Any
 import numpy as np
 
 from cttm._version import __version__
+from cttm.evaluation.bootstrap import (
+    early_decision_intervals,
+    metric_intervals,
+    paired_differences,
+    plan_bootstrap,
+)
 from cttm.evaluation.loso import EarlyEvaluation
-from cttm.exceptions import DataError
+from cttm.evaluation.metrics import early_decisions
+from cttm.exceptions import ConfigError, DataError
 
-__all__ = ["TIMING_KEYS", "build_results", "environment_versions", "read_results",
-           "strip_timing", "write_results"]
+__all__ = ["DEFAULT_REFERENCE", "TIMING_KEYS", "add_intervals", "build_results",
+           "environment_versions", "read_results", "strip_timing", "write_results"]
+
+# The method every other method's paired difference is taken against, by default.
+DEFAULT_REFERENCE = "prefix-lr"
 
 # Keys whose values are wall-clock measurements: they differ between identical runs.
 TIMING_KEYS = ("seconds", "fit_seconds", "predict_seconds")
@@ -38,15 +48,30 @@ def build_results(
     config: dict[str, Any],
     seed: int,
     seconds: dict[str, float],
+    n_boot: int = 2000,
+    bootstrap_seed: int | None = None,
+    reference: str | None = DEFAULT_REFERENCE,
+    level: float = 0.95,
 ) -> dict[str, Any]:
-    """The results.json object (schema in the README)."""
+    """The results.json object (schema in the README), with bootstrap intervals.
+
+    Parameters
+    ----------
+    n_boot : int
+        Subject-bootstrap replicates for the intervals (0: no intervals).
+    bootstrap_seed : int, optional
+        Seed of the replicates (default: `seed`).
+    reference : str, optional
+        Method the paired differences are taken against; when it was not evaluated, no
+        differences are given (and the results say so).
+    """
     if not evaluations:
         raise DataError("No evaluations to report.")
     taus = next(iter(evaluations.values())).taus
     for name, ev in evaluations.items():
         if not np.array_equal(ev.taus, taus):
             raise DataError(f"Method '{name}' was evaluated at other taus than the rest.")
-    return {
+    results = {
         "dataset": dataset,
         "taus": [float(t) for t in taus],
         "methods": {name: ev.to_dict() for name, ev in evaluations.items()},
@@ -57,6 +82,64 @@ def build_results(
         "versions": environment_versions(),
         "seconds": {k: float(v) for k, v in seconds.items()},
     }
+    if n_boot:
+        add_intervals(results, evaluations, n_boot=n_boot,
+                      seed=seed if bootstrap_seed is None else bootstrap_seed,
+                      reference=reference, level=level)
+    return results
+
+
+def add_intervals(results: dict[str, Any], evaluations: dict[str, EarlyEvaluation], *,
+                  n_boot: int = 2000, seed: int = 0, reference: str | None = DEFAULT_REFERENCE,
+                  level: float = 0.95) -> dict[str, Any]:
+    """Add subject-bootstrap intervals and paired differences to a results object in place.
+
+    Every method gets ``ci`` ({metric: [[low, high] per τ]}) in its block, every early-
+    decision row a ``ci`` of its accuracy, F1(give), earliness and HM, and every method
+    other than `reference` a ``differences[method]`` block (method − reference, paired on
+    the same replicates). ``bootstrap`` records B, the seed, the unit and the reference.
+    All methods are resampled with the same replicates (docs/bootstrap.md).
+    """
+    if not isinstance(n_boot, int) or n_boot < 1000:
+        raise ConfigError(f"The 'n_boot' parameter must be an int >= 1000 for a {level:.0%} "
+                          f"interval. Got {n_boot!r}.")
+    first = next(iter(evaluations.values()))
+    tested = first.tested_index()
+    for name, ev in evaluations.items():
+        if not np.array_equal(ev.tested_index(), tested) or not np.array_equal(ev.y, first.y):
+            raise DataError(f"Method '{name}' was tested on other events than the rest; "
+                            "paired intervals need the same events.")
+    y = first.y[tested]
+    groups = np.asarray(first.groups)[tested]
+    plan = plan_bootstrap(groups, n_boot=n_boot, seed=seed)
+    preds = {}
+    for name, ev in evaluations.items():
+        pred, proba = ev.pooled_predictions()
+        preds[name] = pred[:, tested]
+        results["methods"][name]["ci"] = metric_intervals(plan, y, preds[name], groups, level)
+        sweep = results.get("early_decision", {}).get(name)
+        if sweep and proba is not None:
+            decided = [early_decisions(proba[:, tested], ev.taus, row["threshold"],
+                                       labels=pred[:, tested]) for row in sweep]
+            ci = early_decision_intervals(plan, y, np.stack([d[0] for d in decided]),
+                                          np.stack([d[1] for d in decided]), groups, level)
+            for i, row in enumerate(sweep):
+                row["ci"] = {k: v[i] for k, v in ci.items()}
+    block: dict[str, Any] = {"n_boot": int(n_boot), "seed": int(seed), "level": float(level),
+                             "unit": plan.unit, "n_units": int(plan.units.size),
+                             "reference": reference if reference in evaluations else None,
+                             "method": "percentile interval of a subject (group) bootstrap "
+                                       "over pooled predictions; paired differences use the "
+                                       "same replicates"}
+    if reference is not None and reference not in evaluations:
+        block["note"] = f"reference method '{reference}' was not evaluated: no differences"
+    results["bootstrap"] = block
+    if reference in evaluations:
+        results["differences"] = {
+            name: {"reference": reference,
+                   **paired_differences(plan, y, preds[name], preds[reference], groups, level)}
+            for name in evaluations if name != reference}
+    return results
 
 
 def _clean(value: Any) -> Any:
