@@ -2,8 +2,9 @@
 
 Parses every module under src/cttm with `ast` (nothing is imported) and checks each
 `import cttm...` against the layer order; also checks the special rules (models never
-imports data; snn and descriptors know nothing of data, features or encoding) and that
-optional heavy dependencies are only imported inside functions.
+imports data; snn and descriptors know nothing of data, features or encoding), that
+optional heavy dependencies are only imported inside functions, that the import graph of
+cttm modules has no circle, and that no module imports another module's private names.
 """
 
 import ast
@@ -58,6 +59,74 @@ def imports(tree: ast.AST, module: str, is_package: bool):
 
 
 MODULES = sorted(SRC.rglob("*.py"))
+MODULE_NAMES = {module_name(p): p for p in MODULES}
+
+
+def module_level(body):
+    """Import statements run when the module is imported (also under if / try)."""
+    for node in body:
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            yield node
+        elif isinstance(node, ast.If | ast.Try):
+            blocks = [node.body, node.orelse, getattr(node, "finalbody", [])]
+            blocks += [h.body for h in getattr(node, "handlers", [])]
+            for block in blocks:
+                yield from module_level(block)
+
+
+def import_graph(only_module_level: bool) -> dict[str, set[str]]:
+    """cttm module → the cttm modules it imports (`from pkg import module` counts)."""
+    graph = {}
+    for module, path in MODULE_NAMES.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        nodes = module_level(tree.body) if only_module_level else ast.walk(tree)
+        deps = set()
+        for node in nodes:
+            if not isinstance(node, ast.Import | ast.ImportFrom):
+                continue
+            for _, target in imports(ast.Module(body=[node], type_ignores=[]), module,
+                                     path.name == "__init__.py"):
+                deps.add(target)
+                if isinstance(node, ast.ImportFrom):
+                    deps.update(f"{target}.{a.name}" for a in node.names)
+        graph[module] = {d for d in deps if d in MODULE_NAMES and d != module}
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import circle as [m0, m1, ..., m0], or None (depth-first search)."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            if nxt not in state and (found := visit(nxt)):
+                return found
+        path.pop()
+        state[node] = 2
+        return None
+
+    for start in sorted(graph):
+        if start not in state and (found := visit(start)):
+            return found
+    return None
+
+
+def private_imports(tree: ast.AST, module: str, is_package: bool):
+    """(line, target, name) of every `_name` imported from another cttm module."""
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        for _, target in imports(ast.Module(body=[node], type_ignores=[]), module, is_package):
+            if not target.startswith("cttm") or target == module:
+                continue
+            for alias in node.names:
+                if alias.name.startswith("_") and not alias.name.startswith("__"):
+                    yield node.lineno, target, alias.name
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(SRC)))
@@ -112,3 +181,34 @@ def test_importing_models_does_not_import_data():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == "", f"importing cttm.models imported {out}"
+
+
+@pytest.mark.parametrize("only_module_level", [True, False], ids=["module-level", "all"])
+def test_the_import_graph_has_no_circle(only_module_level):
+    # Module level: a circle makes import order matter. All imports (those inside
+    # functions too): a circle means two modules own parts of each other.
+    cycle = find_cycle(import_graph(only_module_level))
+    assert cycle is None, "import circle: " + " -> ".join(cycle)
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(SRC)))
+def test_no_module_imports_private_names_of_another(path):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found = list(private_imports(tree, module_name(path), path.name == "__init__.py"))
+    assert not found, (
+        f"{path.relative_to(SRC)} imports private names of other modules: "
+        + ", ".join(f"{name} from {target} (line {line})" for line, target, name in found)
+        + "; make them public in the defining module or move them to a shared module")
+
+
+def test_the_checkers_catch_a_circle_and_a_private_import():
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": set()}) is None
+    tree = ast.parse("from cttm.data.annotations import _pympi, read_annotations\n"
+                     "from .segment import _TIME_TOLERANCE_S\n")
+    found = list(private_imports(tree, "cttm.data.elan", False))
+    assert found == [(1, "cttm.data.annotations", "_pympi"),
+                     (2, "cttm.data.segment", "_TIME_TOLERANCE_S")]
+    lazy = ast.parse("def f():\n    from cttm.cli import console\n")
+    assert not list(module_level(lazy.body)) and any(
+        isinstance(n, ast.ImportFrom) for n in ast.walk(lazy))

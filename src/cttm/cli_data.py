@@ -38,7 +38,7 @@ def import_command(
     csv: Annotated[bool, typer.Option("--csv", help="Write signals as CSV, not Parquet.")] = False,
 ) -> None:
     """Convert recorded sessions (XDF + annotations) into a dataset folder."""
-    from cttm.cli import console, progress_bar
+    from cttm._cli_common import console, progress_bar
     from cttm.data.importer import import_manifest, read_manifest
 
     man = read_manifest(manifest)
@@ -78,7 +78,7 @@ def agreement_command(
     """Cohen's κ between two annotators' tiers on a 20 Hz give/keep/none grid."""
     import numpy as np
 
-    from cttm.cli import console
+    from cttm._cli_common import console
     from cttm.data.annotations import agreement, label_grid, read_annotations
 
     mapping = _parse_label_map(label)

@@ -3,23 +3,25 @@
 Reads Praat TextGrid interval tiers (via pympi-ling) and BIDS ``events.tsv`` files, maps
 annotation values to "give"/"keep" through an explicit mapping, shifts them from the
 annotation clock (e.g. video time) to recording time, and computes Cohen's κ between two
-annotators on a 20 Hz grid. ELAN ``.eaf`` files are read by `cttm.data.elan`, which
-shares the mapping step defined here; `read_annotations` picks the reader by suffix.
+annotators on a 20 Hz grid. ELAN ``.eaf`` files are read by `cttm.data.elan`; both readers
+share the mapping step of `cttm.data.labels`. `read_annotations` picks the reader by suffix.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from cttm.data.elan import read_eaf
+from cttm.data.labels import DEFAULT_LABEL_MAP, annotations_from_values, import_pympi
 from cttm.data.segment import Annotations
 from cttm.data.tables import read_events_tsv
-from cttm.exceptions import DataError, DatasetFormatError, OptionalDependencyError
+from cttm.exceptions import DataError, DatasetFormatError
 
 __all__ = [
     "DEFAULT_LABEL_MAP",
@@ -34,101 +36,9 @@ __all__ = [
     "shift_annotations",
 ]
 
-DEFAULT_LABEL_MAP: Mapping[str, str] = {"give": "give", "keep": "keep"}
 NONE_LABEL = "none"
 # A grid instant this close to an event boundary counts as on it (cf. segment.py).
 _TIME_TOLERANCE_S = 1e-6
-
-
-def _pympi() -> Any:
-    try:
-        import pympi
-    except ImportError:
-        raise OptionalDependencyError(
-            "Reading ELAN and TextGrid annotations needs pympi-ling: pip install 'cttm[elan]'"
-        ) from None
-    return pympi
-
-
-def annotations_from_values(
-    onsets_s: Sequence[float],
-    ends_s: Sequence[float],
-    values: Sequence[str],
-    *,
-    label_map: Mapping[str, str] | None = None,
-    ignore_unknown: bool = False,
-    offset_s: float = 0.0,
-    source: str = "annotations",
-) -> Annotations:
-    """Map raw annotation values to give/keep and annotation times to recording times.
-
-    Parameters
-    ----------
-    onsets_s, ends_s : sequence of float
-        Interval bounds on the annotation clock (s).
-    values : sequence of str
-        Annotation text; empty (whitespace-only) values are dropped.
-    label_map : mapping of str to {"give", "keep"}, optional
-        Annotation value → label, matched exactly after stripping whitespace. Default:
-        "give" → "give", "keep" → "keep".
-    ignore_unknown : bool
-        Drop values not in `label_map` instead of raising an error naming the value and
-        its time.
-    offset_s : float
-        Recording time = annotation time + offset_s.
-    source : str
-        Named in error messages.
-
-    Returns
-    -------
-    Annotations
-        Sorted by onset; ``extra["value"]`` keeps the raw annotation text.
-
-    Examples
-    --------
-    >>> ann = annotations_from_values([1.0, 2.0], [1.5, 3.0], ["req", "op"],
-    ...                               label_map={"req": "give", "op": "keep"}, offset_s=0.5)
-    >>> ann.onset_s.tolist(), ann.duration_s.tolist(), ann.label.tolist()
-    ([1.5, 2.5], [0.5, 1.0], ['give', 'keep'])
-    """
-    mapping = dict(label_map) if label_map is not None else dict(DEFAULT_LABEL_MAP)
-    bad = sorted({str(v) for v in mapping.values() if v not in ("give", "keep")})
-    if bad:
-        raise DataError(f"label_map values must be 'give' or 'keep'. Got {bad}.")
-    if not math.isfinite(offset_s):
-        raise DataError(f"The 'offset_s' parameter must be a finite number. Got {offset_s}.")
-    rows = []
-    for start, end, raw in zip(onsets_s, ends_s, values, strict=True):
-        value = "" if raw is None else str(raw).strip()
-        if not value:
-            continue
-        start, end = float(start), float(end)
-        if value not in mapping:
-            if ignore_unknown:
-                continue
-            known = ", ".join(repr(k) for k in mapping)
-            raise DataError(
-                f"{source}: unknown annotation value {value!r} at {start:.3f} s; the label "
-                f"map knows {known}. Pass a label_map, or ignore_unknown=True to drop it."
-            )
-        if not (math.isfinite(start) and math.isfinite(end)) or end < start:
-            raise DataError(f"{source}: the '{value}' interval {start}–{end} s is invalid.")
-        onset = start + offset_s
-        if onset < -_TIME_TOLERANCE_S:
-            raise DataError(
-                f"{source}: the '{value}' annotation at {start:.3f} s falls at recording time "
-                f"{onset:.3f} s (offset {offset_s:+.3f} s), before the recording starts. Is "
-                "the clock offset right?"
-            )
-        rows.append((max(onset, 0.0), end - start, mapping[value], value))
-    rows.sort(key=lambda r: r[0])
-    return Annotations(
-        onset_s=np.array([r[0] for r in rows], dtype=np.float64),
-        duration_s=np.array([r[1] for r in rows], dtype=np.float64),
-        label=np.array([r[2] for r in rows], dtype=str),
-        extra=pd.DataFrame({"value": [r[3] for r in rows]}),
-        source=source,
-    )
 
 
 def shift_annotations(annotations: Annotations, offset_s: float) -> Annotations:
@@ -147,7 +57,7 @@ def shift_annotations(annotations: Annotations, offset_s: float) -> Annotations:
 
 
 def _load_textgrid(path: Path) -> Any:
-    pympi = _pympi()
+    pympi = import_pympi()
     if not path.is_file():
         raise DatasetFormatError(f"{path}: file not found.")
     try:
@@ -255,8 +165,6 @@ def read_annotations(
     if suffix in (".eaf", ".textgrid") and tier is None:
         raise DataError(f"{path}: name the annotation tier to read (tier=...).")
     if suffix == ".eaf":
-        from cttm.data.elan import read_eaf
-
         return read_eaf(path, tier, label_map=label_map, ignore_unknown=ignore_unknown,
                         offset_s=offset_s)
     if suffix == ".textgrid":

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from cttm.data.annotations import _pympi, annotations_from_values
+from cttm.data.labels import annotations_from_values, import_pympi
 from cttm.data.segment import Annotations
 from cttm.exceptions import DataError, DatasetFormatError
 
@@ -22,7 +22,7 @@ __all__ = ["list_tiers", "read_eaf", "sync_offset_s"]
 
 
 def _load(path: Path) -> Any:
-    pympi = _pympi()
+    pympi = import_pympi()
     if not path.is_file():
         raise DatasetFormatError(f"{path}: file not found.")
     try:

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from cttm.data.labels import DEFAULT_LABEL_MAP
 from cttm.data.segment import Annotations, Recording
 from cttm.exceptions import DataError, DatasetFormatError, OptionalDependencyError
 
@@ -46,7 +47,6 @@ __all__ = [
     "sample_and_hold",
 ]
 
-DEFAULT_LABEL_MAP: Mapping[str, str] = {"give": "give", "keep": "keep"}
 # A sample within this many seconds after a grid instant counts as at that instant: the
 # timestamps of an XDF file are float64 seconds since boot and a 20 Hz grid built by
 # addition is off by ~1e-12 s.

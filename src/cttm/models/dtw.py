@@ -4,8 +4,28 @@ Multi-dimensional DTW in the sense of ten Holt et al. (2007): one warping path s
 all m dimensions, local cost the 1-norm Σ_k |a_k(i) − b_k(j)|, standard step pattern
 (match, insertion, deletion, each adding the local cost once, no weights). The distance
 is the *unnormalised* cumulative cost of the best path unless `normalize` says otherwise.
-The kernels are numba-compiled; the nearest-template search uses LB_Kim and early
-abandoning, both exact (they only skip templates that cannot be among the nearest).
+For series a of n samples and b of m samples (0-based), the recurrence is
+
+    d(i, j) = Σ_k |a_k(i) − b_k(j)|
+    D(0, 0) = d(0, 0)
+    D(i, j) = d(i, j) + min(D(i − 1, j − 1), D(i − 1, j), D(i, j − 1))
+
+with D = ∞ outside the grid (and outside the Sakoe-Chiba band when `window` is set), and
+the distance is D(n − 1, m − 1), divided by the path length ("path") or by n + m
+("n+m") when asked. Among equal-cost predecessors the diagonal wins, which fixes the
+path length. The kernels are numba-compiled; the nearest-template search uses LB_Kim and
+early abandoning, both exact (they only skip templates that cannot be among the nearest).
+
+References
+----------
+G. A. ten Holt, M. J. T. Reinders and E. A. Hendriks, "Multi-dimensional dynamic time
+warping for gesture recognition", Proc. ASCI conference, 2007 (the shared-path
+multi-dimensional DTW with a 1-norm local cost).
+H. Sakoe and S. Chiba, "Dynamic programming algorithm optimization for spoken word
+recognition", IEEE Trans. ASSP 26(1), 43–49, 1978 (the step pattern and the band).
+S.-W. Kim, S. Park and W. W. Chu, "An index-based approach for similarity search
+supporting time warping in large sequence databases", Proc. ICDE, 2001 (LB_Kim).
+The paper's use of it as a baseline: §V-C; our reading: docs/methods.md §8.
 """
 
 from __future__ import annotations
