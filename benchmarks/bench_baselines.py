@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
+from cttm._prefix import prefix_length
 from cttm.config import PAPER_TAUS
-from cttm.models._common import prefix_length
 from cttm.models.dtw import DTWClassifier, _class_knn, _pack
 
 

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from cttm._prefix import prefix_length
 from cttm.config import NetworkConfig, STDPConfig, TrainingConfig
 from cttm.snn import (
     build_network,
@@ -73,7 +74,7 @@ def _prefixes(events: list[np.ndarray], rng: np.random.Generator) -> list[list[n
     for ev in events:
         ps = []
         for tau in TAUS:
-            n = max(1, int(np.ceil(tau * len(ev))))
+            n = prefix_length(len(ev), tau)
             p = ev[:n].copy()
             if n < len(ev):
                 p[-2:] = (p[-2:] + rng.integers(1, 39, size=p[-2:].shape)) % 40

@@ -15,7 +15,7 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src" / "cttm"
 LAYERS = ["foundation", "data", "features", "encoding", "snn", "descriptors", "models",
           "evaluation", "outputs"]
-FOUNDATION = {"_types", "exceptions", "_validation", "config", "_version"}
+FOUNDATION = {"_types", "exceptions", "_validation", "config", "_version", "_prefix"}
 FORBIDDEN = {
     "models": {"data"},
     "snn": {"data", "features", "encoding"},

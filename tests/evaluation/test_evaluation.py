@@ -17,7 +17,8 @@ from cttm.evaluation import (
     harmonic_mean_accuracy_earliness,
     strip_timing,
 )
-from cttm.exceptions import DataError
+from cttm.exceptions import ConfigError, DataError
+from cttm.models import EarlyPredictionMixin
 
 
 def test_classification_metrics_by_hand():
@@ -56,8 +57,9 @@ def test_early_decision_at_first_confident_tau():
     assert decision.tolist() == [0, 0, 1] and when.tolist() == [0.5, 0.1, 1.0]
 
 
-class PrefixMeanLR(ClassifierMixin, BaseEstimator):
-    """A tiny per-τ-agnostic classifier that records every event it is shown."""
+class PrefixMeanLR(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
+    """A tiny τ-agnostic classifier under the early-prediction contract that records
+    every event it is shown."""
 
     seen_fit: ClassVar[list] = []
     seen_predict: ClassVar[list] = []
@@ -68,15 +70,13 @@ class PrefixMeanLR(ClassifierMixin, BaseEstimator):
     def fit(self, X, y, groups=None):
         PrefixMeanLR.seen_fit.append({tuple(np.round(x[0], 12)) for x in X})
         self.lr_ = LogisticRegression(C=self.C).fit(np.array([x.mean(0) for x in X]), y)
-        self.classes_ = self.lr_.classes_
+        self._record_input(X, None, None)
         return self
 
-    def predict_proba(self, X):
+    def _predict_tau(self, X, tau):
         PrefixMeanLR.seen_predict.append([len(x) for x in X])
-        return self.lr_.predict_proba(np.array([x.mean(0) for x in X]))
-
-    def predict(self, X):
-        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+        means = np.array([x.mean(0) for x in X])
+        return self.lr_.predict(means), self.lr_.predict_proba(means)
 
 
 def toy(n_subjects=4, per=20, seed=0):
@@ -105,13 +105,14 @@ def test_runner_fits_on_training_subjects_only_and_predicts_prefixes():
         test_keys = {tuple(np.round(X[i][0], 12)) for i in fold.test_index}
         assert not (seen & test_keys), "a test subject's event reached fit"
         assert len(seen) == 60
-    # each fold predicts at τ = 0.2 then τ = 1.0, on truncated events (predict and
-    # predict_proba each see the events once per τ)
+    # each fold predicts at τ = 0.2 then τ = 1.0, on truncated events, and sees each
+    # event once per τ (labels and probabilities come from one call)
     lengths = np.array([len(x) for x in X])
     first = ev.folds[0]
     cut = [max(1, int(np.ceil(0.2 * n - 1e-9))) for n in lengths[first.test_index]]
-    assert PrefixMeanLR.seen_predict[0] == PrefixMeanLR.seen_predict[1] == cut
-    assert PrefixMeanLR.seen_predict[2] == lengths[first.test_index].tolist()
+    assert PrefixMeanLR.seen_predict[0] == cut
+    assert PrefixMeanLR.seen_predict[1] == lengths[first.test_index].tolist()
+    assert len(PrefixMeanLR.seen_predict) == 2 * len(ev.folds)
     rows = ev.per_tau()
     # the class lives in the second half: τ = 1 beats τ = 0.2 and the all-give floor
     assert rows[1]["f1_give"] > rows[0]["f1_give"]
@@ -133,6 +134,23 @@ def test_runner_is_deterministic_and_builds_the_schema():
                 "balanced_accuracy", "precision", "recall"):
         assert len(block[key]) == 2
     assert ra["taus"] == [0.5, 1.0] and "lr" in ra["early_decision"]
+
+
+def test_runner_refuses_an_estimator_without_the_contract():
+    class Plain(ClassifierMixin, BaseEstimator):
+        def fit(self, X, y, groups=None):
+            self.classes_ = np.array([0, 1])
+            return self
+
+        def set_progress_hook(self, hook):
+            pass
+
+        def fold_info(self):
+            return {}
+
+    X, y, g = toy(n_subjects=2)
+    with pytest.raises(ConfigError, match="predict_with_proba_taus.*EarlyPredictionMixin"):
+        evaluate_early(Plain(), X, y, g, taus=[1.0])
 
 
 def test_runner_needs_two_groups():

@@ -9,7 +9,7 @@ from sklearn.base import clone
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig
 from cttm.data.synthetic import SimulatorConfig, simulate
 from cttm.evaluation import all_give_f1, evaluate_early
-from cttm.exceptions import DataError, ModelFileError, NotFittedError
+from cttm.exceptions import ConfigError, DataError, ModelFileError, NotFittedError
 from cttm.models.cttm import CTTMClassifier
 from cttm.models.persist import load_model, save_model
 
@@ -54,7 +54,7 @@ def test_wrong_channel_count_names_the_event(fitted, events):
 
 
 def test_tau_without_svm_is_an_error(fitted, events):
-    with pytest.raises(DataError, match=r"No SVM was fitted for τ = 0.5"):
+    with pytest.raises(ConfigError, match=r"has no model for τ = 0.5"):
         fitted.predict(list(events.X[:2]), tau=0.5)
 
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from sklearn.base import clone
 
+from cttm._prefix import prefix_length
 from cttm.config import FeatureConfig
 from cttm.exceptions import ConfigError, DataError, NotFittedError
 from cttm.features import FeatureExtractor
-from cttm.models._common import prefix_length
 from cttm.models.dtw import DTWClassifier, dtw_distance
 
 
@@ -103,12 +103,12 @@ def test_mismatched_dimensions_are_a_data_error():
 
 
 # -- the estimator -----------------------------------------------------------------------
-def test_prefix_length_matches_the_data_layer_rule():
+def test_every_layer_uses_the_one_prefix_rule():
     from cttm.data.events import prefix_length as data_prefix_length
+    from cttm.evaluation.partial import prefix_length as evaluation_prefix_length
 
-    for n in range(1, 40):
-        for tau in np.round(np.arange(0.05, 1.0001, 0.05), 10):
-            assert prefix_length(n, tau) == data_prefix_length(n, tau)
+    assert data_prefix_length is prefix_length
+    assert evaluation_prefix_length is prefix_length
 
 
 def test_separable_bumps_are_classified_at_full_and_early_tau():

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from sklearn.base import clone
 
+from cttm._prefix import prefix_length
 from cttm.config import FeatureConfig
 from cttm.exceptions import ConfigError, DataError, NotFittedError
 from cttm.features import FeatureExtractor
-from cttm.models._common import prefix_length
 from cttm.models.ishii import IshiiClassifier, ishii_features
 
 SMALL_GRID = {"grid": ((-1, 3), (-3, -1)), "inner_folds": 3}

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from sklearn.base import clone
 
+from cttm._prefix import prefix_length
 from cttm.config import PreprocessConfig
 from cttm.exceptions import ConfigError, DataError, NotFittedError
-from cttm.models._common import prefix_length
 from cttm.models.prefix_lr import PrefixLogisticClassifier, prefix_statistics
 
 NO_SMOOTHING = PreprocessConfig(ewma_weight=1.0)

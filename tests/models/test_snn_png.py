@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from sklearn.base import clone
 
+from cttm._prefix import prefix_length, truncate_events
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig
 from cttm.data.synthetic import SimulatorConfig, simulate
 from cttm.exceptions import ConfigError, DataError, NotFittedError
-from cttm.models._common import prefix_length, truncate_events
 from cttm.models.snn_png import SNNPNGClassifier
 
 FAST = CTTMConfig(features=FeatureConfig(n_selected=3),

@@ -77,4 +77,4 @@ def test_features_train_predict_raster_commands(tmp_path, tiny):
     assert result.exit_code == 0, result.output
     assert (tmp_path / "r.png").read_bytes()[:4] == b"\x89PNG"
     result = runner.invoke(app, ["predict", str(model), str(folder), "--tau", "0.3"])
-    assert result.exit_code == 1 and "No SVM was fitted for τ = 0.3" in result.output
+    assert result.exit_code == 1 and "has no model for τ = 0.3" in result.output

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -10,25 +9,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from cttm._prefix import prefix_length
 from cttm._types import LABEL_NAMES
 from cttm._validation import check_events, check_labels, check_taus
 from cttm.exceptions import DataError
 
 __all__ = ["EventSet", "prefix_length"]
-
-
-def prefix_length(n_samples: int, tau: float) -> int:
-    """Samples in the τ-prefix of an event of `n_samples`: n_τ = max(1, ceil(τ·L_k)).
-
-    A tiny tolerance guards against τ·L_k landing just above an integer through
-    floating-point error (0.3 · 10 = 3.0000000000000004 would otherwise give 4).
-
-    >>> [prefix_length(10, t) for t in (0.1, 0.3, 0.35, 1.0)]
-    [1, 3, 4, 10]
-    >>> prefix_length(7, 0.01)
-    1
-    """
-    return max(1, math.ceil(tau * n_samples - 1e-9))
 
 
 @dataclass(frozen=True, eq=False)

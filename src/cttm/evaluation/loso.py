@@ -3,18 +3,11 @@
 For every outer fold (one held-out subject) the estimator is cloned and fitted on the
 other subjects' *full* events only — every fitted step (normalisation, feature selection,
 STDP weights, SVM) therefore sees training subjects alone — and then predicts the held-out
-subject's partial observations X^τ for every τ. How the prediction at τ is obtained
-depends on what the estimator offers, in this order:
-
-1. `predict_with_proba_taus(X, taus)` → labels (n_taus, n), probabilities (n_taus, n, 2),
-   or `predict_proba_taus(X, taus)`: the estimator handles all τ itself (CTTM does,
-   reusing the shared prefix of each response);
-2. `predict(X_tau, tau=τ)` and `predict_proba(X_tau, tau=τ)` when their signatures have
-   `tau` (per-τ models);
-3. plain `predict(X_tau)` / `predict_proba(X_tau)` on the truncated events.
-
-Labels always come from the estimator's own `predict` rule (an SVM's sign, say), never
-re-derived from probabilities: a calibrated sigmoid may put the boundary elsewhere.
+subject's partial observations X^τ for every τ through the one early-prediction contract
+(`cttm.models.EarlyPredictionMixin`): `predict_with_proba_taus(X, taus)` → labels
+(n_taus, n) and probabilities (n_taus, n, 2). The estimator cuts the prefixes itself (CTTM
+reuses the shared prefix of each response), and its labels come from its own decision
+rule (an SVM's sign, say), never re-derived from probabilities here.
 
 An estimator with a `taus` parameter is given the evaluation's taus before fitting.
 Folds run through joblib with no hard-coded backend, so
@@ -23,7 +16,6 @@ Folds run through joblib with no hard-coded backend, so
 
 from __future__ import annotations
 
-import inspect
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -40,8 +32,7 @@ from cttm.evaluation.metrics import (
     classification_metrics,
     early_decision_sweep,
 )
-from cttm.evaluation.partial import truncate_events
-from cttm.exceptions import DataError
+from cttm.exceptions import ConfigError, DataError
 
 __all__ = ["EarlyEvaluation", "FoldOutput", "evaluate_early", "predict_all_taus"]
 
@@ -53,7 +44,7 @@ class FoldOutput:
     group: Any
     test_index: np.ndarray
     pred: np.ndarray  # (n_taus, n_test) int
-    proba: np.ndarray | None  # (n_taus, n_test, 2) or None when the estimator has none
+    proba: np.ndarray  # (n_taus, n_test, 2)
     fit_seconds: float
     predict_seconds: float
     info: dict[str, Any] = field(default_factory=dict)
@@ -70,16 +61,17 @@ class EarlyEvaluation:
     groups: np.ndarray
     folds: list[FoldOutput]
 
-    def pooled_predictions(self) -> tuple[np.ndarray, np.ndarray | None]:
-        """Predictions (n_taus, n) and probabilities (n_taus, n, 2) in event order."""
+    def pooled_predictions(self) -> tuple[np.ndarray, np.ndarray]:
+        """Predictions (n_taus, n) and probabilities (n_taus, n, 2) in event order.
+
+        Events no fold tested (possible with given splits) hold −1 and NaN.
+        """
         n = self.y.shape[0]
         pred = np.full((self.taus.size, n), -1, dtype=np.int64)
-        have_proba = all(f.proba is not None for f in self.folds)
-        proba = np.full((self.taus.size, n, 2), np.nan) if have_proba else None
+        proba = np.full((self.taus.size, n, 2), np.nan)
         for f in self.folds:
             pred[:, f.test_index] = f.pred
-            if proba is not None and f.proba is not None:
-                proba[:, f.test_index] = f.proba
+            proba[:, f.test_index] = f.proba
         return pred, proba
 
     def per_tau(self) -> list[dict[str, Any]]:
@@ -129,73 +121,40 @@ class EarlyEvaluation:
         return out
 
 
-def _accepts(method: Callable[..., Any], name: str) -> bool:
-    try:
-        return name in inspect.signature(method).parameters
-    except (TypeError, ValueError):
-        return False
-
-
 def predict_all_taus(estimator: Any, X: Sequence[np.ndarray], taus: np.ndarray) -> tuple[
-        np.ndarray, np.ndarray | None]:
-    """Predictions (n_taus, n) and probabilities (n_taus, n, 2) (or None) of a fitted estimator.
+        np.ndarray, np.ndarray]:
+    """Labels (n_taus, n) and probabilities (n_taus, n, 2) of a fitted estimator.
 
-    Follows the order of preference in the module docstring. Probabilities are columns
-    (keep, give) whatever the estimator's `classes_` order.
+    The contract's `predict_with_proba_taus`, with its output shapes checked.
     """
+    if not callable(getattr(estimator, "predict_with_proba_taus", None)):
+        raise ConfigError(
+            f"{type(estimator).__name__} does not offer predict_with_proba_taus(X, taus); "
+            "derive it from cttm.models.EarlyPredictionMixin and implement _predict_tau.")
     n = len(X)
-    if hasattr(estimator, "predict_with_proba_taus"):
-        pred, proba = estimator.predict_with_proba_taus(X, taus)
-        pred, proba = np.asarray(pred, dtype=np.int64), np.asarray(proba, dtype=np.float64)
-        if pred.shape != (taus.size, n) or proba.shape != (taus.size, n, 2):
-            raise DataError(
-                f"{type(estimator).__name__}.predict_with_proba_taus returned shapes "
-                f"{pred.shape}, {proba.shape}; expected {(taus.size, n)}, {(taus.size, n, 2)}."
-            )
-        return pred, proba
-    if hasattr(estimator, "predict_proba_taus"):
-        proba = np.asarray(estimator.predict_proba_taus(X, taus), dtype=np.float64)
-        if proba.shape != (taus.size, n, 2):
-            raise DataError(
-                f"{type(estimator).__name__}.predict_proba_taus returned shape {proba.shape}; "
-                f"expected {(taus.size, n, 2)}."
-            )
-        return np.argmax(proba, axis=2).astype(np.int64), proba
-    has_proba = hasattr(estimator, "predict_proba")
-    pred = np.empty((taus.size, n), dtype=np.int64)
-    proba_out = np.empty((taus.size, n, 2)) if has_proba else None
-    classes = list(getattr(estimator, "classes_", [0, 1]))
-    for t, tau in enumerate(taus):
-        Xt = truncate_events(X, float(tau))
-        fn = estimator.predict
-        pred[t] = np.asarray(fn(Xt, tau=float(tau)) if _accepts(fn, "tau") else fn(Xt))
-        if proba_out is not None:
-            fp = estimator.predict_proba
-            p = np.asarray(fp(Xt, tau=float(tau)) if _accepts(fp, "tau") else fp(Xt),
-                           dtype=np.float64)
-            for c_idx, c in enumerate(classes):
-                proba_out[t, :, int(c)] = p[:, c_idx]
-    return pred, proba_out
+    pred, proba = estimator.predict_with_proba_taus(X, taus)
+    pred, proba = np.asarray(pred, dtype=np.int64), np.asarray(proba, dtype=np.float64)
+    if pred.shape != (taus.size, n) or proba.shape != (taus.size, n, 2):
+        raise DataError(
+            f"{type(estimator).__name__}.predict_with_proba_taus returned shapes "
+            f"{pred.shape}, {proba.shape}; expected {(taus.size, n)}, {(taus.size, n, 2)}."
+        )
+    return pred, proba
 
 
 def _run_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.ndarray,
               train: np.ndarray, test: np.ndarray, taus: np.ndarray,
               hook: Callable[[str, int, int], None] | None, keep: bool) -> FoldOutput:
     est = clone(estimator)
-    if hook is not None and hasattr(est, "set_progress_hook"):
-        est.set_progress_hook(hook)
+    est.set_progress_hook(hook)
     X_train = [X[i] for i in train]
     t0 = time.perf_counter()
-    if _accepts(est.fit, "groups"):
-        est.fit(X_train, y[train], groups=groups[train])
-    else:
-        est.fit(X_train, y[train])
+    est.fit(X_train, y[train], groups=groups[train])
     t1 = time.perf_counter()
     pred, proba = predict_all_taus(est, [X[i] for i in test], taus)
     t2 = time.perf_counter()
-    info = est.fold_info() if hasattr(est, "fold_info") else {}
-    if hasattr(est, "set_progress_hook"):
-        est.set_progress_hook(None)  # hooks may hold unpicklable progress bars
+    info = est.fold_info()
+    est.set_progress_hook(None)  # hooks may hold unpicklable progress bars
     return FoldOutput(group=groups[test[0]], test_index=test, pred=pred, proba=proba,
                       fit_seconds=t1 - t0, predict_seconds=t2 - t1, info=info,
                       estimator=est if keep else None)
@@ -219,8 +178,8 @@ def evaluate_early(
 
     Parameters
     ----------
-    estimator : scikit-learn-style classifier
-        Cloned and refitted in every fold.
+    estimator : scikit-learn-style classifier meeting the early-prediction contract
+        (`cttm.models.EarlyPredictionMixin`); cloned and refitted in every fold.
     X : sequence of ndarray of shape (L_k, M)
         Full events; partial observations are cut inside.
     y : ndarray of shape (K,)
@@ -269,8 +228,8 @@ def evaluate_early(
     sequential = n_jobs in (None, 1)
     hook = stage_hook if sequential else None
     if keep_estimators not in ("none", "last", "all"):
-        raise DataError(f"keep_estimators must be 'none', 'last' or 'all'. Got "
-                        f"{keep_estimators!r}.")
+        raise ConfigError(f"The 'keep_estimators' parameter must be one of 'none', 'last', "
+                          f"'all'. Got {keep_estimators!r}.")
     keep = [keep_estimators == "all" or (keep_estimators == "last" and i == len(splits) - 1)
             for i in range(len(splits))]
     jobs = (delayed(_run_fold)(est, X_checked, y_arr, groups_arr, tr, te, taus_arr, hook, k)

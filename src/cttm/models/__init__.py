@@ -4,6 +4,7 @@ Each takes X as a sequence of (L_k, M) raw event matrices and y as 0/1 labels; s
 travel as `groups`. Nothing here imports `cttm.data` (docs/architecture.md).
 """
 
+from cttm.models._contract import EarlyPredictionMixin
 from cttm.models.cttm import CTTMClassifier
 from cttm.models.dtw import DTWClassifier, dtw_distance
 from cttm.models.ishii import IshiiClassifier, ishii_features
@@ -16,6 +17,7 @@ from cttm.models.svm import RBFSVMState, fit_rbf_svm
 __all__ = [
     "CTTMClassifier",
     "DTWClassifier",
+    "EarlyPredictionMixin",
     "IshiiClassifier",
     "PrefixLogisticClassifier",
     "RBFSVMState",

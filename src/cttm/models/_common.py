@@ -1,29 +1,24 @@
-"""Pieces every baseline estimator shares: τ-prefixes, the per-τ model lookup, raw-input checks.
+"""Pieces the baseline estimators share: raw-input checks, feature extractors, templates.
 
-`cttm.models` may not import `cttm.data` (docs/architecture.md), so the one-line prefix rule
-n_τ = max(1, ceil(τ·L_k)) of docs/methods.md §1 is restated here; a test keeps the two equal.
+The τ-prefix rule itself lives in `cttm._prefix` (foundation), the early-prediction
+contract in `cttm.models._contract`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from cttm._types import FloatArray
-from cttm._validation import check_events, check_fraction, check_positive_int, check_taus
+from cttm._validation import check_events, check_positive_int, check_taus
 from cttm.config import FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.features import FeatureExtractor
 
 __all__ = [
-    "prefix_length",
-    "truncate_events",
-    "check_tau",
-    "tau_index",
     "check_raw_events",
     "make_feature_extractor",
     "fitted_taus",
@@ -35,47 +30,9 @@ __all__ = [
 RAW_HINT = "Pass the same raw channels, in the same order, as in fit."
 
 
-def prefix_length(n_samples: int, tau: float) -> int:
-    """Samples in the τ-prefix of an event of `n_samples`: n_τ = max(1, ceil(τ·L_k)).
-
-    Same rule (and floating-point guard) as `cttm.data.events.prefix_length`.
-
-    >>> [prefix_length(10, t) for t in (0.1, 0.3, 0.35, 1.0)]
-    [1, 3, 4, 10]
-    """
-    return max(1, math.ceil(tau * n_samples - 1e-9))
-
-
-def truncate_events(events: Sequence[FloatArray], tau: float) -> list[FloatArray]:
-    """The τ-prefix X_k^τ of every event (views, no copy)."""
-    return [x[: prefix_length(x.shape[0], tau)] for x in events]
-
-
-def check_tau(tau: Any) -> float:
-    """One observation fraction τ in (0, 1]."""
-    return check_fraction(tau, "tau")
-
-
 def fitted_taus(taus: Any) -> np.ndarray:
     """The `taus` constructor parameter, validated (strictly increasing, in (0, 1])."""
     return check_taus(taus)
-
-
-def tau_index(estimator: Any, tau: float | None, taus: np.ndarray) -> int:
-    """Position of τ among the fitted `taus` (τ = 1.0 when None), or a ConfigError.
-
-    τ values are matched to 1e-9 so that 0.1 + 0.2 finds the 0.3 model.
-    """
-    t = 1.0 if tau is None else check_tau(tau)
-    hits = np.flatnonzero(np.abs(taus - t) <= 1e-9)
-    if hits.size == 0:
-        fitted = ", ".join(f"{v:g}" for v in taus)
-        what = "τ = 1.0 (used when tau is None)" if tau is None else f"τ = {t:g}"
-        raise ConfigError(
-            f"This {type(estimator).__name__} has no model for {what}; it was fitted for "
-            f"τ in [{fitted}]. Add {t:g} to the 'taus' parameter before calling fit."
-        )
-    return int(hits[0])
 
 
 def check_raw_events(X: Any, n_channels: int | None = None) -> list[FloatArray]:
@@ -131,42 +88,29 @@ def draw_templates(labels: np.ndarray, n_templates: int, random_state: int | Non
 
 
 class TemplateVoteMixin:
-    """`predict`, `predict_proba` and `decision_function` of a nearest-template classifier.
+    """The early-prediction hook and `decision_function` of a nearest-template classifier.
 
     The subclass supplies `_class_evidence(X, tau)` → (n, 2): how strongly each event
     supports keep (column 0) and give (column 1), larger meaning more support, e.g. the
     summed similarity to the class's nearest templates (SNN-PNG) or the distance to the
     *other* class's (DTW). Then P(give) = e_give / (e_keep + e_give) (0.5 when both are 0),
     decision = e_give − e_keep, and the prediction is give when e_give > e_keep (ties →
-    keep), so `predict` is the argmax of `predict_proba`. The probabilities are not
-    calibrated; they are monotone in the evidence ratio.
+    keep), so `predict` is the argmax of `predict_proba` (ties aside). The probabilities
+    are not calibrated; they are monotone in the evidence ratio.
     """
 
     def _class_evidence(self, X: Sequence[Any], tau: float | None) -> FloatArray:
         raise NotImplementedError  # pragma: no cover - every subclass defines it
 
-    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
-        """Evidence-ratio probabilities, shape (n_events, 2), columns (keep, give).
-
-        Parameters
-        ----------
-        X : sequence of ndarray of shape (L_k, M)
-            Observed events X_k^τ (already truncated), raw channels.
-        tau : float in (0, 1], optional
-            Observation fraction: compare with template prefixes at this τ (1 when None).
-        """
+    def _predict_tau(self, X: list[FloatArray], tau: float) -> tuple[np.ndarray, FloatArray]:
+        """Nearest-template vote on observed prefixes compared with template prefixes at τ."""
         e = self._class_evidence(X, tau)
         total = e.sum(axis=1)
         give = np.where(total > 0, e[:, 1] / np.where(total > 0, total, 1.0), 0.5)
-        return np.column_stack([1.0 - give, give])
+        labels = (e[:, 1] > e[:, 0]).astype(np.int64)
+        return labels, np.column_stack([1.0 - give, give])
 
     def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
         """e_give − e_keep: positive when the give templates are nearer. Shape (n_events,)."""
-        e = self._class_evidence(X, tau)
+        e = self._class_evidence(X, self._resolve_tau(tau))  # type: ignore[attr-defined]
         return e[:, 1] - e[:, 0]
-
-    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
-        """Labels by the nearest-template rule (1-NN by default); ties → 0 (keep)."""
-        e = self._class_evidence(X, tau)
-        return (e[:, 1] > e[:, 0]).astype(np.int64)
-

@@ -12,25 +12,34 @@ and classified by the SVM of its τ.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from cttm._validation import check_choice, check_events, check_fitted, check_labels, check_taus
+from cttm._prefix import truncate_events
+from cttm._types import FloatArray
+from cttm._validation import (
+    check_choice,
+    check_events,
+    check_fitted,
+    check_fraction,
+    check_labels,
+    check_taus,
+)
 from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.exceptions import ConfigError, DataError
-from cttm.models._common import truncate_events
+from cttm.models._contract import EarlyPredictionMixin, resolve_seed
 from cttm.models.snn_bank import SNNBank, fit_snn_front_end
 from cttm.models.svm import RBFSVMState, fit_rbf_svm
 
 __all__ = ["CTTMClassifier"]
 
-_FITTED = ("extractor_", "quantizer_", "bank_", "svms_", "taus_")
+_FITTED = ("extractor_", "quantizer_", "bank_", "svms_", "taus_", "n_channels_in_")
 
 
-class CTTMClassifier(ClassifierMixin, BaseEstimator):
+class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     """Cognitive Turn-taking Model: SNN responses → NHNF → RBF SVM, per τ.
 
     Parameters
@@ -49,10 +58,14 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
         Concatenate the per-feature NHNF into one descriptor and one SVM (default), or one
         SVM per feature with averaged probabilities.
     channel_names : sequence of str, optional
-        Names of the M input channels (for the χ² table and messages).
-    random_state : int
+        Names of the M input channels (for the χ² table and messages), recorded so
+        predictions can match data by name.
+    sample_rate_hz : float, optional
+        Rate of the training data, recorded so data at another rate are refused.
+    random_state : int or None, default None
         Seed of every random choice (network topologies, neuron maps, presentation order,
-        inner CV when stratified). Same seed, same model.
+        inner CV when stratified). Same seed, same model; None draws a fresh seed, as in
+        scikit-learn.
     n_jobs : int
         Threads for STDP training and response simulation (−1: all cores).
 
@@ -64,7 +77,7 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
     >>> y = np.arange(24) % 2
     >>> cfg = CTTMConfig(features=FeatureConfig(n_selected=2),
     ...                  training=TrainingConfig(n_presentations=20))
-    >>> model = CTTMClassifier(cfg, taus=(0.5, 1.0)).fit(X, y)
+    >>> model = CTTMClassifier(cfg, taus=(0.5, 1.0), random_state=0).fit(X, y)
     >>> model.predict_proba_taus(X[:2], (0.5, 1.0)).shape
     (2, 2, 2)
     """
@@ -78,7 +91,8 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
         per_tau: bool | None = None,
         fusion: str | None = None,
         channel_names: Sequence[str] | None = None,
-        random_state: int = 0,
+        sample_rate_hz: float | None = None,
+        random_state: int | None = None,
         n_jobs: int = 1,
     ) -> None:
         self.config = config
@@ -87,8 +101,11 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
         self.per_tau = per_tau
         self.fusion = fusion
         self.channel_names = channel_names
+        self.sample_rate_hz = sample_rate_hz
         self.random_state = random_state
         self.n_jobs = n_jobs
+
+    _fitted_attributes = _FITTED
 
     # -- configuration -----------------------------------------------------------------
     def _config(self) -> CTTMConfig:
@@ -104,15 +121,6 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
     def _fusion(self) -> str:
         value = self._config().evaluation.fusion if self.fusion is None else self.fusion
         return check_choice(value, "fusion", ("concatenate", "average"))
-
-    def set_progress_hook(self, hook: Callable[[str, int, int], None] | None) -> None:
-        """Report stages (features, STDP, responses, SVM search) as hook(stage, done, total)."""
-        self._hook = hook
-
-    def _report(self, stage: str, done: int, total: int) -> None:
-        hook = getattr(self, "_hook", None)
-        if hook is not None:
-            hook(stage, done, total)
 
     # -- encoding ----------------------------------------------------------------------
     def _prefix_levels(self, X: list[np.ndarray], taus: np.ndarray) -> list[list[np.ndarray]]:
@@ -157,9 +165,10 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
         if not per_tau and taus[-1] != 1.0:
             taus = np.append(taus, 1.0)
 
+        seed = resolve_seed(self.random_state)
         extractor, quantizer, bank = fit_snn_front_end(
             events, labels, cfg, channel_names=self.channel_names,
-            random_state=self.random_state, n_jobs=self.n_jobs, report=self._report)
+            random_state=seed, n_jobs=self.n_jobs, report=self._report)
         self.extractor_, self.quantizer_, self.bank_ = extractor, quantizer, bank
 
         fit_taus = taus if per_tau else np.array([1.0])
@@ -174,7 +183,7 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
             for block in blocks:
                 state, record = fit_rbf_svm(
                     block, labels, groups_arr, grid=self.grid,
-                    inner_folds=cfg.evaluation.inner_folds, random_state=self.random_state)
+                    inner_folds=cfg.evaluation.inner_folds, random_state=seed)
                 states.append(state)
                 search.append({"tau": float(tau), **{k: record[k] for k in
                                                      ("C", "gamma", "cv", "f1_give_cv")}})
@@ -183,22 +192,20 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
         self.svms_ = svms
         self.search_ = search
         self.taus_ = fit_taus
-        self.classes_ = np.array([0, 1])
-        self.n_channels_in_ = events[0].shape[1]
         self.train_descriptors_shape_ = H.shape
+        self._record_input(events, self.channel_names, self.sample_rate_hz)
         return self
 
     # -- predict -----------------------------------------------------------------------
+    def _fitted_taus(self) -> np.ndarray | None:
+        check_fitted(self, _FITTED)
+        return self.taus_ if self._per_tau() else None
+
     def _svm_index(self, tau: float) -> int:
+        """Position of τ's SVM; `tau` is already resolved against the fitted τ."""
         if not self._per_tau():
             return 0
-        hits = np.flatnonzero(np.isclose(self.taus_, tau, rtol=0, atol=1e-9))
-        if hits.size == 0:
-            raise DataError(
-                f"No SVM was fitted for τ = {tau:g}; this model has τ in "
-                f"{[round(float(t), 6) for t in self.taus_]}. Refit with taus including it."
-            )
-        return int(hits[0])
+        return int(np.flatnonzero(self.taus_ == tau)[0])
 
     def _scores_from_descriptors(self, H: np.ndarray, tau: float) -> tuple[np.ndarray,
                                                                              np.ndarray]:
@@ -214,14 +221,18 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
                          for i, s in enumerate(states)], axis=0)
         return (proba[:, 1] > proba[:, 0]).astype(np.int64), proba
 
-    def _checked(self, X: Sequence[Any]) -> list[np.ndarray]:
-        check_fitted(self, _FITTED)
-        return check_events(X, n_channels=self.n_channels_in_,
-                            fitted_hint="Pass the same raw channels as in fit.")
+    def _predict_tau(self, X: list[FloatArray], tau: float) -> tuple[np.ndarray, FloatArray]:
+        """Encode the observed prefixes as given, simulate them, and apply τ's SVM."""
+        H = self._descriptors(X, np.array([1.0]))[0]
+        return self._scores_from_descriptors(H, tau)
 
     def predict_with_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> tuple[
             np.ndarray, np.ndarray]:
         """Labels and probabilities of every event's τ-prefix for every τ, in one pass.
+
+        The contract's method (`EarlyPredictionMixin`), overridden only to simulate all τ
+        of an event in one run that shares the common prefix (docs/methods.md §6); the
+        result equals cutting each prefix and calling `predict_proba(X^τ, tau=τ)`.
 
         Parameters
         ----------
@@ -236,46 +247,22 @@ class CTTMClassifier(ClassifierMixin, BaseEstimator):
         proba : ndarray of shape (n_taus, n_events, 2)
             P(keep), P(give), as `predict_proba` at each τ.
         """
-        events = self._checked(X)
-        taus_arr = check_taus(taus)
-        for tau in taus_arr:
-            self._svm_index(float(tau))
+        events = self._checked_events(X)
+        taus_arr = self._checked_taus(taus)
         H = self._descriptors(events, taus_arr)
         scores = [self._scores_from_descriptors(H[t], float(tau))
                   for t, tau in enumerate(taus_arr)]
         return np.stack([s[0] for s in scores]), np.stack([s[1] for s in scores])
 
-    def predict_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> np.ndarray:
-        """P(keep), P(give) of every event's τ-prefix for every τ: (n_taus, n_events, 2)."""
-        return self.predict_with_proba_taus(X, taus)[1]
-
-    def _scores(self, X: Sequence[Any], tau: float | None) -> tuple[np.ndarray, np.ndarray]:
-        events = self._checked(X)
-        tau_value = 1.0 if tau is None else float(tau)
-        self._svm_index(tau_value)
-        H = self._descriptors(events, np.array([1.0]))[0]
-        return self._scores_from_descriptors(H, tau_value)
-
-    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
-        """P(keep), P(give) of the events as given (partial observations or whole events).
-
-        `tau` names the observed fraction, choosing the SVM trained at that τ; by default
-        the events are taken as complete (τ = 1). Probabilities come from a Platt sigmoid
-        on the SVM's decision value, fitted on out-of-fold decisions of the training set.
-        """
-        return self._scores(X, tau)[1]
-
-    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
-        """Predicted labels (1 = give, 0 = keep): the sign of the SVM's decision (see
-        `predict_proba` for τ); with fusion='average', the larger averaged probability."""
-        return self._scores(X, tau)[0]
-
     def responses(self, X: Sequence[Any], feature: int = 0, tau: float = 1.0):
         """The firing maps (RasterBatch) of network `feature` for the τ-prefix of each event."""
-        events = self._checked(X)
-        if not 0 <= feature < self.bank_.n_features:
-            raise DataError(f"feature must be in [0, {self.bank_.n_features}). Got {feature}.")
-        levels = self._prefix_levels(events, np.array([float(tau)]))
+        events = self._checked_events(X)
+        if isinstance(feature, bool) or not isinstance(feature, int | np.integer) or \
+                not 0 <= feature < self.bank_.n_features:
+            raise ConfigError(f"The 'feature' parameter must be an int in [0, "
+                              f"{self.bank_.n_features}). Got {feature!r}.")
+        t = check_fraction(tau, "tau")
+        levels = self._prefix_levels(events, np.array([t]))
         return self.bank_.responses(levels, feature, n_jobs=self.n_jobs)
 
     def fold_info(self) -> dict[str, Any]:

@@ -38,6 +38,7 @@ import numba
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
+from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import check_choice, check_fitted, check_labels, check_positive_int
 from cttm.config import FeatureConfig, PreprocessConfig
@@ -46,11 +47,10 @@ from cttm.models._common import (
     TemplateVoteMixin,
     check_class_counts,
     check_raw_events,
-    check_tau,
     draw_templates,
     make_feature_extractor,
-    truncate_events,
 )
+from cttm.models._contract import EarlyPredictionMixin, resolve_seed
 
 __all__ = ["DTWClassifier", "dtw_distance"]
 
@@ -286,7 +286,7 @@ def _pack(series: Sequence[FloatArray]) -> tuple[FloatArray, np.ndarray]:
 
 
 # -- estimator -----------------------------------------------------------------------------
-class DTWClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
+class DTWClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     """DTW-kNN baseline (§V-C): nearest training templates by multi-dimensional DTW.
 
     `fit` learns the FeatureExtractor (z-score statistics, χ² selection of m encodings) on
@@ -318,9 +318,11 @@ class DTWClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
     features : FeatureConfig, optional
         Passed to the FeatureExtractor.
     channel_names : sequence of str, optional
-        Names of the M raw channels.
+        Names of the M raw channels, recorded so predictions can match data by name.
+    sample_rate_hz : float, optional
+        Rate of the training data, recorded so data at another rate are refused.
     random_state : int or None, default None
-        Seed of the template draw.
+        Seed of the template draw (None: fresh entropy, as in scikit-learn).
 
     Attributes
     ----------
@@ -358,6 +360,7 @@ class DTWClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         preprocess: PreprocessConfig | None = None,
         features: FeatureConfig | None = None,
         channel_names: Sequence[str] | None = None,
+        sample_rate_hz: float | None = None,
         random_state: int | None = None,
     ) -> None:
         self.n_templates = n_templates
@@ -368,7 +371,10 @@ class DTWClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         self.preprocess = preprocess
         self.features = features
         self.channel_names = channel_names
+        self.sample_rate_hz = sample_rate_hz
         self.random_state = random_state
+
+    _fitted_attributes = _FITTED
 
     def _check_params(self) -> tuple[int, int, float, int, int]:
         n_templates = check_positive_int(self.n_templates, "n_templates")
@@ -403,13 +409,12 @@ class DTWClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         check_class_counts(labels, k)
         extractor = make_feature_extractor(self.preprocess, self.features, self.n_features,
                                            self.channel_names).fit(events, labels)
-        indices = draw_templates(labels, n_templates, self.random_state)
+        indices = draw_templates(labels, n_templates, resolve_seed(self.random_state))
         self.feature_extractor_ = extractor
-        self.classes_ = np.array([0, 1])
-        self.n_channels_in_ = events[0].shape[1]
         self.template_indices_ = indices
         self.template_labels_ = labels[indices]
         self.templates_ = [events[i].copy() for i in indices]
+        self._record_input(events, self.channel_names, self.sample_rate_hz)
         return self
 
     def class_distances(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
@@ -420,8 +425,8 @@ class DTWClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         X : sequence of ndarray of shape (L_k, M)
             Observed events X_k^τ (already truncated by the caller), raw channels.
         tau : float in (0, 1], optional
-            Observation fraction of X; templates are cut to their τ-prefix. None: full
-            templates.
+            Observation fraction of X; templates are cut to their τ-prefix. None: τ = 1,
+            the full templates.
 
         Returns
         -------
@@ -431,8 +436,7 @@ class DTWClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         check_fitted(self, _FITTED)
         _, k, frac, samples, code = self._check_params()
         events = check_raw_events(X, self.n_channels_in_)
-        templates = self.templates_ if tau is None else truncate_events(self.templates_,
-                                                                         check_tau(tau))
+        templates = truncate_events(self.templates_, self._resolve_tau(tau))
         q_data, q_off = _pack(self.feature_extractor_.transform(events))
         t_data, t_off = _pack(self.feature_extractor_.transform(templates))
         nearest = _class_knn(q_data, q_off, t_data, t_off,

@@ -16,17 +16,13 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
+from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import check_fitted, check_labels, check_positive_int
 from cttm.config import PAPER_TAUS, EvaluationConfig, FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError, DataError
-from cttm.models._common import (
-    check_raw_events,
-    fitted_taus,
-    make_feature_extractor,
-    tau_index,
-    truncate_events,
-)
+from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
+from cttm.models._contract import EarlyPredictionMixin, resolve_seed
 from cttm.models.svm import RBFSVMState, fit_rbf_svm
 
 __all__ = ["IshiiClassifier", "ishii_features"]
@@ -93,7 +89,7 @@ def ishii_features(Z: Any, sample_rate_hz: float) -> FloatArray:
     return out
 
 
-class IshiiClassifier(ClassifierMixin, BaseEstimator):
+class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     """Ishii baseline (§V-C): per-feature movement, amplitude, frequency and an RBF SVM.
 
     `fit` learns the FeatureExtractor (z-score statistics, χ² selection of m encodings) and
@@ -121,8 +117,9 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
     preprocess : PreprocessConfig, optional
     features : FeatureConfig, optional
     channel_names : sequence of str, optional
+        Names of the M raw channels, recorded so predictions can match data by name.
     random_state : int or None
-        Seeds the stratified fallback folds (None → 0).
+        Seeds the stratified fallback folds (None: fresh entropy, as in scikit-learn).
 
     Attributes
     ----------
@@ -139,6 +136,9 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         "group" when every τ's search used GroupKFold, else "stratified".
     classes_ : ndarray ``[0, 1]``
     n_channels_in_ : int
+    channel_names_in_ : ndarray of str or None
+    sample_rate_hz_ : float
+        The rate given as `sample_rate_hz`; data at another rate are refused.
     """
 
     def __init__(
@@ -162,6 +162,8 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         self.features = features
         self.channel_names = channel_names
         self.random_state = random_state
+
+    _fitted_attributes = _FITTED
 
     def _descriptors(self, encoded: Sequence[FloatArray]) -> FloatArray:
         rows = []
@@ -194,7 +196,7 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
                               f"Got {self.sample_rate_hz!r}.")
         folds = (EvaluationConfig().inner_folds if self.inner_folds is None
                  else check_positive_int(self.inner_folds, "inner_folds", minimum=2))
-        seed = 0 if self.random_state is None else int(self.random_state)
+        seed = resolve_seed(self.random_state)
         events = check_raw_events(X)
         labels = check_labels(y, len(events))
         groups_arr = None if groups is None else np.asarray(groups)
@@ -222,8 +224,7 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         self.search_ = searches
         self.cv_strategy_ = ("group" if all(s["cv"].startswith("GroupKFold") for s in searches)
                              else "stratified")
-        self.classes_ = np.array([0, 1])
-        self.n_channels_in_ = events[0].shape[1]
+        self._record_input(events, self.channel_names, rate)
         return self
 
     def transform_descriptors(self, X: Sequence[Any]) -> FloatArray:
@@ -232,40 +233,25 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         events = check_raw_events(X, self.n_channels_in_)
         return self._descriptors(self.feature_extractor_.transform(events))
 
-    def _model(self, tau: float | None) -> RBFSVMState:
+    def _fitted_taus(self) -> np.ndarray:
         check_fitted(self, _FITTED)
-        return self.models_[tau_index(self, tau, self.taus_)]
+        return self.taus_
 
-    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
-        """Labels from the SVM trained at τ (τ = 1.0 when None): 1 where its decision > 0.
+    def _model(self, tau: float) -> RBFSVMState:
+        return self.models_[int(np.flatnonzero(self.taus_ == tau)[0])]
 
-        The sign of the margin, not the Platt probability: the two can disagree for events
-        near the margin, so ``predict`` need not equal the argmax of `predict_proba`.
+    def _predict_tau(self, X: list[FloatArray], tau: float) -> tuple[np.ndarray, FloatArray]:
+        """The SVM trained at τ: labels by the sign of its margin, Platt probabilities.
 
-        Parameters
-        ----------
-        X : sequence of ndarray of shape (L_k, M)
-            Observed events X_k^τ (already truncated), raw channels.
-        tau : float, optional
-            Which fitted τ's SVM to use; must be one of `taus_`.
-
-        Returns
-        -------
-        ndarray of int, shape (n_events,)
+        The sign, not the probability, decides: the two can disagree for events near the
+        margin, so labels need not equal the argmax of the probabilities.
         """
         model = self._model(tau)
-        return model.predict(self.transform_descriptors(X)).astype(np.int64)
+        decision = model.decision_function(
+            self._descriptors(self.feature_extractor_.transform(X)))
+        return (decision > 0).astype(np.int64), model.proba_from_decision(decision)
 
     def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
-        """Signed SVM margin at τ (positive = give), shape (n_events,)."""
-        model = self._model(tau)
+        """Signed SVM margin at τ (positive = give; τ = 1.0 when None), shape (n_events,)."""
+        model = self._model(self._resolve_tau(tau))
         return model.decision_function(self.transform_descriptors(X))
-
-    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
-        """Platt probabilities at τ, shape (n_events, 2), columns (keep, give).
-
-        The sigmoid was fitted on the grid search's out-of-fold decision values of the
-        chosen (C, γ).
-        """
-        model = self._model(tau)
-        return model.predict_proba(self.transform_descriptors(X))

@@ -18,17 +18,13 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 
+from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import check_choice, check_fitted, check_labels
 from cttm.config import PAPER_TAUS, FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError
-from cttm.models._common import (
-    check_raw_events,
-    fitted_taus,
-    make_feature_extractor,
-    tau_index,
-    truncate_events,
-)
+from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
+from cttm.models._contract import EarlyPredictionMixin
 
 __all__ = ["PrefixLogisticClassifier", "prefix_statistics"]
 
@@ -57,7 +53,7 @@ def prefix_statistics(Z: Any) -> FloatArray:
     return np.concatenate([arr.mean(axis=0), arr.std(axis=0), arr[-1], arr[-1] - arr[0]])
 
 
-class PrefixLogisticClassifier(ClassifierMixin, BaseEstimator):
+class PrefixLogisticClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     """Prefix statistics and a balanced logistic regression per τ.
 
     Parameters
@@ -76,6 +72,9 @@ class PrefixLogisticClassifier(ClassifierMixin, BaseEstimator):
     features : FeatureConfig, optional
         Only its selection settings matter, and only for ``channels="selected"``.
     channel_names : sequence of str, optional
+        Names of the M raw channels, recorded so predictions can match data by name.
+    sample_rate_hz : float, optional
+        Rate of the training data, recorded so data at another rate are refused.
     random_state : int or None
         Passed to LogisticRegression (lbfgs is deterministic; kept for uniformity).
 
@@ -90,6 +89,8 @@ class PrefixLogisticClassifier(ClassifierMixin, BaseEstimator):
         ``<statistic>:<column>`` for the 4·C descriptor columns.
     classes_ : ndarray ``[0, 1]``
     n_channels_in_ : int
+    channel_names_in_ : ndarray of str or None
+    sample_rate_hz_ : float or None
 
     Examples
     --------
@@ -111,6 +112,7 @@ class PrefixLogisticClassifier(ClassifierMixin, BaseEstimator):
         preprocess: PreprocessConfig | None = None,
         features: FeatureConfig | None = None,
         channel_names: Sequence[str] | None = None,
+        sample_rate_hz: float | None = None,
         random_state: int | None = None,
     ) -> None:
         self.taus = taus
@@ -121,7 +123,10 @@ class PrefixLogisticClassifier(ClassifierMixin, BaseEstimator):
         self.preprocess = preprocess
         self.features = features
         self.channel_names = channel_names
+        self.sample_rate_hz = sample_rate_hz
         self.random_state = random_state
+
+    _fitted_attributes = _FITTED
 
     def _extractor(self, n_channels: int) -> Any:
         if check_choice(self.channels, "channels", ("all", "selected")) == "selected":
@@ -180,8 +185,7 @@ class PrefixLogisticClassifier(ClassifierMixin, BaseEstimator):
         self.taus_ = taus
         self.models_ = models
         self.statistic_names_ = [f"{s}:{c}" for s in STATISTICS for c in columns]
-        self.classes_ = np.array([0, 1])
-        self.n_channels_in_ = events[0].shape[1]
+        self._record_input(events, self.channel_names, self.sample_rate_hz)
         return self
 
     def transform_statistics(self, X: Sequence[Any]) -> FloatArray:
@@ -190,37 +194,20 @@ class PrefixLogisticClassifier(ClassifierMixin, BaseEstimator):
         events = check_raw_events(X, self.n_channels_in_)
         return self._statistics(self.feature_extractor_.transform(events))
 
-    def _model(self, tau: float | None) -> Pipeline:
+    def _fitted_taus(self) -> np.ndarray:
         check_fitted(self, _FITTED)
-        return self.models_[tau_index(self, tau, self.taus_)]
+        return self.taus_
 
-    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
-        """Labels from the regression fitted at τ (τ = 1.0 when None).
+    def _model(self, tau: float) -> Pipeline:
+        return self.models_[int(np.flatnonzero(self.taus_ == tau)[0])]
 
-        Parameters
-        ----------
-        X : sequence of ndarray of shape (L_k, M)
-            Observed events X_k^τ (already truncated), raw channels.
-        tau : float, optional
-            Must be one of `taus_`.
-
-        Returns
-        -------
-        ndarray of int, shape (n_events,)
-        """
+    def _predict_tau(self, X: list[FloatArray], tau: float) -> tuple[np.ndarray, FloatArray]:
+        """The regression fitted at τ on the prefix statistics: its labels and probabilities."""
         model = self._model(tau)
-        return model.predict(self.transform_statistics(X)).astype(np.int64)
-
-    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
-        """Class probabilities, shape (n_events, 2), columns (keep, give).
-
-        Balanced class weights shift them towards the minority class: they are not the
-        prior-weighted posterior.
-        """
-        model = self._model(tau)
-        return model.predict_proba(self.transform_statistics(X))
+        stats = self._statistics(self.feature_extractor_.transform(X))
+        return model.predict(stats).astype(np.int64), model.predict_proba(stats)
 
     def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
-        """Log-odds of give, shape (n_events,)."""
-        model = self._model(tau)
+        """Log-odds of give of observed events at τ (τ = 1.0 when None), shape (n_events,)."""
+        model = self._model(self._resolve_tau(tau))
         return model.decision_function(self.transform_statistics(X))

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
+from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import check_fitted, check_fraction, check_labels, check_positive_int
 from cttm.config import PAPER_TAUS, CTTMConfig
@@ -33,9 +34,8 @@ from cttm.models._common import (
     check_raw_events,
     draw_templates,
     fitted_taus,
-    tau_index,
-    truncate_events,
 )
+from cttm.models._contract import EarlyPredictionMixin, resolve_seed
 from cttm.models.snn_bank import fit_snn_front_end
 
 __all__ = ["SNNPNGClassifier"]
@@ -43,7 +43,8 @@ __all__ = ["SNNPNGClassifier"]
 _FITTED = ("extractor_", "quantizer_", "bank_", "template_strings_", "taus_", "n_channels_in_")
 
 
-class SNNPNGClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
+class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
+                       BaseEstimator):
     """SNN-PNG baseline: nearest templates by Jaccard-weighted LCS of spike strings.
 
     Decision rule: with S(q, t) = Σ_i sim_i(q, t) over the m networks (each sim in
@@ -65,9 +66,12 @@ class SNNPNGClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
     jaccard_threshold : float in (0, 1], default 0.5
         θ: two firing sets match when their Jaccard index is at least θ.
     channel_names : sequence of str, optional
-        Names of the M raw channels.
-    random_state : int, default 0
-        Seed of the networks (as CTTM's) and of the template draw.
+        Names of the M raw channels, recorded so predictions can match data by name.
+    sample_rate_hz : float, optional
+        Rate of the training data, recorded so data at another rate are refused.
+    random_state : int or None, default None
+        Seed of the networks (as CTTM's) and of the template draw (None: fresh entropy,
+        as in scikit-learn).
     n_jobs : int, default 1
         Threads for STDP training, response simulation and string comparison (−1: all).
 
@@ -110,7 +114,8 @@ class SNNPNGClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         n_neighbors: int = 1,
         jaccard_threshold: float = 0.5,
         channel_names: Sequence[str] | None = None,
-        random_state: int = 0,
+        sample_rate_hz: float | None = None,
+        random_state: int | None = None,
         n_jobs: int = 1,
     ) -> None:
         self.config = config
@@ -119,8 +124,11 @@ class SNNPNGClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         self.n_neighbors = n_neighbors
         self.jaccard_threshold = jaccard_threshold
         self.channel_names = channel_names
+        self.sample_rate_hz = sample_rate_hz
         self.random_state = random_state
         self.n_jobs = n_jobs
+
+    _fitted_attributes = _FITTED
 
     # -- parameters --------------------------------------------------------------------
     def _config(self) -> CTTMConfig:
@@ -183,18 +191,18 @@ class SNNPNGClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         labels = check_labels(y, len(events))
         check_class_counts(labels, k)
         taus = fitted_taus(self.taus)
+        seed = resolve_seed(self.random_state)
         extractor, quantizer, bank = fit_snn_front_end(
             events, labels, cfg, channel_names=self.channel_names,
-            random_state=self.random_state, n_jobs=self.n_jobs)
+            random_state=seed, n_jobs=self.n_jobs)
         self.extractor_, self.quantizer_, self.bank_ = extractor, quantizer, bank
 
-        indices = draw_templates(labels, n_templates, self.random_state)
+        indices = draw_templates(labels, n_templates, seed)
         self.template_indices_ = indices
         self.template_labels_ = labels[indices]
         self.template_strings_ = self._strings([events[i] for i in indices], taus)
         self.taus_ = taus
-        self.classes_ = np.array([0, 1])
-        self.n_channels_in_ = events[0].shape[1]
+        self._record_input(events, self.channel_names, self.sample_rate_hz)
         return self
 
     # -- predict -----------------------------------------------------------------------
@@ -217,7 +225,7 @@ class SNNPNGClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
         check_fitted(self, _FITTED)
         _, _, theta = self._check_params()
         events = check_raw_events(X, self.n_channels_in_)
-        t = tau_index(self, tau, self.taus_)
+        t = int(np.flatnonzero(self.taus_ == self._resolve_tau(tau))[0])
         queries = self._strings(events, np.array([1.0]))[0]
         total = np.zeros((len(events), self.template_indices_.size))
         for i, strings in enumerate(queries):
@@ -240,6 +248,10 @@ class SNNPNGClassifier(TemplateVoteMixin, ClassifierMixin, BaseEstimator):
             block = np.sort(S[:, self.template_labels_ == c], axis=1)[:, ::-1]
             out[:, c] = block[:, :k].mean(axis=1)
         return out
+
+    def _fitted_taus(self) -> np.ndarray:
+        check_fitted(self, _FITTED)
+        return self.taus_
 
     def _class_evidence(self, X: Sequence[Any], tau: float | None) -> FloatArray:
         # P(give) = s_give / (s_keep + s_give), decision = s_give − s_keep.

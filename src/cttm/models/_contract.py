@@ -1,0 +1,293 @@
+"""The early-prediction contract every estimator meets (docs/architecture.md).
+
+One answer to "what does method m say about event k at τ?":
+``predict_with_proba_taus(X_full, taus) -> (labels (n_τ, n), proba (n_τ, n, 2))``. It is
+written once, here: validate X against what the model was fitted on, cut each τ-prefix
+with the one prefix rule (`cttm._prefix`), and call the method's own per-τ hook
+``_predict_tau(X_prefix, tau)`` once per τ. A method implements only that hook (CTTM also
+overrides `predict_with_proba_taus` to reuse each event's shared prefix in one simulation);
+`predict` and `predict_proba` are thin wrappers over the same hook, so the evaluation
+runner, the command line, model files and the streaming predictor all get the same labels
+and probabilities for the same prefix.
+
+Labels always come from the method's own decision rule (an SVM's sign, a nearest-template
+vote), never from an argmax of probabilities that a calibration step may have shifted.
+
+The mixin also records what the model was fitted on — channel names, channel count,
+sample rate — and `column_order` maps data with named channels onto the model's columns,
+so reordered channels are used by name and a missing channel or another rate is refused
+before anything runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from cttm._prefix import truncate_events
+from cttm._types import FloatArray
+from cttm._validation import check_events, check_fitted, check_fraction, check_taus
+from cttm.exceptions import ConfigError, DataError
+
+__all__ = ["EarlyPredictionMixin", "check_random_state", "resolve_seed"]
+
+_FIT_HINT = "Pass the same raw channels, in the same order, as in fit."
+_RATE_TOLERANCE = 1e-6
+
+
+def resolve_seed(random_state: Any) -> int:
+    """The one `random_state` rule of every estimator (scikit-learn's).
+
+    An int is a fixed seed (same seed, same model); None draws a fresh seed from the
+    operating system's entropy, so two fits differ. Anything else is a ConfigError.
+
+    >>> resolve_seed(7)
+    7
+    >>> isinstance(resolve_seed(None), int)
+    True
+    """
+    if random_state is None:
+        return int(np.random.SeedSequence().generate_state(1, dtype=np.uint32)[0])
+    if isinstance(random_state, bool) or not isinstance(random_state, int | np.integer):
+        raise ConfigError(
+            f"The 'random_state' parameter must be an int or None. Got {random_state!r}.")
+    if random_state < 0:
+        raise ConfigError(
+            f"The 'random_state' parameter must be a non-negative int or None. Got "
+            f"{random_state!r}.")
+    return int(random_state)
+
+
+def check_random_state(random_state: Any) -> np.random.Generator:
+    """A NumPy Generator from `random_state` under the rule of `resolve_seed`."""
+    return np.random.default_rng(resolve_seed(random_state))
+
+
+def check_sample_rate(value: Any, name: str = "sample_rate_hz") -> float | None:
+    """A positive, finite sample rate in Hz, or None when not given."""
+    if value is None:
+        return None
+    try:
+        rate = float(value)
+    except (TypeError, ValueError):
+        rate = float("nan")
+    if isinstance(value, bool) or not np.isfinite(rate) or rate <= 0:
+        raise ConfigError(f"The '{name}' parameter must be a positive number of Hz. "
+                          f"Got {value!r}.")
+    return rate
+
+
+class EarlyPredictionMixin:
+    """`predict_with_proba_taus`, `predict`, `predict_proba` and input bookkeeping.
+
+    A subclass sets ``_fitted_attributes`` (checked before predicting), calls
+    `_record_input` at the end of `fit`, and implements `_predict_tau`. A per-τ method
+    (one readout per fitted τ) also returns its fitted τ from `_fitted_taus`, so that a τ
+    without a readout is refused before anything is computed.
+
+    Attributes set by `_record_input`
+    ----------------------------------
+    classes_ : ndarray ``[0, 1]`` (keep, give)
+    n_channels_in_ : int
+        M raw channels seen in fit.
+    channel_names_in_ : ndarray of str, shape (M,), or None
+        Their names, when the estimator was given ``channel_names``.
+    sample_rate_hz_ : float or None
+        The rate of the training data, when the estimator was given ``sample_rate_hz``.
+    """
+
+    _fitted_attributes: tuple[str, ...] = ("classes_", "n_channels_in_")
+
+    # -- the one per-method hook -------------------------------------------------------
+    def _predict_tau(self, X: list[FloatArray], tau: float) -> tuple[np.ndarray, FloatArray]:
+        """Labels (n,) int64 and probabilities (n, 2) (keep, give) of observed prefixes.
+
+        `X` is validated and already cut; `tau` names the observed fraction and picks the
+        readout trained for it.
+        """
+        raise NotImplementedError  # pragma: no cover - every estimator defines it
+
+    def _fitted_taus(self) -> np.ndarray | None:
+        """The τ with a readout of their own, or None when any τ in (0, 1] is served."""
+        return None
+
+    # -- bookkeeping -------------------------------------------------------------------
+    def _record_input(self, events: Sequence[FloatArray], channel_names: Any,
+                      sample_rate_hz: Any) -> None:
+        """Remember the channels and rate of the training data (called at the end of fit)."""
+        n_channels = int(events[0].shape[1])
+        names = None
+        if channel_names is not None:
+            names = np.array([str(c) for c in channel_names], dtype=object)
+            if names.shape != (n_channels,):
+                raise ConfigError(
+                    f"The 'channel_names' parameter names {names.size} channels but X has "
+                    f"{n_channels}.")
+            if len(set(names.tolist())) != names.size:
+                dupes = sorted({c for c in names.tolist() if names.tolist().count(c) > 1})
+                raise ConfigError(f"The 'channel_names' parameter repeats {dupes}.")
+        self.classes_ = np.array([0, 1])
+        self.n_channels_in_ = n_channels
+        self.channel_names_in_ = names
+        self.sample_rate_hz_ = check_sample_rate(sample_rate_hz)
+
+    def set_progress_hook(self, hook: Callable[[str, int, int], None] | None) -> None:
+        """Report fit stages as hook(stage, done, total); methods without stages ignore it."""
+        self._hook = hook
+
+    def _report(self, stage: str, done: int, total: int) -> None:
+        hook = getattr(self, "_hook", None)
+        if hook is not None:
+            hook(stage, done, total)
+
+    def fold_info(self) -> dict[str, Any]:
+        """What this fit chose (selected encodings, hyper-parameters), for results.json."""
+        return {}
+
+    def column_order(self, channel_names: Sequence[str], sample_rate_hz: float | None = None,
+                     *, allow_extra: bool = False) -> np.ndarray:
+        """Column indices that put data with `channel_names` into the model's channel order.
+
+        Parameters
+        ----------
+        channel_names : sequence of str
+            The data's channel names, in its column order.
+        sample_rate_hz : float, optional
+            The data's sample rate; checked against the model's when both are known.
+        allow_extra : bool, default False
+            Accept (and drop) channels the model was not fitted on, e.g. the other channels
+            of a live sensor stream. By default an unknown channel is an error.
+
+        Returns
+        -------
+        ndarray of int, shape (n_channels_in_,)
+            ``data[:, order]`` has the model's channels in the model's order.
+
+        Raises
+        ------
+        DataError
+            A channel the model needs is missing, an unknown channel is present (unless
+            `allow_extra`), or the rate differs.
+        """
+        check_fitted(self, self._fitted_attributes)
+        names = [str(c) for c in channel_names]
+        model_rate = getattr(self, "sample_rate_hz_", None)
+        if sample_rate_hz is not None and model_rate is not None:
+            rate = check_sample_rate(sample_rate_hz)
+            if rate is not None and abs(rate - model_rate) > _RATE_TOLERANCE * model_rate:
+                raise DataError(
+                    f"The data are sampled at {rate:g} Hz but this {type(self).__name__} was "
+                    f"fitted on {model_rate:g} Hz data. Resample the data to {model_rate:g} Hz "
+                    "(causally) or train a model at this rate.")
+        model_names = self.channel_names_in_
+        if model_names is None:
+            if len(names) != self.n_channels_in_:
+                raise DataError(
+                    f"The data have {len(names)} channels but this {type(self).__name__} was "
+                    f"fitted on {self.n_channels_in_} unnamed channels. {_FIT_HINT}")
+            return np.arange(self.n_channels_in_)
+        if len(set(names)) != len(names):
+            dupes = sorted({c for c in names if names.count(c) > 1})
+            raise DataError(f"The data name channel(s) {dupes} more than once.")
+        position = {c: i for i, c in enumerate(names)}
+        missing = [c for c in model_names.tolist() if c not in position]
+        if missing:
+            shown = ", ".join(repr(c) for c in missing[:5])
+            more = f" and {len(missing) - 5} more" if len(missing) > 5 else ""
+            raise DataError(
+                f"The data lack channel(s) {shown}{more} that this {type(self).__name__} was "
+                f"fitted on; it needs all of {self.n_channels_in_} channels by name.")
+        known = set(model_names.tolist())
+        unknown = [c for c in names if c not in known]
+        if unknown and not allow_extra:
+            shown = ", ".join(repr(c) for c in unknown[:5])
+            more = f" and {len(unknown) - 5} more" if len(unknown) > 5 else ""
+            raise DataError(
+                f"The data have channel(s) {shown}{more} that this {type(self).__name__} was "
+                "not fitted on. Drop them, or check that this is the model for these data.")
+        return np.array([position[c] for c in model_names.tolist()], dtype=np.int64)
+
+    # -- the contract ------------------------------------------------------------------
+    def _checked_events(self, X: Any) -> list[FloatArray]:
+        check_fitted(self, self._fitted_attributes)
+        return check_events(X, n_channels=self.n_channels_in_, fitted_hint=_FIT_HINT)
+
+    def _resolve_tau(self, tau: Any) -> float:
+        """τ as a float in (0, 1] with a readout (1.0 when None), or one ConfigError."""
+        t = 1.0 if tau is None else check_fraction(tau, "tau")
+        fitted = self._fitted_taus()
+        if fitted is None:
+            return t
+        hits = np.flatnonzero(np.abs(fitted - t) <= 1e-9)
+        if hits.size == 0:
+            values = ", ".join(f"{v:g}" for v in fitted)
+            what = "τ = 1.0 (used when tau is None)" if tau is None else f"τ = {t:g}"
+            raise ConfigError(
+                f"This {type(self).__name__} has no model for {what}; it was fitted for τ in "
+                f"[{values}]. Add {t:g} to the 'taus' parameter before calling fit.")
+        # The fitted value itself, so 0.1 + 0.2 uses the readout fitted at 0.3.
+        return float(fitted[hits[0]])
+
+    def _checked_taus(self, taus: Any) -> np.ndarray:
+        taus_arr = check_taus(taus)
+        return np.array([self._resolve_tau(float(t)) for t in taus_arr])
+
+    def _scores(self, X: Any, tau: Any) -> tuple[np.ndarray, FloatArray]:
+        events = self._checked_events(X)
+        t = self._resolve_tau(tau)
+        labels, proba = self._predict_tau(events, t)
+        return np.asarray(labels, dtype=np.int64), np.asarray(proba, dtype=np.float64)
+
+    def predict_with_proba_taus(self, X: Any, taus: Sequence[float]) -> tuple[np.ndarray,
+                                                                               FloatArray]:
+        """Labels and probabilities of every event's τ-prefix, for every τ.
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Full events X_k; each τ-prefix X_k^τ (first max(1, ceil(τ·L_k)) samples) is
+            cut here and encoded from its own samples only.
+        taus : sequence of float
+            Strictly increasing observation fractions in (0, 1].
+
+        Returns
+        -------
+        labels : ndarray of int, shape (n_taus, n_events)
+            The method's own decision at each τ (1 = give).
+        proba : ndarray of shape (n_taus, n_events, 2)
+            P(keep), P(give) at each τ.
+        """
+        events = self._checked_events(X)
+        taus_arr = self._checked_taus(taus)
+        labels = np.empty((taus_arr.size, len(events)), dtype=np.int64)
+        proba = np.empty((taus_arr.size, len(events), 2), dtype=np.float64)
+        for t, tau in enumerate(taus_arr):
+            labels[t], proba[t] = self._predict_tau(truncate_events(events, float(tau)),
+                                                    float(tau))
+        return labels, proba
+
+    def predict_proba_taus(self, X: Any, taus: Sequence[float]) -> FloatArray:
+        """P(keep), P(give) of every event's τ-prefix for every τ: (n_taus, n_events, 2)."""
+        return self.predict_with_proba_taus(X, taus)[1]
+
+    def predict(self, X: Any, tau: float | None = None) -> np.ndarray:
+        """Labels (1 = give, 0 = keep) of observed events by the method's own rule.
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Observed events X_k^τ, already cut (or whole events).
+        tau : float in (0, 1], optional
+            The observed fraction; picks the readout trained at that τ (1 when None).
+
+        Returns
+        -------
+        ndarray of int, shape (n_events,)
+        """
+        return self._scores(X, tau)[0]
+
+    def predict_proba(self, X: Any, tau: float | None = None) -> FloatArray:
+        """P(keep), P(give) of observed events, shape (n_events, 2); `tau` as in `predict`."""
+        return self._scores(X, tau)[1]
