@@ -1,0 +1,345 @@
+"""Lab Streaming Layer (pylsl) inlets and outlets for live prediction (docs/architecture.md).
+
+Everything that touches liblsl lives here: the loopback configuration, stream resolution
+by name or type with a timeout, sensor and marker inlets pulled in chunks with their
+health, and the two outlets a robot listens to (``cttm-decisions``, ``cttm-probability``).
+No model code is here; `cttm.stream.predictor` knows nothing of LSL.
+
+liblsl reads its configuration once, at its first call. `configure_lsl` must therefore run
+before the first LSL call of the process: with ``loopback=True`` it writes an
+``lsl_api.cfg`` that restricts discovery to this machine (``ResolveScope = machine``,
+``KnownPeers = {127.0.0.1}``, IPv4 only) and silences liblsl's log, and points the
+``LSLAPICFG`` environment variable at it. Every wait here is bounded by a timeout.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cttm.exceptions import CTTMError, DataError, OptionalDependencyError
+
+__all__ = [
+    "LOOPBACK_CONFIG",
+    "DecisionOutlets",
+    "MarkerInlet",
+    "OutletSpec",
+    "SensorInlet",
+    "StreamHealth",
+    "configure_lsl",
+    "find_stream",
+    "liblsl_status",
+    "load_pylsl",
+    "local_clock",
+    "make_outlet",
+]
+
+# Keys as liblsl's api_config reads them ([ports] IPv6, [multicast] ResolveScope, [lab]
+# KnownPeers, [tuning] *MinRTT, [log] level; level -3 is the quietest verbosity liblsl
+# accepts). On loopback a round trip takes microseconds, so the resolver's waits are cut
+# (MinRTT 0.5 → 0.05 s, MaxRTT 3–5 → 0.2 s): resolving takes ~50 ms instead of ~0.5 s,
+# and a query that finds nothing can no longer overrun its timeout by the 5 s UnicastMaxRTT
+# (seen with liblsl 1.16 when resolves follow each other).
+LOOPBACK_CONFIG = """\
+[ports]
+IPv6 = disable
+
+[multicast]
+ResolveScope = machine
+
+[lab]
+KnownPeers = {127.0.0.1}
+
+[tuning]
+MulticastMinRTT = 0.05
+MulticastMaxRTT = 0.2
+UnicastMinRTT = 0.05
+UnicastMaxRTT = 0.2
+
+[log]
+level = -3
+"""
+
+_STATE: dict[str, Any] = {"config": None, "configured": False}
+
+
+class LSLUnavailableError(OptionalDependencyError):
+    """pylsl is missing or liblsl cannot be loaded on this machine."""
+
+
+def configure_lsl(*, loopback: bool = True, directory: str | Path | None = None) -> Path | None:
+    """Point liblsl at its configuration before its first call.
+
+    Parameters
+    ----------
+    loopback : bool
+        True: write `LOOPBACK_CONFIG` (this machine only, log silenced) and use it.
+        False: leave liblsl to its usual files (``lsl_api.cfg`` in the working folder,
+        ``~/lsl_api/``, ``/etc/lsl_api/``) so streams of other machines are found.
+    directory : path, optional
+        Where to write the file (default: a private temporary folder).
+
+    Returns
+    -------
+    Path or None
+        The configuration file in use (None when liblsl's own search applies).
+
+    Notes
+    -----
+    liblsl reads its configuration once per process; calling this after the first LSL call
+    with a different choice raises a CTTMError instead of silently not applying it.
+    """
+    wanted = "loopback" if loopback else "default"
+    if _STATE["configured"]:
+        if _STATE["mode"] != wanted:
+            raise CTTMError(
+                f"liblsl was already configured for '{_STATE['mode']}' in this process; it "
+                "reads its configuration once, so it cannot switch to "
+                f"'{wanted}'. Start a new process."
+            )
+        return _STATE["config"]
+    path: Path | None = None
+    if loopback:
+        folder = Path(directory) if directory is not None else Path(
+            tempfile.mkdtemp(prefix="cttm-lsl-"))
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / "lsl_api.cfg"
+        path.write_text(LOOPBACK_CONFIG, encoding="utf-8")
+        os.environ["LSLAPICFG"] = str(path)
+    _STATE.update(config=path, configured=True, mode=wanted)
+    return path
+
+
+def load_pylsl(*, loopback: bool = True) -> Any:
+    """pylsl, imported after `configure_lsl`; an install hint when it cannot load."""
+    configure_lsl(loopback=loopback)
+    try:
+        import pylsl
+    except ImportError:
+        raise LSLUnavailableError(
+            "Live streaming needs pylsl: pip install 'cttm[live]'") from None
+    except (OSError, RuntimeError) as exc:  # pylsl raises these when liblsl cannot load
+        raise LSLUnavailableError(
+            f"pylsl is installed but liblsl cannot be loaded ({exc}); install a pylsl wheel "
+            "that bundles liblsl, or liblsl itself.") from None
+    return pylsl
+
+
+def liblsl_status(*, loopback: bool = True) -> tuple[bool, str]:
+    """(True, version text) when liblsl loads, else (False, the reason)."""
+    try:
+        pylsl = load_pylsl(loopback=loopback)
+        return True, f"liblsl {pylsl.library_version()}"
+    except LSLUnavailableError as exc:
+        return False, str(exc)
+
+
+def local_clock() -> float:
+    """LSL's clock (seconds, monotonic; the time base of every LSL timestamp)."""
+    return float(_pylsl().local_clock())
+
+
+def _pylsl() -> Any:
+    return load_pylsl(loopback=_STATE.get("mode", "loopback") == "loopback")
+
+
+@dataclass(frozen=True)
+class OutletSpec:
+    """What an outlet announces: name, type, channels, rate, format, description fields."""
+
+    name: str
+    type: str
+    channel_labels: tuple[str, ...]
+    nominal_srate_hz: float
+    channel_format: str  # "float32", "double64", "string", ...
+    source_id: str = ""
+    description: Mapping[str, str] = field(default_factory=dict)
+
+
+def make_outlet(spec: OutletSpec, *, chunk_size: int = 0, max_buffered_s: int = 360) -> Any:
+    """A pylsl StreamOutlet announcing `spec` (channel labels and description included)."""
+    pylsl = _pylsl()
+    info = pylsl.StreamInfo(spec.name, spec.type, len(spec.channel_labels),
+                            float(spec.nominal_srate_hz), spec.channel_format,
+                            spec.source_id or f"cttm-{spec.name}")
+    channels = info.desc().append_child("channels")
+    for label in spec.channel_labels:
+        channels.append_child("channel").append_child_value("label", str(label))
+    for key, value in spec.description.items():
+        info.desc().append_child_value(str(key), str(value))
+    return pylsl.StreamOutlet(info, chunk_size, max_buffered_s)
+
+
+def find_stream(name_or_type: str, *, timeout_s: float = 5.0) -> Any:
+    """Resolve one stream by name, else by type, waiting at most `timeout_s` in all.
+
+    Raises
+    ------
+    DataError
+        No stream of that name or type appeared in time; the message lists what is visible.
+    """
+    pylsl = _pylsl()
+    deadline = time.monotonic() + timeout_s
+    while True:
+        left = max(0.05, deadline - time.monotonic())
+        found = pylsl.resolve_byprop("name", name_or_type, 1, min(left, 0.3))
+        if not found:
+            found = pylsl.resolve_byprop("type", name_or_type, 1, 0.05)
+        if found:
+            return found[0]
+        if time.monotonic() >= deadline:
+            visible = pylsl.resolve_streams(0.4)
+            names = sorted({f"'{s.name()}' (type '{s.type()}')" for s in visible})
+            raise DataError(
+                f"No LSL stream named or typed {name_or_type!r} appeared within "
+                f"{timeout_s:g} s. Visible streams: {', '.join(names) or 'none'}."
+            )
+
+
+def _channel_labels(info: Any) -> tuple[str, ...]:
+    count = info.channel_count()
+    labels = []
+    ch = info.desc().child("channels").child("channel")
+    for _ in range(count):
+        if ch.empty():
+            break
+        labels.append(ch.child_value("label"))
+        ch = ch.next_sibling()
+    if len(labels) != count or not all(labels):
+        return tuple(f"ch{i}" for i in range(count))
+    return tuple(labels)
+
+
+@dataclass
+class StreamHealth:
+    """What the live view shows of one inlet; times are LSL clock seconds."""
+
+    name: str
+    n_samples: int = 0
+    n_chunks: int = 0
+    n_nonfinite: int = 0
+    n_clock_jumps: int = 0
+    last_timestamp: float = math.nan
+    last_received: float = math.nan
+    status: str = "waiting"
+
+    def age_s(self, now: float) -> float:
+        return math.inf if math.isnan(self.last_received) else now - self.last_received
+
+
+class SensorInlet:
+    """One numeric sensor stream, pulled in chunks; its channels named ``<stream>.<label>``.
+
+    Parameters
+    ----------
+    name_or_type : str
+        Stream name (or type) to resolve.
+    timeout_s : float
+        Resolution and opening timeout.
+    """
+
+    def __init__(self, name_or_type: str, *, timeout_s: float = 5.0,
+                 max_chunk: int = 1024) -> None:
+        pylsl = _pylsl()
+        found = find_stream(name_or_type, timeout_s=timeout_s)
+        self.name = found.name()
+        if found.channel_format() == pylsl.cf_string:
+            raise DataError(f"Stream '{self.name}' holds strings; a sensor stream must be "
+                            "numeric. Pass it as --onset-stream if it carries onsets.")
+        self._inlet = pylsl.StreamInlet(found, max_buflen=360, max_chunklen=0, recover=True)
+        # The resolved info lacks the description; the inlet fetches the full header.
+        self.info = self._inlet.info(timeout=timeout_s)
+        self.nominal_srate_hz = float(self.info.nominal_srate())
+        self.labels = _channel_labels(self.info)
+        self.channel_names = tuple(f"{self.name}.{lab}" for lab in self.labels)
+        self._max_chunk = int(max_chunk)
+        self._inlet.open_stream(timeout=timeout_s)
+        self.health = StreamHealth(self.name)
+
+    def pull(self) -> tuple[np.ndarray, np.ndarray]:
+        """Everything that arrived: (timestamps (k,), values (k, C) float64), no waiting."""
+        values, stamps = self._inlet.pull_chunk(timeout=0.0, max_samples=self._max_chunk)
+        if not stamps:
+            return np.empty(0), np.empty((0, len(self.labels)))
+        times = np.asarray(stamps, dtype=np.float64)
+        arr = np.asarray(values, dtype=np.float64).reshape(times.size, -1)
+        h = self.health
+        h.n_samples += times.size
+        h.n_chunks += 1
+        h.n_nonfinite += int(np.count_nonzero(~np.isfinite(arr).all(axis=1)))
+        h.last_timestamp = float(times[-1])
+        h.last_received = local_clock()
+        return times, arr
+
+    def close(self) -> None:
+        if self._inlet is not None:
+            self._inlet.close_stream()
+            self._inlet = None
+
+
+class MarkerInlet:
+    """A string marker stream (onsets and ends of events), pulled without waiting."""
+
+    def __init__(self, name_or_type: str, *, timeout_s: float = 5.0) -> None:
+        pylsl = _pylsl()
+        self.info = find_stream(name_or_type, timeout_s=timeout_s)
+        self.name = self.info.name()
+        if self.info.channel_format() != pylsl.cf_string:
+            raise DataError(f"Stream '{self.name}' is numeric; an onset stream must be a "
+                            "string (Markers) stream.")
+        self._inlet = pylsl.StreamInlet(self.info, max_buflen=360, recover=True)
+        self._inlet.open_stream(timeout=timeout_s)
+        self.health = StreamHealth(self.name)
+
+    def pull(self) -> list[tuple[float, str]]:
+        values, stamps = self._inlet.pull_chunk(timeout=0.0)
+        out = [(float(t), str(v[0]) if v else "") for v, t in zip(values, stamps, strict=True)]
+        if out:
+            self.health.n_samples += len(out)
+            self.health.last_timestamp = out[-1][0]
+            self.health.last_received = local_clock()
+            self.health.status = "ok"
+        return out
+
+    def close(self) -> None:
+        if self._inlet is not None:
+            self._inlet.close_stream()
+            self._inlet = None
+
+
+class DecisionOutlets:
+    """``cttm-decisions`` (Markers, e.g. ``give p=0.83``) and ``cttm-probability`` (float32).
+
+    Both describe the model: file hash, cttm version, mode and trigger policy. A decision
+    is stamped with the LSL time of the last input sample it used; the probability stream
+    carries one sample per input grid sample (NaN where no prediction was made).
+    """
+
+    def __init__(self, description: Mapping[str, str], *, sample_rate_hz: float,
+                 prefix: str = "cttm") -> None:
+        self.decisions = make_outlet(OutletSpec(
+            f"{prefix}-decisions", "Markers", ("decision",), 0.0, "string",
+            source_id=f"{prefix}-decisions", description=description))
+        self.probability = make_outlet(OutletSpec(
+            f"{prefix}-probability", "Probability", ("p_give",), float(sample_rate_hz),
+            "float32", source_id=f"{prefix}-probability", description=description))
+
+    def push_decision(self, text: str, timestamp: float) -> None:
+        self.decisions.push_sample([text], timestamp)
+
+    def push_probabilities(self, p_give: Sequence[float], timestamps: Sequence[float]) -> None:
+        for p, t in zip(p_give, timestamps, strict=True):
+            self.probability.push_sample([float(p)], float(t))
+
+    def close(self) -> None:
+        # Dropping the outlets unregisters them; done explicitly so that the order is known.
+        self.decisions = None
+        self.probability = None
