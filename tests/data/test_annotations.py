@@ -13,7 +13,7 @@ from cttm.data.annotations import (
     read_textgrid,
 )
 from cttm.data.segment import Annotations
-from cttm.exceptions import DataError, DatasetFormatError
+from cttm.exceptions import ConfigError, DataError, DatasetFormatError
 
 
 def ann(*rows):
@@ -50,7 +50,7 @@ def test_textgrid_tier_errors(textgrid):
         read_textgrid(textgrid, "x")
     with pytest.raises(DataError, match="tier 'points' is a TextTier"):
         read_textgrid(textgrid, "points")
-    with pytest.raises(DataError, match="name the annotation tier"):
+    with pytest.raises(ConfigError, match="name the annotation tier"):
         read_annotations(textgrid)
 
 
@@ -72,7 +72,7 @@ def test_tsv_default_reuses_events_tsv_and_maps_other_labels(tmp_path):
 
 
 def test_label_map_values_must_be_give_or_keep():
-    with pytest.raises(DataError, match="must be 'give' or 'keep'"):
+    with pytest.raises(ConfigError, match="must be 'give' or 'keep'"):
         annotations_from_values([0.0], [1.0], ["a"], label_map={"a": "yes"})
 
 

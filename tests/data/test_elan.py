@@ -9,7 +9,7 @@ pympi = pytest.importorskip("pympi", reason="pympi-ling (extra [elan]) is not in
 from cttm.data.elan import list_tiers, read_eaf, sync_offset_s  # noqa: E402
 from cttm.data.segment import Recording  # noqa: E402
 from cttm.data.tables import load_dataset, save_dataset  # noqa: E402
-from cttm.exceptions import DataError, DatasetFormatError  # noqa: E402
+from cttm.exceptions import ConfigError, DataError, DatasetFormatError  # noqa: E402
 
 
 def make_eaf(path, tiers):
@@ -61,7 +61,7 @@ def test_sync_marker_gives_the_offset(eaf_file):
     assert sync_offset_s(eaf_file, "sync", 10.25) == pytest.approx(9.75)
     ann = read_eaf(eaf_file, "turns", sync_tier="sync", sync_time_s=10.25)
     np.testing.assert_allclose(ann.onset_s, [10.75, 12.1, 14.755])
-    with pytest.raises(DataError, match="both sync_tier"):
+    with pytest.raises(ConfigError, match="both sync_tier"):
         read_eaf(eaf_file, "turns", sync_tier="sync")
     with pytest.raises(DataError, match="holds no annotation with value 'bang'"):
         read_eaf(eaf_file, "turns", sync_tier="sync", sync_time_s=1.0, sync_value="bang")

@@ -20,7 +20,7 @@ from cttm.data.public import (
     read_ts,
     watch_dataset,
 )
-from cttm.exceptions import DataError, DatasetFormatError
+from cttm.exceptions import ConfigError, DatasetFormatError
 
 ROOT = Path(__file__).resolve().parents[2]
 HRI_PATH = Path(os.environ.get("CTTM_HRI_DATA", ROOT.parent / "shared" / "data"
@@ -139,7 +139,7 @@ def test_watch_internal_vs_external_rotation():
     first = ev.metadata["series"].iloc[0]
     # sample-and-hold 50 → 20 Hz: grid sample i holds raw sample floor(2.5 i)
     np.testing.assert_array_equal(ev.X[0][:, 0], raw["X"][first][(np.arange(30) * 5) // 2, 0])
-    with pytest.raises(DataError, match="event_s"):
+    with pytest.raises(ConfigError, match="event_s"):
         watch_dataset(event_s=3.0)
 
 
@@ -175,7 +175,7 @@ def test_ts_reader_and_blink_from_a_folder(tmp_path):
 
 
 def test_named_dataset_errors():
-    with pytest.raises(DataError, match="needs its folder"):
+    with pytest.raises(ConfigError, match="needs its folder"):
         load_named_dataset("hri")
-    with pytest.raises(DataError, match="Unknown dataset 'x'"):
+    with pytest.raises(ConfigError, match="Unknown dataset 'x'"):
         load_named_dataset("x")

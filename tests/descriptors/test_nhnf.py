@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cttm.descriptors import bin_edges, concatenate_descriptors, nhnf, nhnf_from_counts
-from cttm.exceptions import DataError
+from cttm.exceptions import ConfigError, DataError
 
 
 def test_nhnf_by_hand():
@@ -46,5 +46,5 @@ def test_empty_responses_and_errors():
         nhnf(np.array([[0, 1, 10]]), np.array([5]), n_neurons=10, n_bins=5)
     with pytest.raises(DataError, match="positive duration"):
         nhnf_from_counts(np.ones((1, 10)), np.array([0]), n_bins=5)
-    with pytest.raises(DataError, match="n_bins <= n_neurons"):
+    with pytest.raises(ConfigError, match="n_bins <= n_neurons"):
         bin_edges(4, 5)

@@ -21,7 +21,7 @@ from cttm.data.elan import read_eaf
 from cttm.data.labels import DEFAULT_LABEL_MAP, annotations_from_values, import_pympi
 from cttm.data.segment import Annotations
 from cttm.data.tables import read_events_tsv
-from cttm.exceptions import DataError, DatasetFormatError
+from cttm.exceptions import ConfigError, DataError, DatasetFormatError
 
 __all__ = [
     "DEFAULT_LABEL_MAP",
@@ -163,7 +163,7 @@ def read_annotations(
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix in (".eaf", ".textgrid") and tier is None:
-        raise DataError(f"{path}: name the annotation tier to read (tier=...).")
+        raise ConfigError(f"{path}: name the annotation tier to read (tier=...).")
     if suffix == ".eaf":
         return read_eaf(path, tier, label_map=label_map, ignore_unknown=ignore_unknown,
                         offset_s=offset_s)
@@ -192,9 +192,9 @@ def label_grid(annotations: Annotations, duration_s: float, rate_hz: float = 20.
     ['none', 'none', 'give', 'give', 'none', 'none']
     """
     if not (math.isfinite(duration_s) and duration_s > 0):
-        raise DataError(f"The 'duration_s' parameter must be positive. Got {duration_s}.")
+        raise ConfigError(f"The 'duration_s' parameter must be positive. Got {duration_s}.")
     if not (math.isfinite(rate_hz) and rate_hz > 0):
-        raise DataError(f"The 'rate_hz' parameter must be positive. Got {rate_hz}.")
+        raise ConfigError(f"The 'rate_hz' parameter must be positive. Got {rate_hz}.")
     n = math.ceil(duration_s * rate_hz - 1e-9)
     out = np.full(n, NONE_LABEL, dtype=object)
     owner = np.full(n, -1, dtype=np.int64)

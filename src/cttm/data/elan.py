@@ -16,7 +16,7 @@ from typing import Any
 
 from cttm.data.labels import annotations_from_values, import_pympi
 from cttm.data.segment import Annotations
-from cttm.exceptions import DataError, DatasetFormatError
+from cttm.exceptions import ConfigError, DataError, DatasetFormatError
 
 __all__ = ["list_tiers", "read_eaf", "sync_offset_s"]
 
@@ -109,14 +109,14 @@ def read_eaf(
     """
     path = Path(path)
     if (sync_tier is None) != (sync_time_s is None):
-        raise DataError("A sync needs both sync_tier (video side) and sync_time_s (recording "
+        raise ConfigError("A sync needs both sync_tier (video side) and sync_time_s (recording "
                         "time of the same event).")
     if sync_tier is not None:
         if offset_s:
-            raise DataError("Give either offset_s or a sync tier, not both.")
+            raise ConfigError("Give either offset_s or a sync tier, not both.")
         offset_s = sync_offset_s(path, sync_tier, float(sync_time_s), sync_value=sync_value)
     if not math.isfinite(offset_s):
-        raise DataError(f"The 'offset_s' parameter must be a finite number. Got {offset_s}.")
+        raise ConfigError(f"The 'offset_s' parameter must be a finite number. Got {offset_s}.")
     data = _tier_data(_load(path), tier, path)
     return annotations_from_values(
         [a[0] / 1000.0 for a in data], [a[1] / 1000.0 for a in data], [a[2] for a in data],

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from cttm.data.segment import Annotations
-from cttm.exceptions import DataError, OptionalDependencyError
+from cttm.exceptions import ConfigError, DataError, OptionalDependencyError
 
 __all__ = ["DEFAULT_LABEL_MAP", "annotations_from_values", "import_pympi"]
 
@@ -81,9 +81,9 @@ def annotations_from_values(
     mapping = dict(label_map) if label_map is not None else dict(DEFAULT_LABEL_MAP)
     bad = sorted({str(v) for v in mapping.values() if v not in ("give", "keep")})
     if bad:
-        raise DataError(f"label_map values must be 'give' or 'keep'. Got {bad}.")
+        raise ConfigError(f"label_map values must be 'give' or 'keep'. Got {bad}.")
     if not math.isfinite(offset_s):
-        raise DataError(f"The 'offset_s' parameter must be a finite number. Got {offset_s}.")
+        raise ConfigError(f"The 'offset_s' parameter must be a finite number. Got {offset_s}.")
     rows = []
     for start, end, raw in zip(onsets_s, ends_s, values, strict=True):
         value = "" if raw is None else str(raw).strip()

@@ -27,7 +27,7 @@ import pandas as pd
 
 from cttm.data.events import EventSet
 from cttm.data.xdf import sample_and_hold
-from cttm.exceptions import DataError, DatasetFormatError, OptionalDependencyError
+from cttm.exceptions import ConfigError, DataError, DatasetFormatError, OptionalDependencyError
 
 __all__ = [
     "PublicDataset",
@@ -256,7 +256,7 @@ def watch_dataset(event_s: float = 1.5) -> PublicDataset:
         Event length in seconds, 1 to 2 (1.5 s = 30 samples < 40, docs/methods.md §1).
     """
     if not 1.0 <= event_s <= 2.0:
-        raise DataError(f"The 'event_s' parameter must be in [1, 2] seconds. Got {event_s}.")
+        raise ConfigError(f"The 'event_s' parameter must be in [1, 2] seconds. Got {event_s}.")
     try:
         from seglearn.datasets import load_watch as seglearn_load_watch
     except ImportError:
@@ -375,7 +375,7 @@ def blink_dataset(path: str | Path | None = None, *, max_samples: int = 39) -> P
     """
     folder = Path(path) if path is not None else _blink_folder()
     if not 1 <= max_samples <= 40:
-        raise DataError(f"The 'max_samples' parameter must be in [1, 40]. Got {max_samples}.")
+        raise ConfigError(f"The 'max_samples' parameter must be in [1, 40]. Got {max_samples}.")
     X, y, subjects, trials, splits, meta = [], [], [], [], [], []
     for split in ("train", "test"):
         cases, labels = read_ts(folder / f"Blink_{split.upper()}.ts")
@@ -421,19 +421,19 @@ def load_named_dataset(spec: str) -> PublicDataset:
     >>> load_named_dataset("mnist")
     Traceback (most recent call last):
     ...
-    cttm.exceptions.DataError: Unknown dataset 'mnist'; expected 'hri:PATH', 'watch' or 'blink'.
+    cttm.exceptions.ConfigError: Unknown dataset 'mnist'; expected 'hri:PATH', 'watch' or 'blink'.
     """
     name, _, arg = str(spec).partition(":")
     name = name.strip().lower()
     if name == "hri":
         if not arg:
-            raise DataError("The 'hri' dataset needs its folder: hri:PATH (a folder with "
+            raise ConfigError("The 'hri' dataset needs its folder: hri:PATH (a folder with "
                             "sequential-features/ and aggregated-features/).")
         return hri_dataset(arg)
     if name == "watch":
         if arg:
-            raise DataError("The 'watch' dataset takes no path; it comes with seglearn.")
+            raise ConfigError("The 'watch' dataset takes no path; it comes with seglearn.")
         return watch_dataset()
     if name == "blink":
         return blink_dataset(arg or None)
-    raise DataError(f"Unknown dataset {spec!r}; expected 'hri:PATH', 'watch' or 'blink'.")
+    raise ConfigError(f"Unknown dataset {spec!r}; expected 'hri:PATH', 'watch' or 'blink'.")

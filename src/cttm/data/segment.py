@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from cttm.data.events import EventSet
-from cttm.exceptions import DataError
+from cttm.exceptions import ConfigError, DataError
 
 __all__ = [
     "Annotations",
@@ -244,7 +244,7 @@ def segment(
     report : SegmentReport
     """
     if nan_policy not in ("raise", "interpolate"):
-        raise DataError(
+        raise ConfigError(
             f"The 'nan_policy' parameter must be 'raise' or 'interpolate'. Got {nan_policy!r}."
         )
     n_filled = 0

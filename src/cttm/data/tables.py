@@ -30,7 +30,7 @@ import pandas as pd
 
 from cttm.data.events import EventSet
 from cttm.data.segment import Annotations, Recording, SegmentReport, segment_many
-from cttm.exceptions import DataError, DatasetFormatError
+from cttm.exceptions import ConfigError, DataError, DatasetFormatError
 
 __all__ = ["LoadedDataset", "load_dataset", "read_events_tsv", "read_signals", "save_dataset"]
 
@@ -76,7 +76,7 @@ def save_dataset(
 ) -> Path:
     """Write recordings and annotations in the dataset layout; returns the folder."""
     if signal_format not in ("parquet", "csv"):
-        raise DataError(f"signal_format must be 'parquet' or 'csv'. Got {signal_format!r}.")
+        raise ConfigError(f"signal_format must be 'parquet' or 'csv'. Got {signal_format!r}.")
     if len(recordings) != len(annotations) or not recordings:
         raise DataError("save_dataset needs one annotation table per recording (and at least one).")
     root = Path(path)

@@ -34,7 +34,7 @@ import pandas as pd
 
 from cttm.data.labels import DEFAULT_LABEL_MAP
 from cttm.data.segment import Annotations, Recording
-from cttm.exceptions import DataError, DatasetFormatError, OptionalDependencyError
+from cttm.exceptions import ConfigError, DataError, DatasetFormatError, OptionalDependencyError
 
 __all__ = [
     "DEFAULT_LABEL_MAP",
@@ -368,7 +368,7 @@ def markers_to_annotations(
     mapping = {str(k).strip().lower(): str(v) for k, v in (label_map or DEFAULT_LABEL_MAP).items()}
     bad = sorted({v for v in mapping.values() if v not in ("give", "keep")})
     if bad:
-        raise DataError(f"label_map values must be 'give' or 'keep'. Got {bad}.")
+        raise ConfigError(f"label_map values must be 'give' or 'keep'. Got {bad}.")
     times = np.asarray(times_s, dtype=np.float64)
     order = np.argsort(times, kind="stable")
     onsets: list[float] = []
@@ -490,12 +490,12 @@ def read_xdf(
     """
     path = Path(path)
     if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
-        raise DataError(f"The 'sample_rate_hz' parameter must be positive. Got {sample_rate_hz}.")
+        raise ConfigError(f"The 'sample_rate_hz' parameter must be positive. Got {sample_rate_hz}.")
     if on_clock_reset not in ("raise", "drop"):
-        raise DataError("The 'on_clock_reset' parameter must be 'raise' or 'drop'. "
+        raise ConfigError("The 'on_clock_reset' parameter must be 'raise' or 'drop'. "
                         f"Got {on_clock_reset!r}.")
     if not gap_factor > 1:
-        raise DataError(f"The 'gap_factor' parameter must be > 1. Got {gap_factor}.")
+        raise ConfigError(f"The 'gap_factor' parameter must be > 1. Got {gap_factor}.")
     if isinstance(streams, str):
         streams = [streams]
     raw = _load(path, synchronize_clocks=synchronize_clocks,

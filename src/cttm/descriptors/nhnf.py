@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from cttm._types import FloatArray, IntArray
-from cttm.exceptions import DataError
+from cttm.exceptions import ConfigError, DataError
 
 __all__ = ["bin_edges", "concatenate_descriptors", "nhnf", "nhnf_from_counts"]
 
@@ -25,7 +25,7 @@ def bin_edges(n_neurons: int, n_bins: int) -> IntArray:
     [0, 5, 10, 15]
     """
     if n_bins < 1 or n_neurons < n_bins:
-        raise DataError(
+        raise ConfigError(
             f"NHNF needs 1 <= n_bins <= n_neurons. Got n_bins={n_bins}, n_neurons={n_neurons}."
         )
     return (np.arange(n_bins + 1) * n_neurons) // n_bins
