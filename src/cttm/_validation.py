@@ -24,6 +24,7 @@ __all__ = [
     "check_fraction",
     "check_choice",
     "describe_event_default",
+    "stored_array",
 ]
 
 
@@ -192,3 +193,34 @@ def check_fitted(estimator: Any, attributes: Sequence[str]) -> None:
             f"This {type(estimator).__name__} instance is not fitted yet. Call 'fit' with "
             "appropriate arguments before using this estimator."
         )
+
+
+_STORED_KINDS = {"f": ("f", np.float64), "i": ("iu", np.int64), "b": ("b", np.bool_),
+                 "U": ("U", np.str_)}
+
+
+def stored_array(arrays: Any, name: str, *, kind: str, shape: Sequence[int | None] | None = None,
+                 finite: bool = False, owner: str = "state") -> np.ndarray:
+    """Array `name` of a fitted component's stored state (`from_arrays`), checked.
+
+    `kind` is "f" (float64), "i" (int64), "b" (bool) or "U" (str); `shape` gives each
+    dimension (None: any length). A missing entry, another dtype, another shape or a
+    non-finite float (with `finite`) is a DataError naming `owner` and `name`.
+    """
+    if not hasattr(arrays, "get") or name not in arrays:
+        raise DataError(f"The stored {owner} has no array {name!r}.")
+    arr = np.asarray(arrays[name])
+    kinds, dtype = _STORED_KINDS[kind]
+    if arr.dtype.kind not in kinds:
+        raise DataError(f"The stored {owner} array {name!r} must have dtype kind "
+                        f"{kind!r}. Got {arr.dtype}.")
+    if shape is not None and (arr.ndim != len(shape) or any(
+            want is not None and got != want for got, want in zip(arr.shape, shape, strict=True))):
+        want_text = "(" + ", ".join("n" if s is None else str(s) for s in shape) + \
+            ("," if len(shape) == 1 else "") + ")"
+        raise DataError(f"The stored {owner} array {name!r} must have shape {want_text}. "
+                        f"Got {arr.shape}.")
+    out = arr.astype(dtype)
+    if finite and not np.all(np.isfinite(out)):
+        raise DataError(f"The stored {owner} array {name!r} holds non-finite values.")
+    return out

@@ -1,4 +1,7 @@
-"""CTTMClassifier: estimator contract, determinism, no leakage, learning, safe model files."""
+"""CTTMClassifier: estimator contract, determinism, no leakage, learning, model round trip.
+
+Damaged and forged model files: tests/models/test_persist.py.
+"""
 
 import itertools
 
@@ -9,7 +12,7 @@ from sklearn.base import clone
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig
 from cttm.data.synthetic import SimulatorConfig, simulate
 from cttm.evaluation import all_give_f1, evaluate_early
-from cttm.exceptions import ConfigError, DataError, ModelFileError, NotFittedError
+from cttm.exceptions import ConfigError, DataError, NotFittedError
 from cttm.models.cttm import CTTMClassifier
 from cttm.models.persist import load_model, save_model
 
@@ -111,29 +114,6 @@ def test_model_file_round_trip_gives_identical_predictions(tmp_path, fitted, eve
     np.testing.assert_array_equal(back.predict_proba_taus(test, TAUS),
                                   fitted.predict_proba_taus(test, TAUS))
     assert back.fold_info()["selected_features"] == fitted.fold_info()["selected_features"]
-
-
-def test_tampered_corrupt_and_foreign_files_are_refused(tmp_path, fitted):
-    path = save_model(fitted, tmp_path / "m.cttm.npz")
-    with np.load(path, allow_pickle=False) as archive:
-        arrays = {k: archive[k] for k in archive.files}
-    arrays["network0/weights"] = arrays["network0/weights"] + 0.5
-    np.savez(tmp_path / "tampered.npz", **arrays)
-    with pytest.raises(ModelFileError, match="altered or corrupted"):
-        load_model(tmp_path / "tampered.npz")
-    (tmp_path / "junk.npz").write_bytes(b"not a zip at all")
-    with pytest.raises(ModelFileError, match="not a readable cttm model file"):
-        load_model(tmp_path / "junk.npz")
-    import json
-    header = json.loads(str(arrays["__header__"]))
-    header["format_version"] = 99
-    arrays["__header__"] = np.array(json.dumps(header))
-    np.savez(tmp_path / "future.npz", **arrays)
-    with pytest.raises(ModelFileError, match="format version 99"):
-        load_model(tmp_path / "future.npz")
-    np.savez(tmp_path / "other.npz", x=np.zeros(3))
-    with pytest.raises(ModelFileError, match="no header"):
-        load_model(tmp_path / "other.npz")
 
 
 def test_learns_on_simulated_data_and_improves_with_tau():

@@ -73,12 +73,15 @@ def test_one_balanced_model_per_tau_trained_on_prefixes():
     X, y = _bump_events(seed=2)
     clf = PrefixLogisticClassifier(taus=(0.2, 1.0)).fit(X, y)
     assert len(clf.models_) == 2
-    assert all(m.named_steps["lr"].class_weight == "balanced" for m in clf.models_)
     early = [x[: prefix_length(len(x), 0.2)] for x in X]
-    np.testing.assert_allclose(clf.models_[0].named_steps["scale"].mean_,
-                               clf.transform_statistics(early).mean(axis=0))
-    assert not np.allclose(clf.models_[0].named_steps["lr"].coef_,
-                           clf.models_[1].named_steps["lr"].coef_)
+    stats = clf.transform_statistics(early)
+    np.testing.assert_allclose(clf.models_[0].mean, stats.mean(axis=0))
+    # the stored coefficients are those of a balanced logistic regression on z-scored stats
+    from sklearn.linear_model import LogisticRegression
+    z = (stats - stats.mean(axis=0)) / stats.std(axis=0)
+    ref = LogisticRegression(class_weight="balanced", max_iter=1000).fit(z, y)
+    np.testing.assert_allclose(clf.models_[0].coef, ref.coef_, rtol=1e-4, atol=1e-6)
+    assert not np.allclose(clf.models_[0].coef, clf.models_[1].coef)
     with pytest.raises(ConfigError, match=r"no model for τ = 0\.5; it was fitted for τ in "
                                           r"\[0\.2, 1\]"):
         clf.predict(X, tau=0.5)
@@ -121,5 +124,5 @@ def test_fitted_state_comes_from_training_events_only():
     np.testing.assert_array_equal(before.feature_extractor_.scale_,
                                   clf.feature_extractor_.scale_)
     for m0, m1 in zip(before.models_, clf.models_, strict=True):
-        np.testing.assert_array_equal(m0.named_steps["lr"].coef_, m1.named_steps["lr"].coef_)
+        np.testing.assert_array_equal(m0.coef, m1.coef)
     np.testing.assert_allclose(clf.feature_extractor_.mean_, np.concatenate(X).mean(axis=0))

@@ -280,6 +280,35 @@ class SpikeStrings:
                 if idx.size else np.zeros(0, dtype=np.int64))
         return SpikeStrings(self.words[rows], self.sizes[rows], offsets, self.n_neurons)
 
+    # -- stored state (model files) ------------------------------------------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The strings as named arrays (``words`` as uint64 bitsets), for model files."""
+        return {"words": self.words, "sizes": self.sizes, "offsets": self.offsets,
+                "n_neurons": np.array([self.n_neurons], dtype=np.int64)}
+
+    @classmethod
+    def from_arrays(cls, arrays: Any) -> SpikeStrings:
+        """The strings stored by `to_arrays`, checked (DataError): every character's size
+        equals its number of set bits, and no bit lies beyond N."""
+        from cttm._validation import stored_array
+
+        owner = "spike strings"
+        n = stored_array(arrays, "n_neurons", kind="i", shape=(1,), owner=owner)[0]
+        if not 1 <= n <= 1_000_000:
+            raise DataError(f"The stored spike strings need 1 <= N <= 1000000. Got {int(n)}.")
+        n_words = _n_words(int(n))
+        words = stored_array(arrays, "words", kind="i", shape=(None, n_words), owner=owner)
+        words = np.asarray(arrays["words"]).astype(np.uint64)
+        sizes = stored_array(arrays, "sizes", kind="i", shape=(words.shape[0],), owner=owner)
+        bits = np.unpackbits(words.view(np.uint8), bitorder="little").reshape(
+            words.shape[0], -1)
+        if np.any(bits[:, int(n):]) or not np.array_equal(bits.sum(axis=1), sizes) or \
+                np.any(sizes < 1):
+            raise DataError("The stored spike strings' character sizes do not match their "
+                            "bitsets.")
+        offsets = stored_array(arrays, "offsets", kind="i", shape=(None,), owner=owner)
+        return cls(words, sizes, offsets, int(n))
+
 
 def _n_words(n_neurons: int) -> int:
     return max(1, math.ceil(n_neurons / _WORD_BITS))

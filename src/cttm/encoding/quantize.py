@@ -221,3 +221,41 @@ class PercentileQuantizer(TransformerMixin, BaseEstimator, auto_wrap_output_keys
         """The feature names (quantising keeps columns)."""
         check_fitted(self, _FITTED)
         return self.feature_names_in_.copy()
+
+    # -- stored state (model files) ------------------------------------------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The fitted fences as named arrays, for model files (see `from_arrays`)."""
+        check_fitted(self, _FITTED)
+        return {
+            "low": np.asarray(self.low_, dtype=np.float64),
+            "high": np.asarray(self.high_, dtype=np.float64),
+            "constant": np.asarray(self.constant_, dtype=bool),
+            "features": np.asarray([str(n) for n in self.feature_names_in_], dtype=np.str_),
+        }
+
+    @classmethod
+    def from_arrays(cls, arrays: Any, **params: Any) -> PercentileQuantizer:
+        """A fitted quantiser from `to_arrays` output and the constructor `params`.
+
+        Every array is checked (DataError): m fences, finite, r99 > r1 where not constant.
+        """
+        from cttm._validation import stored_array
+
+        qu = cls(**params)
+        qu._check_params()
+        owner = "quantiser"
+        names = stored_array(arrays, "features", kind="U", shape=(None,), owner=owner)
+        m = names.shape[0]
+        low = stored_array(arrays, "low", kind="f", shape=(m,), finite=True, owner=owner)
+        high = stored_array(arrays, "high", kind="f", shape=(m,), finite=True, owner=owner)
+        constant = stored_array(arrays, "constant", kind="b", shape=(m,), owner=owner)
+        if m == 0 or np.any(~constant & ~(high > low)):
+            raise DataError(f"The stored {owner} needs m >= 1 features with high > low fences "
+                            "(or marked constant).")
+        if qu.feature_names is not None and [str(n) for n in qu.feature_names] != names.tolist():
+            raise DataError(f"The stored {owner}'s feature names differ from its "
+                            "'feature_names' parameter.")
+        qu.low_, qu.high_, qu.constant_ = low, high, constant
+        qu.n_features_in_ = m
+        qu.feature_names_in_ = np.asarray(names.tolist(), dtype=object)
+        return qu

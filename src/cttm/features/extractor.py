@@ -271,3 +271,91 @@ class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=No
         """Names of the m output columns, ``<channel>_<filter>``."""
         check_fitted(self, _FITTED)
         return np.asarray(self.selected_names_, dtype=object)
+
+    # -- stored state (model files) ------------------------------------------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The fitted state as named arrays (numbers and strings only), for model files.
+
+        `from_arrays` with the same constructor parameters rebuilds an extractor whose
+        `transform` is identical.
+        """
+        check_fitted(self, _FITTED)
+        arrays = {
+            "mean": np.asarray(self.mean_, dtype=np.float64),
+            "scale": np.asarray(self.scale_, dtype=np.float64),
+            "channels": np.asarray([str(c) for c in self.feature_names_in_], dtype=np.str_),
+            "selected_indices": np.asarray(self.selected_indices_, dtype=np.int64),
+        }
+        if self.ranking_ is not None:
+            r = self.ranking_
+            arrays["ranking/rank"] = r["rank"].to_numpy().astype(np.int64)
+            arrays["ranking/chi2"] = r["chi2"].to_numpy().astype(np.float64)
+            arrays["ranking/name"] = np.asarray([str(v) for v in r["name"]], dtype=np.str_)
+        return arrays
+
+    @classmethod
+    def from_arrays(cls, arrays: Any, *, preprocess: PreprocessConfig | None = None,
+                    features: FeatureConfig | None = None,
+                    channel_names: Sequence[str] | None = None) -> FeatureExtractor:
+        """A fitted extractor from `to_arrays` output, every array checked (DataError).
+
+        The encoding names, selected names and the χ² table's channel/filter columns are
+        derived again from the channels and the config, so they cannot disagree.
+        """
+        import pandas as pd
+
+        from cttm._validation import stored_array
+        from cttm.features.filterbank import split_encoding_name
+
+        ex = cls(preprocess=preprocess, features=features, channel_names=channel_names)
+        _, feat = ex._configs()
+        owner = "feature extractor"
+        channels = stored_array(arrays, "channels", kind="U", shape=(None,), owner=owner)
+        M = channels.shape[0]
+        if M == 0 or len(set(channels.tolist())) != M:
+            raise DataError(f"The stored {owner} needs M >= 1 unique channel names. Got "
+                            f"{channels.tolist()[:10]}.")
+        if channel_names is not None and [str(c) for c in channel_names] != channels.tolist():
+            raise DataError(f"The stored {owner}'s channels differ from its 'channel_names' "
+                            "parameter.")
+        mean = stored_array(arrays, "mean", kind="f", shape=(M,), finite=True, owner=owner)
+        scale = stored_array(arrays, "scale", kind="f", shape=(M,), finite=True, owner=owner)
+        if np.any(scale <= 0):
+            raise DataError(f"The stored {owner}'s z-score scales must be positive.")
+        names = encoding_names(channels.tolist(), feat.filters)
+        idx = stored_array(arrays, "selected_indices", kind="i", shape=(None,), owner=owner)
+        if idx.size == 0 or idx.min() < 0 or idx.max() >= len(names) or \
+                np.unique(idx).size != idx.size:
+            raise DataError(f"The stored {owner}'s selected_indices must be distinct positions "
+                            f"in [0, {len(names)}). Got {idx.tolist()[:10]}.")
+        selected = [names[int(i)] for i in idx]
+        if feat.fixed_features is not None and selected != [str(n) for n in feat.fixed_features]:
+            raise DataError(f"The stored {owner}'s encodings {selected} differ from its "
+                            "config's fixed_features.")
+        if feat.fixed_features is None and idx.size != feat.n_selected:
+            raise DataError(f"The stored {owner} selects {idx.size} encodings; its config "
+                            f"says n_selected = {feat.n_selected}.")
+        ranking = None
+        if "ranking/name" in arrays:
+            ranked = stored_array(arrays, "ranking/name", kind="U", shape=(None,), owner=owner)
+            n = ranked.shape[0]
+            if sorted(ranked.tolist()) != sorted(names):
+                raise DataError(f"The stored {owner}'s χ² table does not list the encodings "
+                                "of its channels.")
+            parts = [split_encoding_name(str(v)) for v in ranked]
+            ranking = pd.DataFrame({
+                "rank": stored_array(arrays, "ranking/rank", kind="i", shape=(n,), owner=owner),
+                "name": ranked.astype(object),
+                "channel": [c for c, _ in parts], "filter": [f for _, f in parts],
+                "chi2": stored_array(arrays, "ranking/chi2", kind="f", shape=(n,), owner=owner),
+            })
+        ex.n_channels_in_ = M
+        ex.n_features_in_ = M
+        ex.feature_names_in_ = np.asarray(channels.tolist(), dtype=object)
+        ex.mean_ = mean
+        ex.scale_ = scale
+        ex.encoding_names_ = names
+        ex.ranking_ = ranking
+        ex.selected_names_ = selected
+        ex.selected_indices_ = idx
+        return ex

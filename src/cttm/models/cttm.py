@@ -280,3 +280,75 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     def bank(self) -> SNNBank:
         check_fitted(self, _FITTED)
         return self.bank_
+
+    # -- stored state (model files: cttm.models.persist) -------------------------------
+    def model_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """(meta, arrays): the fitted state as JSON values and named arrays."""
+        from cttm.models._state import input_meta, prefixed
+
+        check_fitted(self, _FITTED)
+        arrays = {**prefixed("extractor/", self.extractor_.to_arrays()),
+                  **prefixed("quantizer/", self.quantizer_.to_arrays()),
+                  **prefixed("bank/", self.bank_.to_arrays()),
+                  "taus": np.asarray(self.taus_, dtype=np.float64)}
+        for t, states in enumerate(self.svms_):
+            for j, state in enumerate(states):
+                arrays.update(prefixed(f"svm{t}_{j}/", state.to_arrays()))
+        meta = {"svm_shape": [len(self.svms_), len(self.svms_[0])], "search": self.search_,
+                **input_meta(self)}
+        return meta, arrays
+
+    @classmethod
+    def from_model_state(cls, params: dict[str, Any], meta: dict[str, Any],
+                         arrays: dict[str, np.ndarray]) -> CTTMClassifier:
+        """A fitted model from `model_state` output and its parameters (DataError if the
+        pieces disagree)."""
+        from cttm.encoding.quantize import PercentileQuantizer
+        from cttm.features.extractor import FeatureExtractor
+        from cttm.models._state import meta_value, restore_inputs, stored_taus, sub_arrays
+
+        model = cls(**params)
+        cfg = model._config()
+        per_tau, fusion = model._per_tau(), model._fusion()
+        ex = FeatureExtractor.from_arrays(
+            sub_arrays(arrays, "extractor/"), preprocess=cfg.preprocess,
+            features=cfg.features, channel_names=model.channel_names)
+        qu_params = PercentileQuantizer.from_config(
+            cfg.quantize, feature_names=ex.selected_names_).get_params()
+        qu = PercentileQuantizer.from_arrays(sub_arrays(arrays, "quantizer/"), **qu_params)
+        bank = SNNBank.from_arrays(sub_arrays(arrays, "bank/"), descriptor=cfg.descriptor,
+                                   n_levels=cfg.quantize.n_levels)
+        m = len(ex.selected_names_)
+        if qu.n_features_in_ != m or bank.n_features != m:
+            raise DataError(f"The stored extractor selects {m} encodings but the quantiser has "
+                            f"{qu.n_features_in_} and the SNN bank {bank.n_features}.")
+        if (bank.sample_period_ms, bank.stimulus_current) != (
+                cfg.quantize.sample_period_ms, cfg.quantize.stimulus_current):
+            raise DataError("The stored SNN bank's sample period or stimulus current differs "
+                            "from its config.")
+        taus = check_taus(model.taus)
+        if not per_tau and taus[-1] != 1.0:
+            taus = np.append(taus, 1.0)
+        taus = stored_taus(arrays, taus if per_tau else np.array([1.0]))
+        shape = meta_value(meta, "svm_shape", list)
+        n_svm = 1 if fusion == "concatenate" else m
+        if shape != [taus.size, n_svm]:
+            raise DataError(f"The stored model has {shape} SVMs; its τ grid and fusion need "
+                            f"{[taus.size, n_svm]}.")
+        width = cfg.descriptor.n_bins * (m if fusion == "concatenate" else 1)
+        svms = []
+        for t in range(taus.size):
+            row = [RBFSVMState.from_arrays(sub_arrays(arrays, f"svm{t}_{j}/"))
+                   for j in range(n_svm)]
+            if any(s.mean.shape[0] != width for s in row):
+                raise DataError(f"The stored SVMs at τ = {taus[t]:g} do not take "
+                                f"{width}-dimensional descriptors.")
+            svms.append(row)
+        search = meta_value(meta, "search", list)
+        restore_inputs(model, meta, ex.n_channels_in_)
+        model.extractor_, model.quantizer_, model.bank_ = ex, qu, bank
+        model.svms_ = svms
+        model.search_ = search
+        model.taus_ = taus
+        model.classes_ = np.array([0, 1])
+        return model

@@ -447,3 +447,47 @@ class DTWClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin, Ba
         # The distance to the other class's templates is this class's evidence:
         # P(give) = D_keep / (D_keep + D_give), decision = D_keep − D_give.
         return self.class_distances(X, tau)[:, ::-1]
+
+    # -- stored state (model files: cttm.models.persist) -------------------------------
+    def model_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """(meta, arrays): the extractor and the templates, as JSON values and arrays."""
+        from cttm.models._state import input_meta, pack_ragged, prefixed
+
+        check_fitted(self, _FITTED)
+        arrays = {**prefixed("extractor/", self.feature_extractor_.to_arrays()),
+                  **prefixed("templates/", pack_ragged(self.templates_)),
+                  "template_indices": np.asarray(self.template_indices_, dtype=np.int64),
+                  "template_labels": np.asarray(self.template_labels_, dtype=np.int64)}
+        return input_meta(self), arrays
+
+    @classmethod
+    def from_model_state(cls, params: dict[str, Any], meta: dict[str, Any],
+                         arrays: dict[str, np.ndarray]) -> DTWClassifier:
+        """A fitted model from `model_state` output and its parameters (DataError if the
+        pieces disagree)."""
+        from cttm._validation import stored_array
+        from cttm.features.extractor import FeatureExtractor
+        from cttm.models._state import restore_inputs, sub_arrays, unpack_ragged
+
+        model = cls(**params)
+        _, k, _, _, _ = model._check_params()
+        spec = make_feature_extractor(model.preprocess, model.features, model.n_features,
+                                      model.channel_names)
+        ex = FeatureExtractor.from_arrays(sub_arrays(arrays, "extractor/"),
+                                          **spec.get_params())
+        templates = unpack_ragged(sub_arrays(arrays, "templates/"), ex.n_channels_in_,
+                                  "DTW templates")
+        n = len(templates)
+        labels = stored_array(arrays, "template_labels", kind="i", shape=(n,), owner="model")
+        indices = stored_array(arrays, "template_indices", kind="i", shape=(n,), owner="model")
+        if np.any((labels != 0) & (labels != 1)) or np.any(np.bincount(labels, minlength=2)
+                                                           < k):
+            raise DataError(f"The stored DTW templates need labels 0/1 and at least "
+                            f"n_neighbors={k} of each class.")
+        restore_inputs(model, meta, ex.n_channels_in_)
+        model.feature_extractor_ = ex
+        model.classes_ = np.array([0, 1])
+        model.template_indices_ = indices
+        model.template_labels_ = labels
+        model.templates_ = templates
+        return model

@@ -255,3 +255,60 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         """Signed SVM margin at τ (positive = give; τ = 1.0 when None), shape (n_events,)."""
         model = self._model(self._resolve_tau(tau))
         return model.decision_function(self.transform_descriptors(X))
+
+    # -- stored state (model files: cttm.models.persist) -------------------------------
+    def model_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """(meta, arrays): extractor, clipping statistics and per-τ SVMs."""
+        from cttm.models._state import input_meta, prefixed
+
+        check_fitted(self, _FITTED)
+        arrays = {**prefixed("extractor/", self.feature_extractor_.to_arrays()),
+                  "clip_mean": np.asarray(self.clip_mean_, dtype=np.float64),
+                  "clip_scale": np.asarray(self.clip_scale_, dtype=np.float64),
+                  "taus": np.asarray(self.taus_, dtype=np.float64)}
+        for t, state in enumerate(self.models_):
+            arrays.update(prefixed(f"svm{t}/", state.to_arrays()))
+        meta = {"search": self.search_, "cv_strategy": self.cv_strategy_, **input_meta(self)}
+        return meta, arrays
+
+    @classmethod
+    def from_model_state(cls, params: dict[str, Any], meta: dict[str, Any],
+                         arrays: dict[str, np.ndarray]) -> IshiiClassifier:
+        """A fitted model from `model_state` output and its parameters (DataError if the
+        pieces disagree)."""
+        from cttm._validation import stored_array
+        from cttm.features.extractor import FeatureExtractor
+        from cttm.models._state import meta_value, restore_inputs, stored_taus, sub_arrays
+
+        model = cls(**params)
+        rate = model.sample_rate_hz
+        if isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 < rate <= 1e6:
+            raise DataError(f"The 'sample_rate_hz' parameter must be in (0, 1e6]. Got {rate!r}.")
+        spec = make_feature_extractor(model.preprocess, model.features, model.n_features,
+                                      model.channel_names)
+        ex = FeatureExtractor.from_arrays(sub_arrays(arrays, "extractor/"),
+                                          **spec.get_params())
+        m = len(ex.selected_names_)
+        mean = stored_array(arrays, "clip_mean", kind="f", shape=(m,), finite=True,
+                            owner="model")
+        scale = stored_array(arrays, "clip_scale", kind="f", shape=(m,), finite=True,
+                             owner="model")
+        if np.any(scale <= 0):
+            raise DataError("The stored clipping scales must be positive.")
+        taus = stored_taus(arrays, fitted_taus(model.taus))
+        models = [RBFSVMState.from_arrays(sub_arrays(arrays, f"svm{t}/"))
+                  for t in range(taus.size)]
+        if any(s.mean.shape[0] != 3 * m for s in models):
+            raise DataError(f"The stored SVMs do not take the {3 * m}-dimensional Ishii "
+                            "descriptor.")
+        search = meta_value(meta, "search", list)
+        strategy = meta_value(meta, "cv_strategy", str)
+        restore_inputs(model, meta, ex.n_channels_in_)
+        model.feature_extractor_ = ex
+        model.clip_mean_, model.clip_scale_ = mean, scale
+        model.taus_ = taus
+        model.models_ = models
+        model.search_ = search
+        model.cv_strategy_ = strategy
+        model.classes_ = np.array([0, 1])
+        return model

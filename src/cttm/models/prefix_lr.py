@@ -10,9 +10,11 @@ the z-scored statistics, one per τ, trained on training prefixes at that τ.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.special import expit
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import Pipeline
@@ -22,11 +24,11 @@ from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import check_choice, check_fitted, check_labels
 from cttm.config import PAPER_TAUS, FeatureConfig, PreprocessConfig
-from cttm.exceptions import ConfigError
+from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
 from cttm.models._contract import EarlyPredictionMixin
 
-__all__ = ["PrefixLogisticClassifier", "prefix_statistics"]
+__all__ = ["LogisticState", "PrefixLogisticClassifier", "prefix_statistics"]
 
 _FITTED = ("feature_extractor_", "models_", "taus_", "n_channels_in_")
 STATISTICS = ("mean", "sd", "last", "last_minus_first")
@@ -51,6 +53,69 @@ def prefix_statistics(Z: Any) -> FloatArray:
     """
     arr = np.asarray(Z, dtype=np.float64)
     return np.concatenate([arr.mean(axis=0), arr.std(axis=0), arr[-1], arr[-1] - arr[0]])
+
+
+@dataclass(frozen=True, eq=False)
+class LogisticState:
+    """A fitted StandardScaler → binary LogisticRegression, reduced to its coefficients.
+
+    decision(x) = ((x − mean) / scale) · coefᵀ + intercept, P(give) = 1 / (1 + e^−decision),
+    label = decision > 0: the very operations (and shapes) scikit-learn's pipeline uses,
+    so predictions are bit-identical to the pipeline it was made from, and a model file
+    stores numbers only (no pickled scikit-learn object).
+    """
+
+    mean: np.ndarray
+    scale: np.ndarray
+    coef: np.ndarray
+    intercept: float
+
+    @classmethod
+    def from_pipeline(cls, pipeline: Pipeline) -> LogisticState:
+        scaler, lr = pipeline.named_steps["scale"], pipeline.named_steps["lr"]
+        if list(lr.classes_) != [0, 1]:
+            raise DataError("The logistic regression was fitted on one class only; it "
+                            "needs give and keep events.")
+        return cls(mean=np.asarray(scaler.mean_, dtype=np.float64).copy(),
+                   scale=np.asarray(scaler.scale_, dtype=np.float64).copy(),
+                   coef=np.asarray(lr.coef_, dtype=np.float64).reshape(1, -1).copy(),
+                   intercept=float(lr.intercept_[0]))
+
+    def decision_function(self, X: Any) -> FloatArray:
+        Z = np.array(X, dtype=np.float64)
+        if Z.ndim != 2 or Z.shape[1] != self.mean.shape[0]:
+            raise DataError(f"X has {Z.shape[-1] if Z.ndim else 0} features, but the "
+                            f"logistic regression is expecting {self.mean.shape[0]} features.")
+        Z -= self.mean
+        Z /= self.scale
+        scores = Z @ self.coef.T + np.array([self.intercept])
+        return scores.ravel()
+
+    def predict_proba(self, X: Any) -> FloatArray:
+        give = expit(self.decision_function(X))
+        return np.vstack([1 - give, give]).T
+
+    def predict(self, X: Any) -> np.ndarray:
+        return (self.decision_function(X) > 0).astype(np.int64)
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        return {"mean": self.mean, "scale": self.scale, "coef": self.coef,
+                "intercept": np.array([self.intercept], dtype=np.float64)}
+
+    @classmethod
+    def from_arrays(cls, arrays: Any) -> LogisticState:
+        """The state stored by `to_arrays`, every array checked (DataError)."""
+        from cttm._validation import stored_array
+
+        owner = "logistic regression"
+        mean = stored_array(arrays, "mean", kind="f", shape=(None,), finite=True, owner=owner)
+        d = mean.shape[0]
+        scale = stored_array(arrays, "scale", kind="f", shape=(d,), finite=True, owner=owner)
+        if d == 0 or np.any(scale <= 0):
+            raise DataError(f"The stored {owner} needs d >= 1 features with positive scales.")
+        coef = stored_array(arrays, "coef", kind="f", shape=(1, d), finite=True, owner=owner)
+        b = stored_array(arrays, "intercept", kind="f", shape=(1,), finite=True, owner=owner)
+        return cls(mean=mean, scale=scale, coef=coef, intercept=float(b[0]))
 
 
 class PrefixLogisticClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
@@ -83,8 +148,8 @@ class PrefixLogisticClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstima
     feature_extractor_ : FeatureExtractor
         Fitted on the training events only.
     taus_ : ndarray of shape (n_taus,)
-    models_ : list of sklearn Pipeline, one per τ
-        StandardScaler → LogisticRegression(class_weight="balanced").
+    models_ : list of LogisticState, one per τ
+        The coefficients of StandardScaler → LogisticRegression(class_weight="balanced").
     statistic_names_ : list of str
         ``<statistic>:<column>`` for the 4·C descriptor columns.
     classes_ : ndarray ``[0, 1]``
@@ -179,7 +244,7 @@ class PrefixLogisticClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstima
                                           max_iter=self.max_iter,
                                           random_state=self.random_state)),
             ])
-            models.append(model.fit(stats, labels))
+            models.append(LogisticState.from_pipeline(model.fit(stats, labels)))
         columns = list(extractor.get_feature_names_out())
         self.feature_extractor_ = extractor
         self.taus_ = taus
@@ -198,7 +263,7 @@ class PrefixLogisticClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstima
         check_fitted(self, _FITTED)
         return self.taus_
 
-    def _model(self, tau: float) -> Pipeline:
+    def _model(self, tau: float) -> LogisticState:
         return self.models_[int(np.flatnonzero(self.taus_ == tau)[0])]
 
     def _predict_tau(self, X: list[FloatArray], tau: float) -> tuple[np.ndarray, FloatArray]:
@@ -211,3 +276,45 @@ class PrefixLogisticClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstima
         """Log-odds of give of observed events at τ (τ = 1.0 when None), shape (n_events,)."""
         model = self._model(self._resolve_tau(tau))
         return model.decision_function(self.transform_statistics(X))
+
+    # -- stored state (model files: cttm.models.persist) -------------------------------
+    def model_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """(meta, arrays): extractor and per-τ logistic coefficients."""
+        from cttm.models._state import input_meta, prefixed
+
+        check_fitted(self, _FITTED)
+        arrays = {**prefixed("extractor/", self.feature_extractor_.to_arrays()),
+                  "taus": np.asarray(self.taus_, dtype=np.float64)}
+        for t, state in enumerate(self.models_):
+            arrays.update(prefixed(f"lr{t}/", state.to_arrays()))
+        return input_meta(self), arrays
+
+    @classmethod
+    def from_model_state(cls, params: dict[str, Any], meta: dict[str, Any],
+                         arrays: dict[str, np.ndarray]) -> PrefixLogisticClassifier:
+        """A fitted model from `model_state` output and its parameters (DataError if the
+        pieces disagree)."""
+        from cttm._validation import stored_array
+        from cttm.features.extractor import FeatureExtractor
+        from cttm.models._state import restore_inputs, stored_taus, sub_arrays
+
+        model = cls(**params)
+        channels = stored_array(arrays, "extractor/channels", kind="U", shape=(None,),
+                                owner="feature extractor")
+        spec = model._extractor(channels.shape[0])
+        ex = FeatureExtractor.from_arrays(sub_arrays(arrays, "extractor/"),
+                                          **spec.get_params())
+        columns = list(ex.get_feature_names_out())
+        taus = stored_taus(arrays, fitted_taus(model.taus))
+        models = [LogisticState.from_arrays(sub_arrays(arrays, f"lr{t}/"))
+                  for t in range(taus.size)]
+        if any(s.mean.shape[0] != 4 * len(columns) for s in models):
+            raise DataError(f"The stored logistic regressions do not take the "
+                            f"{4 * len(columns)} prefix statistics.")
+        restore_inputs(model, meta, ex.n_channels_in_)
+        model.feature_extractor_ = ex
+        model.taus_ = taus
+        model.models_ = models
+        model.statistic_names_ = [f"{s}:{c}" for s in STATISTICS for c in columns]
+        model.classes_ = np.array([0, 1])
+        return model

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -103,6 +104,51 @@ class SNNBank:
             if progress is not None:
                 progress(i + 1, self.n_features)
         return out
+
+    # -- stored state (model files) ------------------------------------------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The bank as named arrays: ``network{i}/...``, ``level_neurons{i}``, scalars."""
+        arrays: dict[str, np.ndarray] = {}
+        for i, (net, lv) in enumerate(zip(self.networks, self.level_neurons, strict=True)):
+            for name, value in net.to_arrays().items():
+                arrays[f"network{i}/{name}"] = value
+            arrays[f"level_neurons{i}"] = np.asarray(lv, dtype=np.int64)
+        arrays["scalars"] = np.array([len(self.networks), self.sample_period_ms,
+                                      self.stimulus_current], dtype=np.float64)
+        return arrays
+
+    @classmethod
+    def from_arrays(cls, arrays: Any, *, descriptor: DescriptorConfig,
+                    n_levels: int) -> SNNBank:
+        """The bank stored by `to_arrays`, every array checked (DataError).
+
+        `n_levels` (V) and `descriptor` come from the model's config; each level → neuron
+        map must have V rows of distinct excitatory neurons.
+        """
+        from cttm._validation import stored_array
+
+        s = stored_array(arrays, "scalars", kind="f", shape=(3,), finite=True,
+                         owner="SNN bank")
+        n_networks, period = int(s[0]), int(s[1])
+        if n_networks != s[0] or not 1 <= n_networks <= 10_000 or period != s[1] or \
+                not 1 <= period <= 1_000:
+            raise DataError("The stored SNN bank needs 1..10000 networks and a sample period "
+                            f"of 1..1000 ms. Got {float(s[0])!r}, {float(s[1])!r}.")
+        networks, maps = [], []
+        for i in range(n_networks):
+            prefix = f"network{i}/"
+            net = Network.from_arrays({k[len(prefix):]: v for k, v in arrays.items()
+                                       if k.startswith(prefix)})
+            lv = stored_array(arrays, f"level_neurons{i}", kind="i", shape=(n_levels, None),
+                              owner="SNN bank")
+            if lv.size == 0 or lv.min() < 0 or lv.max() >= net.n_excitatory or \
+                    np.unique(lv).size != lv.size:
+                raise DataError(f"The stored SNN bank's level_neurons{i} must hold distinct "
+                                f"excitatory neurons in [0, {net.n_excitatory}).")
+            networks.append(net)
+            maps.append(lv)
+        return cls(networks=tuple(networks), level_neurons=tuple(maps), descriptor=descriptor,
+                   sample_period_ms=period, stimulus_current=float(s[2]))
 
 
 def train_snn_bank(

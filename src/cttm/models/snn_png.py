@@ -256,3 +256,74 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
     def _class_evidence(self, X: Sequence[Any], tau: float | None) -> FloatArray:
         # P(give) = s_give / (s_keep + s_give), decision = s_give − s_keep.
         return self.class_similarities(X, tau)
+
+    # -- stored state (model files: cttm.models.persist) -------------------------------
+    def model_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """(meta, arrays): front end, networks and the templates' spike strings per τ."""
+        from cttm.models._state import input_meta, prefixed
+
+        check_fitted(self, _FITTED)
+        arrays = {**prefixed("extractor/", self.extractor_.to_arrays()),
+                  **prefixed("quantizer/", self.quantizer_.to_arrays()),
+                  **prefixed("bank/", self.bank_.to_arrays()),
+                  "taus": np.asarray(self.taus_, dtype=np.float64),
+                  "template_indices": np.asarray(self.template_indices_, dtype=np.int64),
+                  "template_labels": np.asarray(self.template_labels_, dtype=np.int64)}
+        for t, per_network in enumerate(self.template_strings_):
+            for i, strings in enumerate(per_network):
+                arrays.update(prefixed(f"strings{t}_{i}/", strings.to_arrays()))
+        return input_meta(self), arrays
+
+    @classmethod
+    def from_model_state(cls, params: dict[str, Any], meta: dict[str, Any],
+                         arrays: dict[str, np.ndarray]) -> SNNPNGClassifier:
+        """A fitted model from `model_state` output and its parameters (DataError if the
+        pieces disagree)."""
+        from cttm._validation import stored_array
+        from cttm.encoding.quantize import PercentileQuantizer
+        from cttm.exceptions import DataError
+        from cttm.features.extractor import FeatureExtractor
+        from cttm.models._state import restore_inputs, stored_taus, sub_arrays
+        from cttm.models.snn_bank import SNNBank
+
+        model = cls(**params)
+        _, k, _ = model._check_params()
+        cfg = model._config()
+        ex = FeatureExtractor.from_arrays(
+            sub_arrays(arrays, "extractor/"), preprocess=cfg.preprocess,
+            features=cfg.features, channel_names=model.channel_names)
+        qu_params = PercentileQuantizer.from_config(
+            cfg.quantize, feature_names=ex.selected_names_).get_params()
+        qu = PercentileQuantizer.from_arrays(sub_arrays(arrays, "quantizer/"), **qu_params)
+        bank = SNNBank.from_arrays(sub_arrays(arrays, "bank/"), descriptor=cfg.descriptor,
+                                   n_levels=cfg.quantize.n_levels)
+        m = len(ex.selected_names_)
+        if qu.n_features_in_ != m or bank.n_features != m:
+            raise DataError(f"The stored extractor selects {m} encodings but the quantiser has "
+                            f"{qu.n_features_in_} and the SNN bank {bank.n_features}.")
+        taus = stored_taus(arrays, fitted_taus(model.taus))
+        labels = stored_array(arrays, "template_labels", kind="i", shape=(None,), owner="model")
+        n = labels.shape[0]
+        indices = stored_array(arrays, "template_indices", kind="i", shape=(n,), owner="model")
+        if np.any((labels != 0) & (labels != 1)) or np.any(np.bincount(labels, minlength=2)
+                                                           < k):
+            raise DataError(f"The stored templates need labels 0/1 and at least "
+                            f"n_neighbors={k} of each class.")
+        strings = []
+        for t in range(taus.size):
+            row = []
+            for i in range(m):
+                s = SpikeStrings.from_arrays(sub_arrays(arrays, f"strings{t}_{i}/"))
+                if len(s) != n or s.n_neurons != bank.networks[i].n_neurons:
+                    raise DataError(f"The stored spike strings at τ = {taus[t]:g}, network "
+                                    f"{i} do not match the {n} templates and the network.")
+                row.append(s)
+            strings.append(row)
+        restore_inputs(model, meta, ex.n_channels_in_)
+        model.extractor_, model.quantizer_, model.bank_ = ex, qu, bank
+        model.template_indices_ = indices
+        model.template_labels_ = labels
+        model.template_strings_ = strings
+        model.taus_ = taus
+        model.classes_ = np.array([0, 1])
+        return model

@@ -129,10 +129,29 @@ class RBFSVMState:
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray]) -> RBFSVMState:
-        s = np.asarray(arrays["scalars"], dtype=np.float64)
-        return cls(mean=np.asarray(arrays["mean"]), scale=np.asarray(arrays["scale"]),
-                   support_vectors=np.asarray(arrays["support_vectors"]),
-                   dual_coef=np.asarray(arrays["dual_coef"]), intercept=float(s[0]),
+        """The state stored by `to_arrays`, every array checked (DataError).
+
+        Shapes must agree (D columns, S support vectors) before the compiled kernel ever
+        sees them: it indexes without bounds checks.
+        """
+        from cttm._validation import stored_array
+
+        owner = "SVM"
+        mean = stored_array(arrays, "mean", kind="f", shape=(None,), finite=True, owner=owner)
+        D = mean.shape[0]
+        scale = stored_array(arrays, "scale", kind="f", shape=(D,), finite=True, owner=owner)
+        if D == 0 or np.any(scale <= 0):
+            raise DataError("The stored SVM needs D >= 1 columns with positive scales.")
+        sv = stored_array(arrays, "support_vectors", kind="f", shape=(None, D), finite=True,
+                          owner=owner)
+        coef = stored_array(arrays, "dual_coef", kind="f", shape=(sv.shape[0],), finite=True,
+                            owner=owner)
+        s = stored_array(arrays, "scalars", kind="f", shape=(5,), finite=True, owner=owner)
+        if not s[1] > 0 or not s[2] > 0:
+            raise DataError(f"The stored SVM needs gamma > 0 and C > 0. Got "
+                            f"gamma={float(s[1])!r}, C={float(s[2])!r}.")
+        return cls(mean=mean, scale=scale, support_vectors=np.ascontiguousarray(sv),
+                   dual_coef=np.ascontiguousarray(coef), intercept=float(s[0]),
                    gamma=float(s[1]), C=float(s[2]), platt_a=float(s[3]), platt_b=float(s[4]))
 
 

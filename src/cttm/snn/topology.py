@@ -33,6 +33,12 @@ def _frozen_array(value: Any, dtype: type, name: str) -> np.ndarray:
     return arr
 
 
+# Loading bounds: far above the paper's networks (250 neurons, delays ≤ 20 ms), low enough
+# that a forged model file cannot make the simulator allocate or loop without end.
+MAX_STORED_NEURONS = 100_000
+MAX_STORED_DELAY_MS = 1_000
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class Network:
     """One Izhikevich network with axonal delays (§IV-A).
@@ -129,6 +135,41 @@ class Network:
         """A copy of this network with new synaptic weights of shape (N, M)."""
         return dataclasses.replace(self, weights=weights)
 
+    # -- stored state (model files) ------------------------------------------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The network as named arrays (numbers only), for model files (`from_arrays`)."""
+        arrays = {name: np.asarray(getattr(self, name))
+                  for name in ("post", "delay_ms", "weights", "a", "b", "c", "d")}
+        arrays["scalars"] = np.array([self.n_excitatory, self.w_max, self.v_init_mv],
+                                     dtype=np.float64)
+        return arrays
+
+    @classmethod
+    def from_arrays(cls, arrays: Any) -> Network:
+        """The network stored by `to_arrays`, every array checked (DataError)."""
+        from cttm._validation import stored_array
+
+        owner = "network"
+        post = stored_array(arrays, "post", kind="i", shape=(None, None), owner=owner)
+        n, m = post.shape
+        if n > MAX_STORED_NEURONS:
+            raise DataError(f"The stored network has {n} neurons, more than "
+                            f"{MAX_STORED_NEURONS}.")
+        delay = stored_array(arrays, "delay_ms", kind="i", shape=(n, m), owner=owner)
+        if delay.size and delay.max() > MAX_STORED_DELAY_MS:
+            raise DataError(f"The stored network has a delay of {delay.max()} ms, more than "
+                            f"{MAX_STORED_DELAY_MS} ms.")
+        neuron = {k: stored_array(arrays, k, kind="f", shape=(n,), finite=True, owner=owner)
+                  for k in ("a", "b", "c", "d")}
+        scalars = stored_array(arrays, "scalars", kind="f", shape=(3,), finite=True,
+                               owner=owner)
+        if scalars[0] != int(scalars[0]):
+            raise DataError("The stored network's n_excitatory is not an integer.")
+        weights = stored_array(arrays, "weights", kind="f", shape=(n, m), owner=owner)
+        return cls(post=post, delay_ms=delay, weights=weights, **neuron,
+                   n_excitatory=int(scalars[0]), w_max=float(scalars[1]),
+                   v_init_mv=float(scalars[2]))
+
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Network):
             return NotImplemented
@@ -195,3 +236,4 @@ def build_network(config: NetworkConfig, rng: np.random.Generator) -> Network:
         w_max=config.w_max,
         v_init_mv=config.v_init,
     )
+

@@ -1,0 +1,350 @@
+"""The model-file container: named NumPy arrays plus one JSON header, with a checked digest.
+
+A model file is a zip archive of `.npy` members (the layout of `numpy.savez_compressed`,
+so `numpy.load(path, allow_pickle=False)` opens it too) with one extra member,
+`__header__.npy`, holding a JSON object. The header lists every array's dtype and shape,
+and its ``sha256`` field is the SHA-256 of the canonical JSON of the rest of the header
+followed by every array (name, dtype, shape, bytes), so an edit to any array *or* to any
+header value is detected. This module knows nothing of estimators (see
+`cttm.models.persist`); docs/architecture.md describes the layering.
+
+Reading never trusts the file before its digest is verified:
+
+1. the archive's directory is read first, and the declared sizes of all members together
+   must stay under `max_bytes` before anything is decompressed (zip bombs);
+2. the header (at most `MAX_HEADER_BYTES`) is parsed as strict JSON and must be an object
+   naming exactly the archive's members, each with a permitted dtype (bool, integers,
+   floats, unicode strings — never objects, so no pickle) and a shape;
+3. each member is decompressed with its size bounded by its declaration; its `.npy` header
+   must agree with the JSON header's dtype and shape and its payload with that size; it is
+   parsed by `numpy.lib.format.read_array(..., allow_pickle=False)`;
+4. the digest is recomputed and compared.
+
+Any failure is a `ModelFileError` that names the file and the reason. The digest is not a
+signature: it detects accidental corruption and edits made without recomputing it, but
+anyone who can write the file can also write a matching digest.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import os
+import zipfile
+import zlib
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cttm.exceptions import ModelFileError
+
+__all__ = [
+    "HEADER_MEMBER",
+    "MAX_BYTES",
+    "MAX_HEADER_BYTES",
+    "canonical_json",
+    "digest",
+    "read_container",
+    "write_container",
+]
+
+HEADER_MEMBER = "__header__"
+# Bounds on what a model file may make the loader read. The largest model of the project
+# (CTTM with m = 10 networks, paper defaults) holds about 2 MB of arrays.
+MAX_BYTES = 512 * 2**20
+MAX_HEADER_BYTES = 16 * 2**20
+MAX_MEMBERS = 100_000
+_ALLOWED_KINDS = "biufU"  # bool, int, uint, float, unicode: never object ("O") or void
+_PICKLE_MAGIC = (b"\x80", b"(", b"c")  # protocol 2+ opcode, protocol 0 MARK / GLOBAL
+
+
+def canonical_json(value: Any) -> bytes:
+    """One byte string per JSON value: sorted keys, no spaces, ASCII, no NaN."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
+                      allow_nan=False).encode("ascii")
+
+
+def digest(header: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> str:
+    """SHA-256 over the header (without its ``sha256`` field) and every array."""
+    h = hashlib.sha256()
+    h.update(b"cttm-model-digest\0")
+    body = canonical_json({k: v for k, v in header.items() if k != "sha256"})
+    h.update(len(body).to_bytes(8, "little"))
+    h.update(body)
+    for name in sorted(arrays):
+        arr = np.ascontiguousarray(arrays[name])
+        meta = canonical_json([name, arr.dtype.str, list(arr.shape)])
+        h.update(len(meta).to_bytes(8, "little"))
+        h.update(meta)
+        payload = arr.tobytes()
+        h.update(len(payload).to_bytes(8, "little"))
+        h.update(payload)
+    return h.hexdigest()
+
+
+def _normalised(arrays: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    out: dict[str, np.ndarray] = {}
+    for name, value in arrays.items():
+        if not isinstance(name, str) or not name or name == HEADER_MEMBER or "\\" in name \
+                or name.startswith("/") or ".." in name.split("/"):
+            raise ModelFileError(f"Cannot store an array named {name!r} in a model file.")
+        arr = np.asarray(value)
+        if arr.dtype.kind not in _ALLOWED_KINDS:
+            raise ModelFileError(
+                f"Cannot store array {name!r} of dtype {arr.dtype} in a model file; only "
+                "numbers, booleans and strings are stored (no objects, no pickle).")
+        out[name] = np.ascontiguousarray(arr.astype(arr.dtype.newbyteorder("<")))
+    return out
+
+
+def _npy_bytes(arr: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, arr, allow_pickle=False)
+    return buf.getvalue()
+
+
+def write_container(path: str | Path, header: Mapping[str, Any],
+                    arrays: Mapping[str, Any]) -> tuple[Path, str, dict[str, Any]]:
+    """Write `arrays` and `header` (a JSON object) to `path`; return (path, sha256, header).
+
+    The header written is `header` plus ``arrays`` (each array's dtype and shape) and
+    ``sha256``. The file is written to a temporary name and renamed, so a failed write
+    never leaves a half-written model under `path`.
+    """
+    stored = _normalised(arrays)
+    full = dict(header)
+    full.pop("sha256", None)
+    full["arrays"] = {name: {"dtype": arr.dtype.str, "shape": list(arr.shape)}
+                      for name, arr in sorted(stored.items())}
+    try:
+        canonical_json(full)
+    except (TypeError, ValueError) as exc:
+        raise ModelFileError(f"The model header is not JSON-serialisable: {exc}.") from None
+    full["sha256"] = digest(full, stored)
+    text = json.dumps(full, indent=1, sort_keys=True, allow_nan=False)
+    path = Path(path)
+    if path.is_dir():
+        raise ModelFileError(f"{path} is a folder; give a model file name such as "
+                             f"{path / 'model.cttm.npz'}.")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr(f"{HEADER_MEMBER}.npy", _npy_bytes(np.array(text)))
+            for name in sorted(stored):
+                zf.writestr(f"{name}.npy", _npy_bytes(stored[name]))
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path, full["sha256"], full
+
+
+# -- reading --------------------------------------------------------------------------------
+def _refuse(path: Path, reason: str) -> ModelFileError:
+    return ModelFileError(f"{path}: {reason}")
+
+
+def _sniff(path: Path) -> str:
+    with path.open("rb") as fh:
+        head = fh.read(8)
+    if head.startswith(b"\x93NUMPY"):
+        return "it is a single .npy array, not a cttm model archive"
+    if head[:1] in _PICKLE_MAGIC:
+        return ("it looks like a Python pickle; cttm model files never hold pickles, and "
+                "pickles are never loaded")
+    if not head:
+        return "the file is empty"
+    return "it is not a zip archive (a cttm model file is a .npz zip archive)"
+
+
+def _strict_object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    keys = [k for k, _ in pairs]
+    dupes = sorted({k for k in keys if keys.count(k) > 1})
+    if dupes:
+        raise ValueError(f"duplicate key(s) {dupes}")
+    return dict(pairs)
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"non-standard JSON constant {name}")
+
+
+def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, limit: int) -> bytes:
+    """The member's bytes, never more than min(declared size, limit)."""
+    if info.file_size > limit:
+        raise ValueError(f"declares {info.file_size} bytes, more than the {limit} allowed")
+    with zf.open(info) as fh:
+        data = fh.read(info.file_size + 1)
+    if len(data) != info.file_size:
+        raise ValueError(f"holds {len(data)} bytes, not the {info.file_size} it declares")
+    return data
+
+
+def _parse_npy(data: bytes, what: str, expected: tuple[np.dtype, tuple[int, ...]] | None
+               ) -> np.ndarray:
+    """Parse one .npy payload after checking its header against `expected` (dtype, shape)."""
+    buf = io.BytesIO(data)
+    try:
+        version = np.lib.format.read_magic(buf)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(buf)
+        elif version in ((2, 0), (3, 0)):
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(buf)
+        else:
+            raise ValueError(f"unknown .npy version {version}")
+    except (ValueError, SyntaxError, TypeError, EOFError) as exc:
+        raise ValueError(f"{what} is not a valid .npy member ({exc})") from None
+    if dtype.kind not in _ALLOWED_KINDS:
+        raise ValueError(f"{what} has dtype {dtype}; model files hold only numbers, booleans "
+                         "and strings (an object array would need pickle, which is never "
+                         "loaded)")
+    if fortran:
+        raise ValueError(f"{what} is stored in Fortran order; cttm writes C order")
+    if expected is not None:
+        want_dtype, want_shape = expected
+        if dtype != want_dtype or tuple(shape) != want_shape:
+            raise ValueError(f"{what} is {dtype.str} {tuple(shape)} but the header says "
+                             f"{want_dtype.str} {want_shape}")
+    payload = math.prod(shape) * dtype.itemsize
+    if len(data) - buf.tell() != payload:
+        raise ValueError(f"{what} holds {len(data) - buf.tell()} data bytes where its shape "
+                         f"needs {payload}")
+    buf.seek(0)
+    return np.lib.format.read_array(buf, allow_pickle=False)
+
+
+def _expected_arrays(spec: Any) -> dict[str, tuple[np.dtype, tuple[int, ...]]]:
+    if not isinstance(spec, dict):
+        raise ValueError("the header's 'arrays' entry is not an object")
+    out: dict[str, tuple[np.dtype, tuple[int, ...]]] = {}
+    for name, entry in spec.items():
+        if not isinstance(entry, dict) or set(entry) != {"dtype", "shape"}:
+            raise ValueError(f"the header's entry for array {name!r} is not "
+                             "{'dtype': ..., 'shape': [...]}")
+        dtype_text, shape = entry["dtype"], entry["shape"]
+        if not isinstance(dtype_text, str) or not isinstance(shape, list) or not all(
+                isinstance(n, int) and not isinstance(n, bool) and 0 <= n for n in shape):
+            raise ValueError(f"the header's dtype or shape of array {name!r} is malformed")
+        try:
+            dtype = np.dtype(dtype_text)
+        except TypeError:
+            raise ValueError(f"the header names an unknown dtype {dtype_text!r} for array "
+                             f"{name!r}") from None
+        if dtype.kind not in _ALLOWED_KINDS or dtype.str != dtype_text:
+            raise ValueError(f"the header gives array {name!r} the dtype {dtype_text!r}; only "
+                             "little-endian numbers, booleans and strings are allowed")
+        out[name] = (dtype, tuple(shape))
+    return out
+
+
+def read_container(path: str | Path, *, max_bytes: int = MAX_BYTES,
+                   check_header: Callable[[dict[str, Any]], None] | None = None,
+                   ) -> tuple[dict[str, Any], dict[str, np.ndarray], str]:
+    """Read and verify a model file: (header, arrays, sha256). See the module docstring.
+
+    `check_header(header)`, when given, runs on the parsed header before any array is
+    read (e.g. the format version check); it raises ModelFileError to refuse the file.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise _refuse(path, "no such model file.")
+    if not path.is_file():
+        raise _refuse(path, "not a file; give the path of a model file (*.cttm.npz).")
+    try:
+        if path.stat().st_size > max_bytes:
+            raise _refuse(path, f"the file is {path.stat().st_size} bytes, more than the "
+                                f"{max_bytes} a model file may have.")
+        if not zipfile.is_zipfile(path):
+            raise _refuse(path, f"not a cttm model file: {_sniff(path)}.")
+        with zipfile.ZipFile(path) as zf:
+            return _read_archive(path, zf, max_bytes, check_header)
+    except ModelFileError:
+        raise
+    except PermissionError:
+        raise _refuse(path, "permission denied.") from None
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError, KeyError,
+            NotImplementedError, RuntimeError, OverflowError, MemoryError) as exc:
+        # The archive itself is damaged (directory, local headers, compressed streams).
+        raise _refuse(path, f"the file is corrupt or not a cttm model file ({exc}).") from None
+
+
+def _read_archive(path: Path, zf: zipfile.ZipFile, max_bytes: int,
+                  check_header: Callable[[dict[str, Any]], None] | None
+                  ) -> tuple[dict[str, Any], dict[str, np.ndarray], str]:
+    infos = zf.infolist()
+    if len(infos) > MAX_MEMBERS:
+        raise _refuse(path, f"the archive has {len(infos)} members, more than {MAX_MEMBERS}.")
+    members: dict[str, zipfile.ZipInfo] = {}
+    for info in infos:
+        name = info.filename
+        if not name.endswith(".npy") or info.is_dir():
+            raise _refuse(path, f"unexpected archive member {name!r}; a model file holds only "
+                                ".npy arrays.")
+        if info.flag_bits & 0x1:
+            raise _refuse(path, f"archive member {name!r} is encrypted.")
+        if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+            raise _refuse(path, f"archive member {name!r} uses an unsupported compression.")
+        key = name[: -len(".npy")]
+        if key in members:
+            raise _refuse(path, f"archive member {name!r} appears twice.")
+        members[key] = info
+    total = sum(info.file_size for info in infos)
+    if total > max_bytes:
+        raise _refuse(path, f"its members would decompress to {total} bytes, more than the "
+                            f"{max_bytes} allowed; refused before decompressing (a zip bomb "
+                            "or not a cttm model).")
+    if HEADER_MEMBER not in members:
+        raise _refuse(path, "no header; not a cttm model file.")
+    try:
+        raw = _read_member(zf, members[HEADER_MEMBER], MAX_HEADER_BYTES)
+        text_arr = _parse_npy(raw, "the header member", None)
+    except ValueError as exc:
+        raise _refuse(path, f"the header cannot be read: {exc}.") from None
+    if text_arr.dtype.kind != "U" or text_arr.shape != ():
+        raise _refuse(path, "the header is not one text value; the file is corrupt.")
+    try:
+        header = json.loads(str(text_arr), object_pairs_hook=_strict_object,
+                            parse_constant=_no_constant)
+    except (json.JSONDecodeError, ValueError, RecursionError) as exc:
+        raise _refuse(path, f"the header is not valid JSON ({exc}); the file is corrupt.") \
+            from None
+    if not isinstance(header, dict):
+        raise _refuse(path, f"the header is a JSON {type(header).__name__}, not an object; "
+                            "not a cttm model file.")
+    if check_header is not None:
+        check_header(header)
+    if not isinstance(header.get("sha256"), str):
+        raise _refuse(path, "the header has no 'sha256' digest; the file is incomplete.")
+    try:
+        expected = _expected_arrays(header.get("arrays"))
+    except ValueError as exc:
+        raise _refuse(path, f"{exc}; the file is corrupt or was edited.") from None
+    names = set(members) - {HEADER_MEMBER}
+    if names != set(expected):
+        missing = sorted(set(expected) - names)
+        unlisted = sorted(names - set(expected))
+        raise _refuse(path, "the archive's arrays do not match its header (missing "
+                            f"{missing[:5]}, not listed {unlisted[:5]}); the file is corrupt "
+                            "or was edited.")
+    claimed = sum(math.prod(shape) * dt.itemsize for dt, shape in expected.values())
+    if claimed > max_bytes:
+        raise _refuse(path, f"its header declares {claimed} bytes of arrays, more than the "
+                            f"{max_bytes} allowed.")
+    arrays: dict[str, np.ndarray] = {}
+    for name in sorted(names):
+        try:
+            data = _read_member(zf, members[name], max_bytes)
+            arrays[name] = _parse_npy(data, f"array {name!r}", expected[name])
+        except (ValueError, zipfile.BadZipFile, zlib.error, EOFError) as exc:
+            raise _refuse(path, f"array {name!r} cannot be read ({exc}); the file is corrupt "
+                                "or was edited.") from None
+    actual = digest(header, arrays)
+    if actual != header["sha256"]:
+        raise _refuse(path, "the header or the arrays do not match the file's SHA-256 "
+                            "digest; the file was altered or corrupted, so it is refused.")
+    return header, arrays, actual
