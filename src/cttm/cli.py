@@ -193,7 +193,10 @@ def evaluate(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("runs/evaluate"),
     taus: Annotated[str | None, typer.Option(help="Comma-separated τ (default 0.1..1.0).")]
     = None,
-    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    seed: Annotated[int, typer.Option(help="Model seed (every method's random_state).")] = 0,
+    data_seed: Annotated[int, typer.Option("--data-seed", help="Seed of the simulated data "
+                                                               "when DATASET is 'synthetic'.")]
+    = 0,
     n_jobs: Annotated[int, typer.Option("--n-jobs", help="Folds in parallel (-1: all "
                                                          "cores; 1 shows per-stage bars).")]
     = -1,
@@ -209,18 +212,21 @@ def evaluate(
     """Leave-one-subject-out early evaluation: results.json, report.md and figures."""
     _evaluate(dataset, [m.strip() for m in methods.split(",") if m.strip()], out,
               _parse_taus(taus), seed, n_jobs, figures, n_boot=n_boot, reference=reference,
-              repeats=repeats)
+              repeats=repeats, data_seed=data_seed)
 
 
 @app.command()
 @clean_errors
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("runs/demo"),
-    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    seed: Annotated[int, typer.Option(help="Model seed (every method's random_state).")] = 0,
+    data_seed: Annotated[int, typer.Option("--data-seed", help="Seed of the simulated data.")]
+    = 0,
     n_jobs: Annotated[int, typer.Option("--n-jobs", help="Folds in parallel.")] = -1,
 ) -> None:
     """The main job: every method, leave-one-subject-out, on the built-in simulated dataset."""
-    _evaluate("synthetic", _available_methods(), out, _parse_taus(None), seed, n_jobs)
+    _evaluate("synthetic", _available_methods(), out, _parse_taus(None), seed, n_jobs,
+              data_seed=data_seed)
 
 
 @app.command()

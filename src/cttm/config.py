@@ -14,8 +14,6 @@ import tomllib
 from dataclasses import dataclass, field, fields
 from typing import Any, TypeVar, get_type_hints
 
-import numpy as np
-
 from cttm.exceptions import ConfigError
 
 __all__ = [
@@ -72,17 +70,11 @@ class PreprocessConfig:
 
     ewma_weight: float = cited(0.2, "§V-B: EWMA with an empirical weight of 0.2")
     standardize: bool = cited(True, "§V-B: zero mean, unit variance per channel")
-    max_event_samples: int = cited(39, "§IV-C.1: L_k < 40 samples")
-    sample_rate_hz: float = cited(20.0, "§V-B: channels synchronised at 20 Hz")
 
     def __post_init__(self) -> None:
         if not 0.0 < self.ewma_weight <= 1.0:
             raise ConfigError(
                 f"The 'ewma_weight' parameter must be in the range (0, 1]. Got {self.ewma_weight}."
-            )
-        if self.max_event_samples < 1:
-            raise ConfigError(
-                f"The 'max_event_samples' parameter must be >= 1. Got {self.max_event_samples}."
             )
 
 
@@ -211,23 +203,18 @@ class DescriptorConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class EvaluationConfig:
-    """Classifier and leave-one-subject-out protocol (§V-C)."""
+    """Classifier and leave-one-subject-out protocol (§V-C).
 
-    taus: tuple[float, ...] = cited(PAPER_TAUS, "§V-C: τ = 0.1, 0.2, …, 1.0")
-    c_exponents: tuple[int, ...] = cited(
-        tuple(range(-5, 16, 2)), "§V-C: C ∈ 2^{-5,-3,…,15} (LIBSVM guide grid)"
-    )
-    gamma_exponents: tuple[int, ...] = cited(
-        tuple(range(-15, 4, 2)), "§V-C: γ ∈ 2^{-15,-13,…,3} (LIBSVM guide grid)"
-    )
+    The observation fractions τ are an argument of each run and a parameter of each
+    estimator (`taus`), and the SVM grid a parameter (`grid`; the paper's 11 × 10 grid is
+    `cttm.models.svm.PAPER_GRID`); results.json records the values that ran.
+    """
+
     inner_folds: int = cited(5, "§V-C: 5-fold within-group grid search")
     per_tau_classifier: bool = cited(True, "not in paper: docs/methods.md §7, one SVM per τ")
     fusion: str = cited("concatenate", "§IV-B / docs/methods.md §6: concatenation")
 
     def __post_init__(self) -> None:
-        taus = np.asarray(self.taus, dtype=float)
-        if taus.size == 0 or np.any(taus <= 0) or np.any(taus > 1) or np.any(np.diff(taus) <= 0):
-            raise ConfigError(f"taus must be strictly increasing in (0, 1]. Got {self.taus}.")
         if self.fusion not in ("concatenate", "average"):
             raise ConfigError(
                 f"The 'fusion' parameter must be 'concatenate' or 'average'. Got {self.fusion!r}."

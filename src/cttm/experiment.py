@@ -70,16 +70,18 @@ def resolve_dataset(spec: str, *, seed: int = 0) -> DatasetInfo:
 
 def make_estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: int,
                    config: CTTMConfig | None = None, sample_rate_hz: float = 20.0) -> Any:
-    """The estimator of one method name, with the experiment's seed and channels."""
+    """The estimator of one method name, with the experiment's seed, channels and rate."""
     names = list(channel_names)
     if method == "cttm":
         from cttm.models.cttm import CTTMClassifier
 
-        return CTTMClassifier(config, channel_names=names, random_state=seed, n_jobs=n_jobs)
+        return CTTMClassifier(config, channel_names=names, sample_rate_hz=sample_rate_hz,
+                              random_state=seed, n_jobs=n_jobs)
     if method == "dtw":
         from cttm.models.dtw import DTWClassifier
 
-        return DTWClassifier(channel_names=names, random_state=seed)
+        return DTWClassifier(channel_names=names, sample_rate_hz=sample_rate_hz,
+                             random_state=seed)
     if method == "ishii":
         from cttm.models.ishii import IshiiClassifier
 
@@ -88,12 +90,34 @@ def make_estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jo
     if method == "snn-png":
         from cttm.models.snn_png import SNNPNGClassifier
 
-        return SNNPNGClassifier(config, channel_names=names, random_state=seed, n_jobs=n_jobs)
+        return SNNPNGClassifier(config, channel_names=names, sample_rate_hz=sample_rate_hz,
+                                random_state=seed, n_jobs=n_jobs)
     if method == "prefix-lr":
         from cttm.models.prefix_lr import PrefixLogisticClassifier
 
-        return PrefixLogisticClassifier(random_state=seed)
+        return PrefixLogisticClassifier(channel_names=names, sample_rate_hz=sample_rate_hz,
+                                        random_state=seed)
     raise ConfigError(f"Unknown method {method!r}; known methods are {', '.join(METHODS)}.")
+
+
+def describe_params(estimator: Any) -> dict[str, Any]:
+    """An estimator's parameters as JSON values: what actually ran, for results.json."""
+    from dataclasses import is_dataclass
+
+    def clean(value: Any) -> Any:
+        if is_dataclass(value) and not isinstance(value, type):
+            return config_to_dict(value)
+        if isinstance(value, tuple | list):
+            return [clean(v) for v in value]
+        if isinstance(value, np.generic):
+            return value.item()
+        if value is None or isinstance(value, str | int | float | bool):
+            return value
+        return repr(value)
+
+    params = estimator.get_params(deep=False)
+    return {"class": type(estimator).__name__,
+            **{k: clean(v) for k, v in sorted(params.items()) if k != "channel_names"}}
 
 
 def seed_spread(runs: dict[str, list[EarlyEvaluation]], seeds: Sequence[int]) -> dict[str, Any]:
@@ -120,6 +144,7 @@ def run_experiment(
     out: str | Path = "runs/evaluate",
     taus: Sequence[float] = PAPER_TAUS,
     seed: int = 0,
+    data_seed: int = 0,
     n_jobs: int = -1,
     config: CTTMConfig | None = None,
     figures: bool = True,
@@ -133,6 +158,11 @@ def run_experiment(
 
     Parameters
     ----------
+    seed : int
+        Model seed: every estimator's `random_state` (and the bootstrap's seed).
+    data_seed : int
+        Seed of the simulated dataset when `dataset` is 'synthetic'; kept apart from the
+        model seed so that a rerun with another model seed is on the same data.
     n_jobs : int
         Outer folds in parallel (joblib); −1 uses every core. With 1, folds run one after
         another and each method may use every core itself (CTTM's threads), which also
@@ -164,7 +194,7 @@ def run_experiment(
     if unknown:
         raise ConfigError(f"Unknown method(s) {unknown}; known methods are {', '.join(METHODS)}.")
     t_start = time.perf_counter()
-    info = dataset if isinstance(dataset, DatasetInfo) else resolve_dataset(dataset, seed=seed)
+    info = dataset if isinstance(dataset, DatasetInfo) else resolve_dataset(dataset, seed=data_seed)
     t_data = time.perf_counter()
     events = info.events
     out_dir = Path(out)
@@ -178,6 +208,7 @@ def run_experiment(
     evaluations: dict[str, EarlyEvaluation] = {}
     seconds: dict[str, float] = {"dataset": t_data - t_start}
     repeat_runs: dict[str, list[EarlyEvaluation]] = {}
+    estimator_params: dict[str, dict[str, Any]] = {}
     for method in methods:
         runs = []
         t0 = time.perf_counter()
@@ -196,6 +227,12 @@ def run_experiment(
                 splits=splits,
             ))
         evaluations[method] = runs[0]
+        recorded = describe_params(make_estimator(
+            method, channel_names=events.channel_names, seed=seed, n_jobs=inner_jobs,
+            config=config, sample_rate_hz=events.sample_rate_hz))
+        if "taus" in recorded:  # the runner sets the evaluation's τ on every estimator
+            recorded["taus"] = [float(t) for t in taus]
+        estimator_params[method] = recorded
         repeat_runs[method] = runs
         seconds[method] = time.perf_counter() - t0
     counts = events.counts()
@@ -212,8 +249,9 @@ def run_experiment(
     results = build_results(
         dataset=dataset_block, evaluations=evaluations,
         config={"cttm": config_to_dict(cfg), "methods": list(methods),
-                "n_jobs": n_jobs, "taus": [float(t) for t in taus], "repeats": repeats},
-        seed=seed, seconds=seconds, n_boot=n_boot, reference=reference,
+                "n_jobs": n_jobs, "taus": [float(t) for t in taus], "repeats": repeats,
+                "estimators": estimator_params},
+        seed=seed, data_seed=data_seed, seconds=seconds, n_boot=n_boot, reference=reference,
     )
     if repeats > 1:
         results["repeats"] = seed_spread(repeat_runs, [seed + k for k in range(repeats)])

@@ -111,21 +111,34 @@ def write_report(results: dict[str, Any], path: str | Path) -> Path:
                                                           block["f1_give_fold_sd"], strict=True)]
             for name, block in methods.items()]
     parts.append(markdown_table(header, rows))
-    if results.get("early_decision"):
+    if results.get("early_decision_nested"):
         parts += ["", "## Early decisions", "",
                   "An event is decided at the first τ whose top class probability reaches the "
                   "threshold (else at τ = 1), with the method's label at that τ. Earliness = "
                   "mean τ at decision; HM = harmonic mean of accuracy and 1 − earliness "
-                  "(TEASER).", ""]
+                  "(TEASER). The threshold is chosen in each outer fold on the training "
+                  "subjects' out-of-sample predictions (the method's inner validation) and "
+                  "applied unchanged to the held-out subject.", ""]
         rows = []
-        for name, sweep in results["early_decision"].items():
-            best = max(sweep, key=lambda r: r["harmonic_mean"])
-            ci = best.get("ci", {})
-            rows.append([name, best["threshold"]] + [
-                _with_interval(best[k], ci.get(k))
+        for name, nested in results["early_decision_nested"].items():
+            ci = nested.get("ci", {})
+            thresholds = np.asarray(nested["thresholds"], dtype=float)
+            rows.append([name, f"{np.median(thresholds):.2f} "
+                               f"({thresholds.min():.2f}–{thresholds.max():.2f})"] + [
+                _with_interval(nested[k], ci.get(k))
                 for k in ("accuracy", "f1_give", "earliness", "harmonic_mean")])
-        parts.append(markdown_table(["method", "best threshold", "accuracy", "F1(give)",
-                                     "earliness", "HM"], rows))
+        parts.append(markdown_table(["method", "threshold: median (range over folds)",
+                                     "accuracy", "F1(give)", "earliness", "HM"], rows))
+    if results.get("early_decision"):
+        parts += ["", "### Threshold sweep on the test predictions (a curve, not a choice)", "",
+                  "HM of accuracy and 1 − earliness at every threshold, on the pooled "
+                  "held-out predictions. Picking the best column here would choose on the "
+                  "scored events; the table above does not.", ""]
+        first = next(iter(results["early_decision"].values()))
+        header = ["method"] + [f"{row['threshold']:.2f}" for row in first]
+        rows = [[name] + [f"{row['harmonic_mean']:.3f}" for row in sweep]
+                for name, sweep in results["early_decision"].items()]
+        parts.append(markdown_table(header, rows))
     cttm = methods.get("cttm")
     if cttm and cttm.get("folds") and cttm["folds"][0].get("info"):
         info = cttm["folds"][0]["info"]

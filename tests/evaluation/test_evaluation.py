@@ -10,6 +10,7 @@ from sklearn.linear_model import LogisticRegression
 from cttm.evaluation import (
     all_give_f1,
     build_results,
+    choose_early_threshold,
     classification_metrics,
     early_decision_sweep,
     early_decisions,
@@ -19,6 +20,7 @@ from cttm.evaluation import (
 )
 from cttm.exceptions import ConfigError, DataError
 from cttm.models import EarlyPredictionMixin
+from cttm.models._contract import INNER_FOLDS
 
 
 def test_classification_metrics_by_hand():
@@ -101,10 +103,15 @@ def test_runner_fits_on_training_subjects_only_and_predicts_prefixes():
     PrefixMeanLR.seen_predict.clear()
     ev = evaluate_early(PrefixMeanLR(), X, y, g, taus=[0.2, 1.0], method="lr")
     assert len(ev.folds) == 4
-    for fold, seen in zip(ev.folds, PrefixMeanLR.seen_fit, strict=True):
+    # per fold: the outer fit on the 3 training subjects, then the 3 inner refits of the
+    # nested early-decision validation, each on 2 of them
+    fits_per_fold = 1 + INNER_FOLDS
+    assert len(PrefixMeanLR.seen_fit) == 4 * fits_per_fold
+    for k, fold in enumerate(ev.folds):
         test_keys = {tuple(np.round(X[i][0], 12)) for i in fold.test_index}
-        assert not (seen & test_keys), "a test subject's event reached fit"
-        assert len(seen) == 60
+        seen = PrefixMeanLR.seen_fit[k * fits_per_fold:(k + 1) * fits_per_fold]
+        assert all(not (s & test_keys) for s in seen), "a test subject's event reached fit"
+        assert [len(s) for s in seen] == [60, 40, 40, 40]
     # each fold predicts at τ = 0.2 then τ = 1.0, on truncated events, and sees each
     # event once per τ (labels and probabilities come from one call)
     lengths = np.array([len(x) for x in X])
@@ -112,7 +119,8 @@ def test_runner_fits_on_training_subjects_only_and_predicts_prefixes():
     cut = [max(1, int(np.ceil(0.2 * n - 1e-9))) for n in lengths[first.test_index]]
     assert PrefixMeanLR.seen_predict[0] == cut
     assert PrefixMeanLR.seen_predict[1] == lengths[first.test_index].tolist()
-    assert len(PrefixMeanLR.seen_predict) == 2 * len(ev.folds)
+    # 2 τ for the held-out subject and for each inner fold's held-out part
+    assert len(PrefixMeanLR.seen_predict) == 2 * len(ev.folds) * fits_per_fold
     rows = ev.per_tau()
     # the class lives in the second half: τ = 1 beats τ = 0.2 and the all-give floor
     assert rows[1]["f1_give"] > rows[0]["f1_give"]
@@ -173,3 +181,40 @@ def test_runner_uses_given_splits_and_rejects_overlap():
     assert ev.to_dict()["all_give_f1"] == pytest.approx(all_give_f1(y[test]))
     with pytest.raises(DataError, match="tests on events it also trains on"):
         evaluate_early(PrefixMeanLR(), X, y, g, taus=[1.0], splits=[(train, train[:5])])
+
+
+def test_choose_early_threshold_takes_the_best_harmonic_mean():
+    taus = [0.5, 1.0]
+    # confident and right early for both events at threshold ≤ 0.8, wrong early at 0.6
+    proba = np.array([[[0.2, 0.8], [0.8, 0.2]], [[0.1, 0.9], [0.9, 0.1]]])
+    y = np.array([1, 0])
+    rows = early_decision_sweep(y, proba, taus, thresholds=[0.7, 0.85])
+    assert rows[0]["harmonic_mean"] > rows[1]["harmonic_mean"]
+    assert choose_early_threshold(y, proba, taus, thresholds=[0.7, 0.85]) == 0.7
+    # ties go to the lowest threshold
+    assert choose_early_threshold(y, proba, taus, thresholds=[0.55, 0.6]) == 0.55
+
+
+def test_nested_early_threshold_never_sees_the_held_out_subject():
+    X, y, g = toy(n_subjects=4)
+    base = evaluate_early(PrefixMeanLR(), X, y, g, taus=[0.3, 0.6, 1.0])
+    # scramble the labels of subject S0: only the fold that tests S0 trains without S0,
+    # so its threshold must not move, while the scored decisions of S0 do change
+    y2 = y.copy()
+    s0 = np.flatnonzero(g == "S0")
+    y2[s0] = 1 - y2[s0]
+    other = evaluate_early(PrefixMeanLR(), X, y2, g, taus=[0.3, 0.6, 1.0])
+    fold = next(i for i, f in enumerate(base.folds) if f.group == "S0")
+    assert base.folds[fold].early_threshold == other.folds[fold].early_threshold
+    assert base.folds[fold].n_inner == len(X) - s0.size  # every training event, refitted
+    nested = base.nested_early_decision()
+    assert len(nested["thresholds"]) == 4 and 0 <= nested["accuracy"] <= 1
+    # the decisions are the per-fold threshold applied to that fold's own predictions
+    for f in base.folds:
+        label, when = early_decisions(f.proba, base.taus, f.early_threshold, labels=f.pred)
+        np.testing.assert_array_equal(label, f.early_label)
+        np.testing.assert_array_equal(when, f.early_tau)
+    results = build_results(dataset={"name": "toy"}, evaluations={"lr": base}, config={},
+                            seed=0, seconds={}, n_boot=1000)
+    block = results["early_decision_nested"]["lr"]
+    assert block["accuracy"] == nested["accuracy"] and len(block["ci"]["accuracy"]) == 2

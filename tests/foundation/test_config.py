@@ -6,6 +6,7 @@ import pytest
 
 from cttm.config import (
     LOW_THRESHOLD_SPIKING,
+    PAPER_TAUS,
     REGULAR_SPIKING,
     CTTMConfig,
     EvaluationConfig,
@@ -15,6 +16,7 @@ from cttm.config import (
     to_toml,
 )
 from cttm.exceptions import ConfigError
+from cttm.models.svm import PAPER_GRID
 
 
 def test_defaults_are_the_papers_numbers():
@@ -33,9 +35,9 @@ def test_defaults_are_the_papers_numbers():
     assert cfg.training.n_presentations * cfg.training.presentation_ms == 250_000
     assert cfg.descriptor.n_bins == 50
     ev = cfg.evaluation
-    assert ev.taus == (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
-    assert ev.c_exponents[0] == -5 and ev.c_exponents[-1] == 15
-    assert ev.gamma_exponents[0] == -15 and ev.gamma_exponents[-1] == 3
+    assert PAPER_TAUS == (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+    c_exponents, gamma_exponents = PAPER_GRID  # §V-C: C ∈ 2^{-5,…,15}, γ ∈ 2^{-15,…,3}
+    assert c_exponents == tuple(range(-5, 16, 2)) and gamma_exponents == tuple(range(-15, 4, 2))
     assert ev.inner_folds == 5
 
 
@@ -50,7 +52,7 @@ def test_every_stage_default_cites_its_source():
 
 def test_toml_round_trip_of_changed_values():
     cfg = CTTMConfig(network=NetworkConfig(inhibitory_targets="any", n_synapses=20),
-                     evaluation=EvaluationConfig(taus=(0.2, 1.0), fusion="average"))
+                     evaluation=EvaluationConfig(inner_folds=3, fusion="average"))
     text = to_toml(cfg)
     assert 'inhibitory_targets = "any"' in text
     assert from_toml(CTTMConfig, text) == cfg
@@ -61,5 +63,8 @@ def test_invalid_values_and_unknown_keys_are_clear_errors():
         QuantizeConfig(constant_feature="zero")
     with pytest.raises(ConfigError, match=r"Unknown key\(s\) \['n_neuron'\] for NetworkConfig"):
         from_toml(CTTMConfig, "[network]\nn_neuron = 3\n")
-    with pytest.raises(ConfigError, match="strictly increasing"):
-        EvaluationConfig(taus=(0.5, 0.2))
+    with pytest.raises(ConfigError, match="'fusion' parameter must be"):
+        EvaluationConfig(fusion="max")
+    # fields that nothing reads are gone, so a TOML naming them is refused, not ignored
+    with pytest.raises(ConfigError, match=r"Unknown key\(s\) \['taus'\] for EvaluationConfig"):
+        from_toml(CTTMConfig, "[evaluation]\ntaus = [0.5, 1.0]\n")

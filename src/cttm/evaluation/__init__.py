@@ -3,6 +3,7 @@
 from cttm.evaluation.loso import EarlyEvaluation, FoldOutput, evaluate_early, predict_all_taus
 from cttm.evaluation.metrics import (
     all_give_f1,
+    choose_early_threshold,
     classification_metrics,
     early_decision_sweep,
     early_decisions,
@@ -16,6 +17,7 @@ __all__ = [
     "FoldOutput",
     "all_give_f1",
     "build_results",
+    "choose_early_threshold",
     "classification_metrics",
     "early_decision_sweep",
     "early_decisions",

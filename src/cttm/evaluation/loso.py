@@ -29,8 +29,11 @@ from sklearn.model_selection import LeaveOneGroupOut
 from cttm._validation import check_events, check_groups, check_labels, check_taus
 from cttm.evaluation.metrics import (
     all_give_f1,
+    choose_early_threshold,
     classification_metrics,
     early_decision_sweep,
+    early_decisions,
+    harmonic_mean_accuracy_earliness,
 )
 from cttm.exceptions import ConfigError, DataError
 
@@ -48,6 +51,13 @@ class FoldOutput:
     fit_seconds: float
     predict_seconds: float
     info: dict[str, Any] = field(default_factory=dict)
+    # The nested early decision: a threshold chosen on the training subjects' own
+    # out-of-sample predictions, applied unchanged to this fold's held-out events.
+    early_threshold: float = float("nan")
+    early_label: np.ndarray | None = None  # (n_test,) decided label
+    early_tau: np.ndarray | None = None  # (n_test,) τ of decision
+    n_inner: int = 0  # training events the threshold was chosen on
+    validation_seconds: float = 0.0
     estimator: Any = None  # the fitted fold estimator, kept only when asked for
 
 
@@ -93,13 +103,45 @@ class EarlyEvaluation:
         """Events some fold tested (all of them under leave-one-group-out), sorted."""
         return np.unique(np.concatenate([f.test_index for f in self.folds]))
 
-    def early_decision(self) -> list[dict[str, float]] | None:
+    def early_decision(self) -> list[dict[str, float]]:
+        """The threshold sweep on the pooled *test* predictions: a curve to read, not a
+        choice (picking its best row would choose on the scored events; see
+        `nested_early_decision`)."""
         pred, proba = self.pooled_predictions()
-        if proba is None:
-            return None
         tested = self.tested_index()
         return early_decision_sweep(self.y[tested], proba[:, tested], self.taus,
                                     labels=pred[:, tested])
+
+    def nested_early_decisions(self) -> tuple[np.ndarray, np.ndarray]:
+        """Decided label and τ of decision of every tested event (event order of
+        `tested_index`), each fold with the threshold chosen on its training subjects."""
+        n = self.y.shape[0]
+        label = np.full(n, -1, dtype=np.int64)
+        when = np.full(n, np.nan)
+        for f in self.folds:
+            if f.early_label is None or f.early_tau is None:
+                raise DataError("This evaluation has no nested early decisions.")
+            label[f.test_index], when[f.test_index] = f.early_label, f.early_tau
+        tested = self.tested_index()
+        return label[tested], when[tested]
+
+    def nested_early_decision(self) -> dict[str, Any]:
+        """Accuracy, F1(give), earliness and HM of the nested early decisions, pooled."""
+        label, when = self.nested_early_decisions()
+        y = self.y[self.tested_index()]
+        acc = float(np.mean(label == y))
+        earliness = float(np.mean(when))
+        return {
+            "accuracy": acc,
+            "f1_give": classification_metrics(y, label)["f1_give"],
+            "earliness": earliness,
+            "harmonic_mean": harmonic_mean_accuracy_earliness(acc, earliness),
+            "thresholds": [float(f.early_threshold) for f in self.folds],
+            "n_inner": [int(f.n_inner) for f in self.folds],
+            "rule": "per outer fold: the threshold with the best HM on the training "
+                    "subjects' out-of-sample predictions (the method's inner validation), "
+                    "applied to the held-out subject",
+        }
 
     def to_dict(self) -> dict[str, Any]:
         """The method's block of results.json."""
@@ -111,6 +153,7 @@ class EarlyEvaluation:
         out["all_give_f1"] = all_give_f1(self.y[self.tested_index()])
         out["fit_seconds"] = float(sum(f.fit_seconds for f in self.folds))
         out["predict_seconds"] = float(sum(f.predict_seconds for f in self.folds))
+        out["validation_seconds"] = float(sum(f.validation_seconds for f in self.folds))
         out["folds"] = [
             {"group": str(f.group), "n_test": int(f.test_index.size),
              "f1_give": [classification_metrics(self.y[f.test_index], f.pred[t])["f1_give"]
@@ -153,11 +196,18 @@ def _run_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.nda
     t1 = time.perf_counter()
     pred, proba = predict_all_taus(est, [X[i] for i in test], taus)
     t2 = time.perf_counter()
+    inner, inner_labels, inner_proba = est.inner_predictions(X_train, y[train], groups[train],
+                                                             taus)
+    threshold = choose_early_threshold(y[train][inner], inner_proba, taus, labels=inner_labels)
+    early_label, early_tau = early_decisions(proba, taus, threshold, labels=pred)
+    t3 = time.perf_counter()
     info = est.fold_info()
     est.set_progress_hook(None)  # hooks may hold unpicklable progress bars
     return FoldOutput(group=groups[test[0]], test_index=test, pred=pred, proba=proba,
-                      fit_seconds=t1 - t0, predict_seconds=t2 - t1, info=info,
-                      estimator=est if keep else None)
+                      fit_seconds=t1 - t0, predict_seconds=t2 - t1,
+                      validation_seconds=t3 - t2, info=info,
+                      estimator=est if keep else None, early_threshold=threshold,
+                      early_label=early_label, early_tau=early_tau, n_inner=int(inner.size))
 
 
 def evaluate_early(

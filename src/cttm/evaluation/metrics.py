@@ -23,7 +23,9 @@ from sklearn.metrics import (
 from cttm.exceptions import DataError
 
 __all__ = [
+    "EARLY_THRESHOLDS",
     "all_give_f1",
+    "choose_early_threshold",
     "classification_metrics",
     "early_decisions",
     "early_decision_sweep",
@@ -108,11 +110,14 @@ def early_decisions(
     return decision.astype(np.int64), taus_arr[first]
 
 
+EARLY_THRESHOLDS = tuple(float(t) for t in np.round(np.arange(0.5, 1.0001, 0.05), 2))
+
+
 def early_decision_sweep(
     y_true: np.ndarray,
     proba: np.ndarray,
     taus: Sequence[float],
-    thresholds: Sequence[float] = tuple(np.round(np.arange(0.5, 1.0001, 0.05), 2)),
+    thresholds: Sequence[float] = EARLY_THRESHOLDS,
     labels: np.ndarray | None = None,
 ) -> list[dict[str, float]]:
     """Accuracy, F1(give), mean earliness and their harmonic mean per threshold.
@@ -134,3 +139,21 @@ def early_decision_sweep(
             "harmonic_mean": harmonic_mean_accuracy_earliness(acc, earliness),
         })
     return rows
+
+
+def choose_early_threshold(
+    y_true: np.ndarray,
+    proba: np.ndarray,
+    taus: Sequence[float],
+    labels: np.ndarray | None = None,
+    thresholds: Sequence[float] = EARLY_THRESHOLDS,
+) -> float:
+    """The threshold with the best HM of accuracy and 1 − earliness on the given events.
+
+    Meant for *training* subjects' out-of-sample predictions (an outer fold's inner
+    validation): the chosen threshold is then applied, unchanged, to the held-out subject.
+    Ties go to the lowest threshold (the earliest decisions).
+    """
+    rows = early_decision_sweep(y_true, proba, taus, thresholds=thresholds, labels=labels)
+    best = max(range(len(rows)), key=lambda i: (rows[i]["harmonic_mean"], -i))
+    return float(rows[best]["threshold"])

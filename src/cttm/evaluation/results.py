@@ -28,7 +28,7 @@ __all__ = ["DEFAULT_REFERENCE", "TIMING_KEYS", "add_intervals", "build_results",
 DEFAULT_REFERENCE = "prefix-lr"
 
 # Keys whose values are wall-clock measurements: they differ between identical runs.
-TIMING_KEYS = ("seconds", "fit_seconds", "predict_seconds")
+TIMING_KEYS = ("seconds", "fit_seconds", "predict_seconds", "validation_seconds")
 
 
 def environment_versions() -> dict[str, str]:
@@ -48,6 +48,7 @@ def build_results(
     config: dict[str, Any],
     seed: int,
     seconds: dict[str, float],
+    data_seed: int | None = None,
     n_boot: int = 2000,
     bootstrap_seed: int | None = None,
     reference: str | None = DEFAULT_REFERENCE,
@@ -75,10 +76,14 @@ def build_results(
         "dataset": dataset,
         "taus": [float(t) for t in taus],
         "methods": {name: ev.to_dict() for name, ev in evaluations.items()},
-        "early_decision": {name: ev.early_decision() for name, ev in evaluations.items()
-                           if ev.early_decision() is not None},
+        # The nested result: each fold's threshold chosen on its training subjects.
+        "early_decision_nested": {name: ev.nested_early_decision()
+                                  for name, ev in evaluations.items()},
+        # The sweep over thresholds on the pooled test predictions: a curve, not a choice.
+        "early_decision": {name: ev.early_decision() for name, ev in evaluations.items()},
         "config": config,
         "seed": int(seed),
+        **({} if data_seed is None else {"data_seed": int(data_seed)}),
         "versions": environment_versions(),
         "seconds": {k: float(v) for k, v in seconds.items()},
     }
@@ -125,6 +130,11 @@ def add_intervals(results: dict[str, Any], evaluations: dict[str, EarlyEvaluatio
                                           np.stack([d[1] for d in decided]), groups, level)
             for i, row in enumerate(sweep):
                 row["ci"] = {k: v[i] for k, v in ci.items()}
+        nested = results.get("early_decision_nested", {}).get(name)
+        if nested is not None:
+            label, when = ev.nested_early_decisions()
+            ci = early_decision_intervals(plan, y, label[None], when[None], groups, level)
+            nested["ci"] = {k: v[0] for k, v in ci.items()}
     block: dict[str, Any] = {"n_boot": int(n_boot), "seed": int(seed), "level": float(level),
                              "unit": plan.unit, "n_units": int(plan.units.size),
                              "reference": reference if reference in evaluations else None,

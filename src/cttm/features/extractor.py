@@ -37,8 +37,8 @@ class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=No
     preprocess : PreprocessConfig, optional
         EWMA weight (0.2) and whether to z-score. The EWMA runs over each event given to
         `fit`/`transform` (z_0 = the event's first sample); pass ``ewma_weight=1.0`` when
-        the recordings were already smoothed upstream. ``max_event_samples`` is not applied
-        here: events are cut to length when they are segmented.
+        the recordings were already smoothed upstream. Events are cut to length when they
+        are segmented (`cttm.data.segment`), not here.
     features : FeatureConfig, optional
         Filters, m (``n_selected`` = 10), binning ("kmeans" = exact 2-means), a fixed list
         of encodings instead of χ² selection, and the filter alignment.

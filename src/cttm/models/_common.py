@@ -17,6 +17,7 @@ from cttm._validation import check_events, check_positive_int, check_taus
 from cttm.config import FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.features import FeatureExtractor
+from cttm.models._contract import resolve_seed
 
 __all__ = [
     "check_raw_events",
@@ -28,6 +29,9 @@ __all__ = [
 ]
 
 RAW_HINT = "Pass the same raw channels, in the same order, as in fit."
+# Training events a template method predicts for its inner validation: enough to choose
+# an early-decision threshold, few enough not to double the cost of SNN-PNG's matching.
+INNER_VALIDATION_EVENTS = 100
 
 
 def fitted_taus(taus: Any) -> np.ndarray:
@@ -109,6 +113,24 @@ class TemplateVoteMixin:
         give = np.where(total > 0, e[:, 1] / np.where(total > 0, total, 1.0), 0.5)
         labels = (e[:, 1] > e[:, 0]).astype(np.int64)
         return labels, np.column_stack([1.0 - give, give])
+
+    def inner_predictions(self, X: Any, y: Any, groups: Any, taus: Sequence[float]) -> tuple[
+            np.ndarray, np.ndarray, FloatArray]:
+        """Predictions of training events that are not templates (no refit needed).
+
+        A seeded sample of at most `INNER_VALIDATION_EVENTS` of them: for a template
+        method, an event that is not a template is out of sample (only the feature
+        extractor's statistics and selection saw it). See
+        `EarlyPredictionMixin.inner_predictions`.
+        """
+        n = len(X)
+        candidates = np.setdiff1d(np.arange(n), self.template_indices_)  # type: ignore[attr-defined]
+        rng = np.random.default_rng(resolve_seed(getattr(self, "random_state", None)))
+        if candidates.size > INNER_VALIDATION_EVENTS:
+            candidates = np.sort(rng.choice(candidates, INNER_VALIDATION_EVENTS, replace=False))
+        labels, proba = self.predict_with_proba_taus(  # type: ignore[attr-defined]
+            [X[i] for i in candidates], taus)
+        return candidates, labels, proba
 
     def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
         """e_give − e_keep: positive when the give templates are nearer. Shape (n_events,)."""

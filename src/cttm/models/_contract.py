@@ -34,6 +34,8 @@ from cttm.exceptions import ConfigError, DataError
 __all__ = ["EarlyPredictionMixin", "check_random_state", "resolve_seed"]
 
 _FIT_HINT = "Pass the same raw channels, in the same order, as in fit."
+# Grouped folds of the inner validation of methods without an inner CV of their own.
+INNER_FOLDS = 3
 _RATE_TOLERANCE = 1e-6
 
 
@@ -145,6 +147,81 @@ class EarlyPredictionMixin:
     def fold_info(self) -> dict[str, Any]:
         """What this fit chose (selected encodings, hyper-parameters), for results.json."""
         return {}
+
+    def _store_inner_predictions(self, taus: np.ndarray, labels: np.ndarray,
+                                 proba: np.ndarray, tested: np.ndarray) -> None:
+        """Keep the out-of-fold predictions the method's own inner CV made in fit."""
+        self.inner_taus_ = np.asarray(taus, dtype=np.float64)
+        self.inner_labels_ = np.asarray(labels, dtype=np.int64)
+        self.inner_proba_ = np.asarray(proba, dtype=np.float64)
+        self.inner_tested_ = np.asarray(tested, dtype=bool)
+
+    def inner_predictions(self, X: Any, y: Any, groups: Any, taus: Sequence[float]) -> tuple[
+            np.ndarray, np.ndarray, FloatArray]:
+        """Out-of-sample predictions on this model's own training events, for every τ.
+
+        What an outer fold may use to choose anything after fitting (e.g. the early-
+        decision threshold) without looking at its held-out subject. Methods with an inner
+        cross-validation of their own (the SVM grid search of CTTM and Ishii) return its
+        out-of-fold predictions at no cost; template methods predict training events that
+        are not templates; any other method is refitted on grouped inner folds
+        (`INNER_FOLDS`).
+
+        Parameters
+        ----------
+        X, y, groups
+            The training events, labels and subjects this model was fitted on.
+        taus : sequence of float
+
+        Returns
+        -------
+        index : ndarray of int
+            Which training events were predicted.
+        labels : ndarray of shape (n_taus, n_index)
+        proba : ndarray of shape (n_taus, n_index, 2)
+        """
+        check_fitted(self, self._fitted_attributes)
+        taus_arr = check_taus(taus)
+        stored = getattr(self, "inner_proba_", None)
+        if stored is not None and stored.shape[1] == len(X):
+            pos = [np.flatnonzero(np.abs(self.inner_taus_ - t) <= 1e-9) for t in taus_arr]
+            if all(p.size for p in pos):
+                rows = np.array([p[0] for p in pos])
+                index = np.flatnonzero(self.inner_tested_)
+                return (index, self.inner_labels_[rows][:, index],
+                        self.inner_proba_[rows][:, index])
+        return self._refit_inner_predictions(X, y, groups, taus_arr)
+
+    def _refit_inner_predictions(self, X: Any, y: Any, groups: Any,
+                                 taus: np.ndarray) -> tuple[np.ndarray, np.ndarray, FloatArray]:
+        from sklearn.base import clone
+        from sklearn.model_selection import GroupKFold, StratifiedKFold
+
+        events = check_events(X)
+        labels_in = np.asarray(y, dtype=np.int64)
+        groups_arr = None if groups is None else np.asarray(groups)
+        n_groups = 0 if groups_arr is None else np.unique(groups_arr).size
+        if n_groups >= 2:
+            splits = GroupKFold(n_splits=min(INNER_FOLDS, n_groups)).split(
+                events, labels_in, groups_arr)
+        else:
+            seed = resolve_seed(getattr(self, "random_state", 0))
+            splits = StratifiedKFold(n_splits=INNER_FOLDS, shuffle=True,
+                                     random_state=seed).split(events, labels_in)
+        out_labels = np.zeros((taus.size, len(events)), dtype=np.int64)
+        out_proba = np.zeros((taus.size, len(events), 2))
+        tested = np.zeros(len(events), dtype=bool)
+        for train, test in splits:
+            if np.unique(labels_in[train]).size < 2:
+                continue  # an inner fold without both classes cannot be fitted
+            inner = clone(self)
+            inner.fit([events[i] for i in train], labels_in[train],
+                      groups=None if groups_arr is None else groups_arr[train])
+            lab, prob = inner.predict_with_proba_taus([events[i] for i in test], taus)
+            out_labels[:, test], out_proba[:, test] = lab, prob
+            tested[test] = True
+        index = np.flatnonzero(tested)
+        return index, out_labels[:, index], out_proba[:, index]
 
     def column_order(self, channel_names: Sequence[str], sample_rate_hz: float | None = None,
                      *, allow_extra: bool = False) -> np.ndarray:

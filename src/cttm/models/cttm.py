@@ -175,11 +175,15 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         H = self._descriptors(events, fit_taus)
         svms: list[list[RBFSVMState]] = []
         search: list[dict[str, Any]] = []
+        inner_labels: list[np.ndarray] = []
+        inner_proba: list[np.ndarray] = []
+        oof_labels: list[np.ndarray] = []
+        oof_tested = np.ones(len(events), dtype=bool)
         B = cfg.descriptor.n_bins
         for t, tau in enumerate(fit_taus):
             blocks = [H[t]] if fusion == "concatenate" else [
                 H[t][:, i * B:(i + 1) * B] for i in range(bank.n_features)]
-            states = []
+            states, oof_proba = [], []
             for block in blocks:
                 state, record = fit_rbf_svm(
                     block, labels, groups_arr, grid=self.grid,
@@ -187,8 +191,17 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
                 states.append(state)
                 search.append({"tau": float(tau), **{k: record[k] for k in
                                                      ("C", "gamma", "cv", "f1_give_cv")}})
+                oof_proba.append(state.proba_from_decision(record["oof_decision"]))
+                oof_labels.append(record["oof_decision"] > 0)
+                oof_tested &= record["oof_tested"]
             svms.append(states)
+            inner_proba.append(np.mean(oof_proba, axis=0))
+            inner_labels.append(oof_labels[-1] if len(states) == 1 else
+                                inner_proba[-1][:, 1] > inner_proba[-1][:, 0])
             self._report("SVM search", t + 1, fit_taus.size)
+        # The grid search's out-of-fold predictions: this model's own inner validation.
+        self._store_inner_predictions(fit_taus, np.array(inner_labels), np.array(inner_proba),
+                                      oof_tested)
         self.svms_ = svms
         self.search_ = search
         self.taus_ = fit_taus

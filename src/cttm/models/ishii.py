@@ -213,12 +213,21 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
 
         models: list[RBFSVMState] = []
         searches: list[dict[str, Any]] = []
+        inner_labels, inner_proba = [], []
+        tested = np.ones(len(events), dtype=bool)
         for tau in taus:
             desc = self._descriptors(extractor.transform(truncate_events(events, tau)))
             state, search = fit_rbf_svm(desc, labels, groups_arr, grid=self.grid,
                                         inner_folds=folds, random_state=seed)
+            decision = search.pop("oof_decision")
+            tested &= search.pop("oof_tested")
+            inner_labels.append((decision > 0).astype(np.int64))
+            inner_proba.append(state.proba_from_decision(decision))
             models.append(state)
             searches.append(search)
+        # The grid search's out-of-fold predictions: this model's own inner validation.
+        self._store_inner_predictions(taus, np.array(inner_labels), np.array(inner_proba),
+                                      tested)
         self.taus_ = taus
         self.models_ = models
         self.search_ = searches

@@ -196,7 +196,9 @@ def fit_rbf_svm(
     -------
     state : RBFSVMState
     search : dict
-        The best C and γ, the CV scheme and the mean F1(give) of every grid point.
+        The best C and γ, the CV scheme and the mean F1(give) of every grid point; also
+        ``oof_decision`` (n,) and ``oof_tested`` (n,) bool, the out-of-fold decisions of
+        the chosen point and which rows an inner fold tested (arrays, not JSON).
     """
     X = np.asarray(X, dtype=np.float64)
     y = np.asarray(y, dtype=np.int64)
@@ -246,5 +248,11 @@ def fit_rbf_svm(
         "C": float(C), "gamma": float(gamma), "cv": scheme, "f1_give_cv": float(scores[gi, ci]),
         "grid_f1": [[float(s) for s in row] for row in scores],
         "c_values": c_values.tolist(), "gamma_values": gamma_values.tolist(),
+        # Out-of-fold decisions of the chosen (C, γ) on the training rows (0 where an
+        # inner fold was unusable): the model's own inner validation, e.g. for choosing an
+        # early-decision threshold without the held-out subject. Not JSON; callers pop it.
+        "oof_decision": oof[gi, ci].copy(),
+        "oof_tested": np.isin(np.arange(y.size), np.concatenate(
+            [te for _, te in usable]) if usable else np.array([], dtype=np.int64)),
     }
     return state, search
