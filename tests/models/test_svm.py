@@ -140,6 +140,8 @@ def test_same_seed_same_result():
     X, y, _ = _rows(seed=10, shift=1.0)
     a, sa = fit_rbf_svm(X, y, None, grid=GRID, inner_folds=3, random_state=4)
     b, sb = fit_rbf_svm(X, y, None, grid=GRID, inner_folds=3, random_state=4)
+    for key in ("oof_decision", "oof_tested"):
+        np.testing.assert_array_equal(sa.pop(key), sb.pop(key))
     assert sa == sb
     for key, value in a.to_arrays().items():
         np.testing.assert_array_equal(value, b.to_arrays()[key])
