@@ -291,7 +291,7 @@ def train(
         model.set_progress_hook(None)
     save_model(model, out)
     console.print(f"trained on {len(ev)} events; selected "
-                  f"{', '.join(model.extractor_.selected_names_)}; wrote {out}")
+                  f"{', '.join(model.feature_extractor_.selected_names_)}; wrote {out}")
 
 
 @app.command()
@@ -353,7 +353,7 @@ def raster(
     plot_nhnf_over_raster(batch.spikes_of(0), int(batch.durations_ms[0]),
                           n_neurons=batch.n_neurons, n_bins=model.bank_.descriptor.n_bins,
                           title=f"{ev.describe(event)}, {label}, τ = {tau:g}, network of "
-                                f"{model.extractor_.selected_names_[feature]}", out=out)
+                                f"{model.feature_extractor_.selected_names_[feature]}", out=out)
     console.print(f"wrote {out}")
 
 

@@ -179,7 +179,7 @@ def write_figures(results: dict[str, Any], evaluations: dict[str, EarlyEvaluatio
         X = [events.X[i] for i in picks]
         batch = model.responses(X, feature=0)
         labels = events.y[picks]
-        name = model.extractor_.selected_names_[0]
+        name = model.feature_extractor_.selected_names_[0]
         rasters = [batch[r] for r in range(len(batch))]
         input_end = [5.0 * len(events.X[i]) for i in picks]
         keep = [r for r, lab in zip(rasters, labels, strict=True) if lab == 0]

@@ -36,7 +36,7 @@ from cttm.models.svm import RBFSVMState, fit_rbf_svm
 
 __all__ = ["CTTMClassifier"]
 
-_FITTED = ("extractor_", "quantizer_", "bank_", "svms_", "taus_", "n_channels_in_")
+_FITTED = ("feature_extractor_", "quantizer_", "bank_", "svms_", "taus_", "n_channels_in_")
 
 
 class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
@@ -127,7 +127,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         """Quantised τ-prefixes, each encoded from its own samples only: [event][τ] (n_τ, m)."""
         per_tau = []
         for tau in taus:
-            features = self.extractor_.transform(truncate_events(X, float(tau)))
+            features = self.feature_extractor_.transform(truncate_events(X, float(tau)))
             per_tau.append(self.quantizer_.transform(features))
         return [[per_tau[t][e] for t in range(taus.size)] for e in range(len(X))]
 
@@ -169,7 +169,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         extractor, quantizer, bank = fit_snn_front_end(
             events, labels, cfg, channel_names=self.channel_names,
             random_state=seed, n_jobs=self.n_jobs, report=self._report)
-        self.extractor_, self.quantizer_, self.bank_ = extractor, quantizer, bank
+        self.feature_extractor_, self.quantizer_, self.bank_ = extractor, quantizer, bank
 
         fit_taus = taus if per_tau else np.array([1.0])
         H = self._descriptors(events, fit_taus)
@@ -281,8 +281,8 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     def fold_info(self) -> dict[str, Any]:
         """What this fit chose: the selected encodings with χ², and each τ's SVM."""
         check_fitted(self, _FITTED)
-        ranking = self.extractor_.ranking_
-        selected = list(self.extractor_.selected_names_)
+        ranking = self.feature_extractor_.ranking_
+        selected = list(self.feature_extractor_.selected_names_)
         chi2 = {}
         if ranking is not None:
             table = ranking.set_index("name")["chi2"]
@@ -300,7 +300,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         from cttm.models._state import input_meta, prefixed
 
         check_fitted(self, _FITTED)
-        arrays = {**prefixed("extractor/", self.extractor_.to_arrays()),
+        arrays = {**prefixed("extractor/", self.feature_extractor_.to_arrays()),
                   **prefixed("quantizer/", self.quantizer_.to_arrays()),
                   **prefixed("bank/", self.bank_.to_arrays()),
                   "taus": np.asarray(self.taus_, dtype=np.float64)}
@@ -359,7 +359,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
             svms.append(row)
         search = meta_value(meta, "search", list)
         restore_inputs(model, meta, ex.n_channels_in_)
-        model.extractor_, model.quantizer_, model.bank_ = ex, qu, bank
+        model.feature_extractor_, model.quantizer_, model.bank_ = ex, qu, bank
         model.svms_ = svms
         model.search_ = search
         model.taus_ = taus

@@ -40,7 +40,7 @@ from cttm.models.snn_bank import fit_snn_front_end
 
 __all__ = ["SNNPNGClassifier"]
 
-_FITTED = ("extractor_", "quantizer_", "bank_", "template_strings_", "taus_", "n_channels_in_")
+_FITTED = ("feature_extractor_", "quantizer_", "bank_", "template_strings_", "taus_", "n_channels_in_")
 
 
 class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
@@ -77,7 +77,7 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
 
     Attributes
     ----------
-    extractor_, quantizer_ : fitted front end (training events only)
+    feature_extractor_, quantizer_ : fitted front end (training events only)
     bank_ : SNNBank
         The m STDP-trained networks.
     classes_ : ndarray of shape (2,)
@@ -154,7 +154,7 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
 
         Returns [τ][network] SpikeStrings with one string per event, in event order.
         """
-        per_tau = [self.quantizer_.transform(self.extractor_.transform(
+        per_tau = [self.quantizer_.transform(self.feature_extractor_.transform(
             truncate_events(events, float(tau)))) for tau in taus]
         prefix_levels = [[per_tau[t][e] for t in range(taus.size)] for e in range(len(events))]
         out: list[list[SpikeStrings]] = [[] for _ in taus]
@@ -195,7 +195,7 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
         extractor, quantizer, bank = fit_snn_front_end(
             events, labels, cfg, channel_names=self.channel_names,
             random_state=seed, n_jobs=self.n_jobs)
-        self.extractor_, self.quantizer_, self.bank_ = extractor, quantizer, bank
+        self.feature_extractor_, self.quantizer_, self.bank_ = extractor, quantizer, bank
 
         indices = draw_templates(labels, n_templates, seed)
         self.template_indices_ = indices
@@ -263,7 +263,7 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
         from cttm.models._state import input_meta, prefixed
 
         check_fitted(self, _FITTED)
-        arrays = {**prefixed("extractor/", self.extractor_.to_arrays()),
+        arrays = {**prefixed("extractor/", self.feature_extractor_.to_arrays()),
                   **prefixed("quantizer/", self.quantizer_.to_arrays()),
                   **prefixed("bank/", self.bank_.to_arrays()),
                   "taus": np.asarray(self.taus_, dtype=np.float64),
@@ -320,7 +320,7 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
                 row.append(s)
             strings.append(row)
         restore_inputs(model, meta, ex.n_channels_in_)
-        model.extractor_, model.quantizer_, model.bank_ = ex, qu, bank
+        model.feature_extractor_, model.quantizer_, model.bank_ = ex, qu, bank
         model.template_indices_ = indices
         model.template_labels_ = labels
         model.template_strings_ = strings
