@@ -40,7 +40,8 @@ from cttm.models.snn_bank import fit_snn_front_end
 
 __all__ = ["SNNPNGClassifier"]
 
-_FITTED = ("feature_extractor_", "quantizer_", "bank_", "template_strings_", "taus_", "n_channels_in_")
+_FITTED = ("feature_extractor_", "quantizer_", "bank_", "template_strings_", "taus_",
+           "n_channels_in_")
 
 
 class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
