@@ -87,6 +87,7 @@ def check_events(
     describe: Callable[[int], str] = describe_event_default,
     allow_nan: bool = False,
     fitted_hint: str = "Did you apply the same FeatureExtractor?",
+    estimator_name: str = "the model",
 ) -> list[np.ndarray]:
     """Validate a ragged batch of event matrices and return them as float64 arrays.
 
@@ -98,6 +99,13 @@ def check_events(
         The number of channels the caller expects (e.g. what a model was fitted on).
     describe : callable
         Maps an event index to its name in messages ("Event 17 (subject 'P03', trial 2)").
+    estimator_name : str
+        Who expects `n_channels` (a class name), for scikit-learn's wording of that error.
+
+    Messages carry scikit-learn's key phrases ("Complex data not supported", "0
+    feature(s)", "X has m features, but … is expecting M features as input", "NaN",
+    "inf") besides naming the event, so code and checks written for scikit-learn
+    recognise them.
 
     Returns
     -------
@@ -121,7 +129,8 @@ def check_events(
     expected = n_channels
     for k, xk in enumerate(X):
         if np.iscomplexobj(xk):
-            raise DataError(f"{describe(k)} holds complex values; event matrices must be real.")
+            raise DataError(f"{describe(k)} holds complex values. Complex data not supported: "
+                            "event matrices must be real.")
         try:
             arr = np.asarray(xk, dtype=np.float64)
         except (TypeError, ValueError):
@@ -134,19 +143,27 @@ def check_events(
             )
         if arr.shape[0] == 0:
             raise DataError(f"{describe(k)} is empty (0 samples); every event needs a sample.")
+        if arr.shape[1] == 0:
+            raise DataError(f"{describe(k)} has 0 feature(s) (shape={arr.shape}) while a "
+                            "minimum of 1 is required: every event needs a channel.")
         if expected is None:
             expected = arr.shape[1]
         elif arr.shape[1] != expected:
-            where = "the model was fitted on" if n_channels is not None else "event 0 has"
-            hint = f" {fitted_hint}" if n_channels is not None else ""
+            if n_channels is None:
+                raise DataError(f"{describe(k)} has {arr.shape[1]} channels but event 0 has "
+                                f"{expected}.")
             raise DataError(
-                f"{describe(k)} has {arr.shape[1]} channels but {where} {expected}.{hint}"
+                f"{describe(k)} has {arr.shape[1]} channels but the model was fitted on "
+                f"{expected} (X has {arr.shape[1]} features, but {estimator_name} is "
+                f"expecting {expected} features as input). {fitted_hint}"
             )
         if not allow_nan and not np.all(np.isfinite(arr)):
             bad = np.argwhere(~np.isfinite(arr))[0]
+            value = arr[bad[0], bad[1]]
+            word = "NaN" if np.isnan(value) else ("inf" if value > 0 else "-inf")
             raise DataError(
-                f"{describe(k)} has a non-finite value ({arr[bad[0], bad[1]]}) at sample "
-                f"{bad[0]}, channel {bad[1]}."
+                f"{describe(k)} contains {word} at sample {bad[0]}, channel {bad[1]}; event "
+                "matrices must be finite."
             )
         out.append(arr)
     return out

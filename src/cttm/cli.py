@@ -84,29 +84,37 @@ def plot_trial_command(
     start_s: Annotated[float, typer.Option(help="Window start (s).")] = 0.0,
     stop_s: Annotated[float, typer.Option(help="Window end (s).")] = 30.0,
     seed: Annotated[int, typer.Option(help="Seed when DATASET is 'synthetic'.")] = 0,
+    channels: Annotated[str | None, typer.Option(
+        help="Comma-separated channels (default: the cue channels, else the first 8).")] = None,
 ) -> None:
     """Plot one trial's key channels with its give/keep events shaded."""
-    from cttm.exceptions import DataError
+    from cttm.exceptions import ConfigError, DataError
     from cttm.plots import plot_trial
 
-    if str(dataset) == "synthetic":
-        from cttm.data.synthetic import SimulatorConfig
-        from cttm.data.synthetic import simulate as run_simulation
+    if not start_s < stop_s:
+        raise ConfigError(f"--start-s ({start_s}) must be before --stop-s ({stop_s}).")
+    names = None if channels is None else [c.strip() for c in channels.split(",") if c.strip()]
+    if str(dataset) == "synthetic":  # the dataset `cttm simulate --seed SEED` writes
+        from cttm.data.synthetic import simulate_trial
 
-        ds: Any = run_simulation(SimulatorConfig(n_subjects=1, n_trials=1), seed=seed)
+        if trial is not None and not trial.strip().isdigit():
+            raise ConfigError(f"--trial must be a trial number. Got {trial!r}.")
+        rec, ann = simulate_trial(subject or "P01", int(trial or 1), seed=seed)
     else:
         from cttm.data.tables import load_dataset
 
-        ds = load_dataset(dataset)
-    pairs = list(zip(ds.recordings, ds.annotations, strict=True))
-    chosen = [(r, a) for r, a in pairs
-              if (subject is None or r.subject == subject)
-              and (trial is None or str(r.trial) == trial)]
-    if not chosen:
-        raise DataError(f"No trial matches subject={subject!r}, trial={trial!r}.")
-    rec, ann = chosen[0]
+        ds: Any = load_dataset(dataset)
+        pairs = list(zip(ds.recordings, ds.annotations, strict=True))
+        chosen = [(r, a) for r, a in pairs
+                  if (subject is None or r.subject == subject)
+                  and (trial is None or str(r.trial) == trial)]
+        if not chosen:
+            known = ", ".join(f"{r.subject}/{r.trial}" for r, _ in pairs[:10])
+            raise DataError(f"No trial matches subject={subject!r}, trial={trial!r}; "
+                            f"subject/trial pairs: {known}{', …' if len(pairs) > 10 else ''}.")
+        rec, ann = chosen[0]
     out.parent.mkdir(parents=True, exist_ok=True)
-    plot_trial(rec, ann, window_s=(start_s, stop_s), out=out)
+    plot_trial(rec, ann, channels=names, window_s=(start_s, stop_s), out=out)
     console.print(f"wrote {out}")
 
 

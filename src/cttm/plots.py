@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from cttm.data.segment import Annotations, Recording
-from cttm.exceptions import DataError, OptionalDependencyError
+from cttm.exceptions import ConfigError, DataError, OptionalDependencyError
 from cttm.snn.raster import SpikeRaster
 
 __all__ = [
@@ -25,6 +25,7 @@ __all__ = [
     "plot_firing_maps_grid",
     "plot_nhnf_over_raster",
     "plot_trial",
+    "trial_channels",
 ]
 
 # The paper's CTTM F1(give) on its private surgical data (conference: τ 0.1 → 0.68,
@@ -192,26 +193,55 @@ DEFAULT_TRIAL_CHANNELS = (
 )
 
 
+def trial_channels(recording: Recording, channels: Sequence[str] | None = None
+                   ) -> tuple[str, ...]:
+    """The channels `plot_trial` draws: `channels` checked against the recording, or a default.
+
+    None picks the channels of `DEFAULT_TRIAL_CHANNELS` that the recording has, else its
+    first 8 channels, so any dataset can be plotted.
+    """
+    names = tuple(recording.channel_names)
+    if channels is None:
+        chosen = tuple(c for c in DEFAULT_TRIAL_CHANNELS if c in names)
+        return chosen or names[:8]
+    chosen = tuple(channels)
+    if not chosen:
+        raise ConfigError("Name at least one channel to plot.")
+    missing = [c for c in chosen if c not in names]
+    if missing:
+        shown = ", ".join(names[:12]) + (", …" if len(names) > 12 else "")
+        raise DataError(f"{recording.name} has no channel(s) {missing}; its channels are "
+                        f"{shown}.")
+    return chosen
+
+
 def plot_trial(
     recording: Recording,
     annotations: Annotations,
     *,
-    channels: Sequence[str] = DEFAULT_TRIAL_CHANNELS,
+    channels: Sequence[str] | None = None,
     window_s: tuple[float, float] | None = (0.0, 30.0),
     out: str | Path | None = None,
 ):
     """Plot `channels` of one trial with give (red) and keep (blue) events shaded.
 
+    `channels` None: the channels of `DEFAULT_TRIAL_CHANNELS` the recording has (the
+    simulator's cue channels), or its first 8 channels when it has none of them.
+    `window_s` (start, stop) in recording seconds; start must be before stop.
     Returns the matplotlib Figure; saves it as PNG when `out` is given.
     """
-    _, Figure = _matplotlib()
-    missing = [c for c in channels if c not in recording.channel_names]
-    if missing:
-        raise DataError(f"{recording.name} has no channel(s) {missing}.")
+    channels = trial_channels(recording, channels)
+    if window_s is not None and not float(window_s[0]) < float(window_s[1]):
+        raise ConfigError(f"The plot window must start before it stops. Got start "
+                          f"{window_s[0]} s, stop {window_s[1]} s.")
     t = recording.times_s
     mask = np.ones(t.size, dtype=bool)
     if window_s is not None:
         mask = (t >= window_s[0]) & (t <= window_s[1])
+    if not mask.any():
+        raise DataError(f"{recording.name} has no samples in {window_s[0]}–{window_s[1]} s; "
+                        f"it runs from {t[0]:.2f} to {t[-1]:.2f} s.")
+    _, Figure = _matplotlib()
     fig = Figure(figsize=(10, 1.3 * len(channels) + 0.6))
     axes = fig.subplots(len(channels), 1, sharex=True)
     axes = np.atleast_1d(axes)

@@ -104,3 +104,22 @@ def test_save_load_round_trip_keeps_ground_truth(tmp_path):
     back = load_dataset(tmp_path).events
     assert back.metadata.equals(ds.events.metadata)
     assert all(np.array_equal(x, y) for x, y in zip(back.X, ds.events.X, strict=True))
+
+
+def test_one_trial_equals_that_trial_of_the_whole_dataset():
+    from cttm.data.synthetic import simulate_trial
+
+    cfg = SimulatorConfig(n_subjects=3, n_trials=3)
+    full = simulate(cfg, seed=2)
+    for subject, trial in (("P01", 1), ("P02", 3), ("P03", 2)):
+        rec, ann = simulate_trial(subject, trial, cfg, seed=2)
+        k = [(r.subject, r.trial) for r in full.recordings].index((subject, trial))
+        np.testing.assert_array_equal(rec.signals, full.recordings[k].signals)
+        assert ann.to_frame().equals(full.annotations[k].to_frame())
+    # the default config's subjects and trials do not depend on how many are simulated
+    rec, _ = simulate_trial("P03", 2, seed=2)
+    np.testing.assert_array_equal(rec.signals, full.recordings[7].signals)
+    with pytest.raises(ConfigError, match="no subject 'P04'"):
+        simulate_trial("P04", 1, cfg)
+    with pytest.raises(ConfigError, match="no trial 0"):
+        simulate_trial("P01", 0, cfg)

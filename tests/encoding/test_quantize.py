@@ -73,10 +73,13 @@ def test_bad_input():
     with pytest.raises(NotFittedError, match="PercentileQuantizer instance is not fitted"):
         PercentileQuantizer().transform([np.zeros((2, 1))])
     qz = PercentileQuantizer().fit([np.arange(20.0).reshape(10, 2)])
-    with pytest.raises(DataError, match=r"Event 0 has 3 channels but the model was fitted on 2\. "
-                                        r"Did you apply the same PercentileQuantizer\?"):
+    with pytest.raises(DataError, match=r"Event 0 has 3 channels but the model was fitted on 2 "
+                                        r"\(X has 3 "
+                                        r"features, but PercentileQuantizer is expecting 2 "
+                                        r"features as input\)\. Did you apply the same "
+                                        r"PercentileQuantizer\?"):
         qz.transform([np.zeros((2, 3))])
-    with pytest.raises(DataError, match=r"non-finite value \(inf\) at sample 0, channel 1"):
+    with pytest.raises(DataError, match=r"Event 0 contains inf at sample 0, channel 1"):
         qz.transform([np.array([[0.0, np.inf]])])
     with pytest.raises(DataError, match="is empty"):
         qz.transform([np.zeros((0, 2))])

@@ -4,17 +4,29 @@ FeatureExtractor and PercentileQuantizer take ragged batches (sequences of (L_k,
 arrays), which scikit-learn's checks cannot generate. The adapters read a 2-D X of shape
 (n, M) as n one-sample events and stack the outputs back to (n, m), so every check that
 exercises the estimator contract (clone, get_params/set_params, fit idempotence, no
-mutation of input, n_features_in_, not-fitted errors, pickling, ...) runs against the real
-estimators.
+mutation of input, n_features_in_, not-fitted errors, NaN/inf/complex/empty input,
+pickling, ...) runs against the real estimators. The raw estimators run only the checks
+that do not feed them 2-D data. Every remaining exclusion is a strict xfail: a check that
+starts to pass fails the test, so the list cannot go stale.
 """
 
+from functools import partial
+
 import numpy as np
+import pytest
 from sklearn.base import BaseEstimator, TransformerMixin, clone
-from sklearn.utils.estimator_checks import parametrize_with_checks
+from sklearn.utils.estimator_checks import estimator_checks_generator
 
 from cttm.config import FeatureConfig
 from cttm.encoding import PercentileQuantizer
 from cttm.features import FeatureExtractor
+
+
+def _as_2d_rows(X):
+    """X as an array; real input as float64 (numpy's TypeError for objects), complex kept
+    so that the wrapped estimator's own complex check is what answers."""
+    X = np.asarray(X)
+    return X if np.iscomplexobj(X) else X.astype(np.float64)
 
 
 class _EventsAs2D(TransformerMixin, BaseEstimator):
@@ -24,7 +36,7 @@ class _EventsAs2D(TransformerMixin, BaseEstimator):
         self.estimator = estimator
 
     def fit(self, X, y=None):
-        X = np.asarray(X, dtype=np.float64)
+        X = _as_2d_rows(X)
         if X.ndim != 2:
             raise ValueError(f"Expected 2D array, got {X.ndim}D array instead.")
         # y is not passed on: the wrapped FeatureExtractor uses a fixed encoding list and the
@@ -37,14 +49,15 @@ class _EventsAs2D(TransformerMixin, BaseEstimator):
         from cttm._validation import check_fitted
 
         check_fitted(self, ["estimator_"])
-        X = np.asarray(X, dtype=np.float64)
+        X = _as_2d_rows(X)
         if X.ndim != 2:
             raise ValueError(f"Expected 2D array, got {X.ndim}D array instead.")
         return np.vstack(self.estimator_.transform(list(X[:, None, :])))
 
 
-# Checks that feed the raw estimators 2-D arrays, which they reject by design.
-RAW_EXCLUDED = (
+# Checks that feed the raw estimators 2-D arrays, which they reject by design: not run
+# on the raw estimators (the _EventsAs2D adapters run them instead).
+RAW_SKIPPED = frozenset({
     "check_fit_score_takes_y", "check_estimators_overwrite_params",
     "check_dont_overwrite_parameters", "check_estimators_fit_returns_self",
     "check_readonly_memmap_input", "check_n_features_in_after_fitting",
@@ -58,27 +71,17 @@ RAW_EXCLUDED = (
     "check_fit2d_1sample", "check_fit2d_1feature", "check_dict_unchanged",
     "check_fit_idempotent", "check_fit_check_is_fitted", "check_n_features_in",
     "check_fit2d_predict1d",
-)
-RAW_REASON = ("the raw estimator takes a ragged sequence of (L_k, M) events and rejects a "
-              "2-D array with a DataError; the _EventsAs2D adapter runs this check instead")
+})
 
-# Checks excluded on the adapters, and why (the estimators' behaviour is tested elsewhere).
+# Checks expected to fail on the adapters, and why (strict: they must fail).
+SPARSE = "ragged dense events only; sparse input is not supported"
 ADAPTER_EXCLUDED = {
-    "check_n_features_in_after_fitting": (
-        "our error names the event and says 'Event 0 has 1 channels but the model was "
-        "fitted on 4', not scikit-learn's 'X has 1 features' wording"),
-    "check_estimators_nan_inf": (
-        "our DataError says 'non-finite value (nan) at sample i, channel j', not "
-        "scikit-learn's wording"),
-    "check_estimators_empty_data_messages": (
-        "an event with 0 channels gets our own message, not scikit-learn's"),
-    "check_complex_data": (
-        "cttm._validation.check_events casts complex input to float (with a warning) "
-        "instead of raising; reported to the foundation owner"),
-    "check_estimator_sparse_tag": "ragged dense events only; sparse input is not supported",
-    "check_estimator_sparse_array": "ragged dense events only; sparse input is not supported",
-    "check_estimator_sparse_matrix": "ragged dense events only; sparse input is not supported",
-    "check_fit2d_predict1d": "a 1-D X is a DataError with our own wording",
+    "check_estimator_sparse_tag": SPARSE,
+    "check_estimator_sparse_array": SPARSE,
+    "check_estimator_sparse_matrix": SPARSE,
+    "check_fit2d_predict1d": (
+        "a 1-D X stops at the adapter, which has no event to pass on; the estimators' "
+        "own message for a 1-D event is tested in tests/foundation"),
 }
 QUANTIZER_EXCLUDED = {
     "check_transformer_preserve_dtypes": "the quantiser outputs int64 levels by design (§IV-B)",
@@ -86,23 +89,59 @@ QUANTIZER_EXCLUDED = {
 
 
 def _expected_failures(estimator):
-    if isinstance(estimator, _EventsAs2D):
-        if isinstance(estimator.estimator, PercentileQuantizer):
-            return {**ADAPTER_EXCLUDED, **QUANTIZER_EXCLUDED}
-        return ADAPTER_EXCLUDED
-    return dict.fromkeys(RAW_EXCLUDED, RAW_REASON)
+    if isinstance(estimator.estimator, PercentileQuantizer):
+        return {**ADAPTER_EXCLUDED, **QUANTIZER_EXCLUDED}
+    return ADAPTER_EXCLUDED
 
 
-def _estimators():
+def _check_name(check):
+    return check.func.__name__ if isinstance(check, partial) else check.__name__
+
+
+def _case_id(estimator, check):
+    inner = f"({type(estimator.estimator).__name__})" if isinstance(estimator, _EventsAs2D) \
+        else ""
+    keywords = check.keywords if isinstance(check, partial) else {}
+    extra = ",".join(f"{k}={v}" for k, v in sorted(keywords.items()))
+    return f"{type(estimator).__name__}{inner}-{_check_name(check)}" + (
+        f"({extra})" if extra else "")
+
+
+def _raw_estimators():
+    return [FeatureExtractor(), PercentileQuantizer()]
+
+
+def _adapters():
     fixed = FeatureConfig(fixed_features=("ch0_identity",))
-    return [
-        FeatureExtractor(),
-        PercentileQuantizer(),
-        _EventsAs2D(FeatureExtractor(features=fixed)),
-        _EventsAs2D(PercentileQuantizer(constant_feature="middle")),
-    ]
+    return [_EventsAs2D(FeatureExtractor(features=fixed)),
+            _EventsAs2D(PercentileQuantizer(constant_feature="middle"))]
 
 
-@parametrize_with_checks(_estimators(), expected_failed_checks=_expected_failures)
+def _cases():
+    for raw in _raw_estimators():
+        for estimator, check in estimator_checks_generator(raw, legacy=True):
+            if _check_name(check) not in RAW_SKIPPED:
+                yield pytest.param(estimator, check, id=_case_id(estimator, check))
+    for adapter in _adapters():
+        excluded = _expected_failures(adapter)
+        for estimator, check in estimator_checks_generator(adapter, legacy=True):
+            name = _check_name(check)
+            marks = [pytest.mark.xfail(reason=excluded[name], strict=True)] \
+                if name in excluded else []
+            yield pytest.param(estimator, check, marks=marks, id=_case_id(estimator, check))
+
+
+CASES = list(_cases())
+
+
+@pytest.mark.parametrize(("estimator", "check"), CASES)
 def test_sklearn_estimator_checks(estimator, check):
     check(estimator)
+
+
+def test_every_listed_check_exists():
+    # A renamed or removed scikit-learn check must not leave a dead entry behind.
+    names = {_check_name(check) for est in _raw_estimators() + _adapters()
+             for _, check in estimator_checks_generator(est, legacy=True)}
+    listed = RAW_SKIPPED | set(ADAPTER_EXCLUDED) | set(QUANTIZER_EXCLUDED)
+    assert listed <= names, sorted(listed - names)

@@ -161,8 +161,10 @@ def test_wrong_channel_count_at_transform():
     X, y = _events()
     fe = FeatureExtractor().fit(X, y)
     bad = [X[0], np.zeros((4, 3))]
-    with pytest.raises(DataError, match=r"Event 1 has 3 channels but the model was fitted on 4\. "
-                                        r"Did you apply the same FeatureExtractor\?"):
+    with pytest.raises(DataError, match=r"Event 1 has 3 channels but the model was fitted on 4 "
+                                        r"\(X has 3 "
+                                        r"features, but FeatureExtractor is expecting 4 features "
+                                        r"as input\)\. Did you apply the same FeatureExtractor\?"):
         fe.transform(bad)
 
 
@@ -170,8 +172,7 @@ def test_nan_is_named_with_its_position():
     X, y = _events()
     X[2] = X[2].copy()
     X[2][1, 3] = np.nan
-    with pytest.raises(DataError, match=r"Event 2 has a non-finite value \(nan\) at sample 1, "
-                                        r"channel 3"):
+    with pytest.raises(DataError, match=r"Event 2 contains NaN at sample 1, channel 3"):
         FeatureExtractor().fit(X, y)
 
 

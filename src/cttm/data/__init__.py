@@ -27,7 +27,8 @@ module                 what it offers
 ``channels``           the paper's 50 channel names and units: `PAPER_CHANNELS`,
                        `PAPER_UNITS`, `EEG_SITES`
 ``synthetic``          the surgical turn-taking simulator: `SimulatorConfig`, `simulate`
-                       (→ `SyntheticDataset`), `SubjectProfile`, `CUE_NAMES`
+                       (→ `SyntheticDataset`), `simulate_trial` (one trial of it),
+                       `SubjectProfile`, `CUE_NAMES`
 ``public``             public datasets converted in memory (docs/methods.md §9):
                        `load_named_dataset` ("hri:PATH", "watch", "blink"), `load_hri`,
                        `load_watch`, `load_blink`, `read_ts`, `PublicDataset`
@@ -63,7 +64,7 @@ _MODULES = {
     "importer": ("ImportSummary", "Manifest", "Session", "import_manifest", "read_manifest"),
     "channels": ("EEG_SITES", "PAPER_CHANNELS", "PAPER_UNITS"),
     "synthetic": ("CUE_CHANNELS", "CUE_NAMES", "SimulatorConfig", "SubjectProfile",
-                  "SyntheticDataset", "simulate"),
+                  "SyntheticDataset", "simulate", "simulate_trial"),
     "public": ("PublicDataset", "blink_dataset", "hri_dataset", "load_blink", "load_hri",
                "load_named_dataset", "load_watch", "read_ts", "watch_dataset"),
 }

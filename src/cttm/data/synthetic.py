@@ -49,6 +49,7 @@ __all__ = [
     "SubjectProfile",
     "SyntheticDataset",
     "simulate",
+    "simulate_trial",
 ]
 
 CUE_NAMES = ("head_turn", "arm", "lean", "speech")
@@ -463,3 +464,40 @@ def simulate(
         config=cfg,
         seed=seed,
     )
+
+
+def simulate_trial(
+    subject: str, trial: int, config: SimulatorConfig | None = None, *, seed: int = 0
+) -> tuple[Recording, Annotations]:
+    """One trial of the simulated dataset, without simulating the others.
+
+    The same recording and annotations as that trial of ``simulate(config, seed=seed)``:
+    every subject's and trial's generator is spawned from `np.random.SeedSequence(seed)` by
+    its index, so the earlier subjects and trials need not be simulated.
+
+    Parameters
+    ----------
+    subject : str
+        A subject id of the dataset, 'P01' … 'P12' by default.
+    trial : int
+        A trial number, 1 … n_trials.
+
+    Examples
+    --------
+    >>> rec, ann = simulate_trial("P02", 1, SimulatorConfig(n_subjects=2, n_trials=1), seed=1)
+    >>> rec.subject, rec.trial
+    ('P02', 1)
+    """
+    cfg = config if config is not None else SimulatorConfig()
+    subjects = [f"P{s + 1:02d}" for s in range(cfg.n_subjects)]
+    if subject not in subjects:
+        raise ConfigError(f"The simulated dataset has no subject {subject!r}; its subjects "
+                          f"are {subjects[0]} … {subjects[-1]}.")
+    if isinstance(trial, bool) or not isinstance(trial, int | np.integer) \
+            or not 1 <= trial <= cfg.n_trials:
+        raise ConfigError(f"The simulated dataset has no trial {trial!r}; its trials are "
+                          f"1 … {cfg.n_trials}.")
+    sseed = np.random.SeedSequence(seed).spawn(cfg.n_subjects)[subjects.index(subject)]
+    profile_seed, *trial_seeds = sseed.spawn(cfg.n_trials + 1)
+    profile = _make_profile(subject, cfg, np.random.default_rng(profile_seed))
+    return _simulate_trial(profile, int(trial), cfg, np.random.default_rng(trial_seeds[trial - 1]))

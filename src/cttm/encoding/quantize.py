@@ -209,6 +209,7 @@ class PercentileQuantizer(TransformerMixin, BaseEstimator, auto_wrap_output_keys
         events = check_events(
             X, n_channels=self.n_features_in_,
             fitted_hint="Did you apply the same PercentileQuantizer?",
+            estimator_name=type(self).__name__,
         )
         return [quantize_levels(x, self.low_, self.high_, n_levels, self.constant_)
                 for x in events]

@@ -241,6 +241,7 @@ class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=No
         events = check_events(
             X, n_channels=self.n_channels_in_,
             fitted_hint="Did you apply the same FeatureExtractor?",
+            estimator_name=type(self).__name__,
         )
         parts = [
             (int(i) // len(feat.filters), feat.filters[int(i) % len(feat.filters)])
