@@ -1,0 +1,80 @@
+"""`cttm evaluate` and `cttm demo` end to end on a small simulated dataset with few τ."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import cttm.experiment
+from cttm.cli import app
+from cttm.config import PAPER_TAUS, CTTMConfig, FeatureConfig, TrainingConfig
+from cttm.experiment import METHODS, resolve_dataset, run_experiment
+
+runner = CliRunner()
+FAST = CTTMConfig(features=FeatureConfig(n_selected=2),
+                  training=TrainingConfig(n_presentations=40))
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "ds"
+    result = runner.invoke(app, ["simulate", "--out", str(out), "--subjects", "3", "--trials",
+                                 "1", "--seed", "2", "--csv"])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_evaluate_writes_results_report_and_figures(dataset, tmp_path):
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["evaluate", str(dataset), "--methods", "prefix-lr,dtw",
+                                 "--taus", "0.5,1.0", "--n-boot", "0", "--n-jobs", "1",
+                                 "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "F1(give) by τ" in result.output and "all-give" in result.output
+    results = json.loads((out / "results.json").read_text())
+    assert results["taus"] == [0.5, 1.0]
+    assert list(results["methods"]) == ["prefix-lr", "dtw"]
+    for block in results["methods"].values():
+        assert len(block["f1_give"]) == 2
+        assert all(0.0 <= v <= 1.0 for v in block["f1_give"])
+    assert (out / "report.md").read_text().strip()
+    assert any(p.suffix == ".png" for p in out.rglob("*"))
+
+    # the command adds nothing to the library's numbers
+    direct = run_experiment(str(dataset), methods=["prefix-lr", "dtw"], out=tmp_path / "lib",
+                            taus=(0.5, 1.0), n_boot=0, n_jobs=1, figures=False)
+    for name in ("prefix-lr", "dtw"):
+        np.testing.assert_array_equal(results["methods"][name]["f1_give"],
+                                      direct["methods"][name]["f1_give"])
+
+
+def test_evaluate_refuses_bad_taus_in_one_line(dataset, tmp_path):
+    result = runner.invoke(app, ["evaluate", str(dataset), "--taus", "0.5,x",
+                                 "--out", str(tmp_path / "run")])
+    assert result.exit_code == 1 and "--taus must be comma-separated numbers" in result.output
+    assert "Traceback" not in result.output
+
+
+def test_demo_runs_every_method_on_the_built_in_dataset(dataset, tmp_path, monkeypatch):
+    # demo's own choices are recorded; the run itself is shrunk to the small dataset,
+    # a fast CTTM configuration and two τ so that it fits in a unit test.
+    asked = {}
+    real = cttm.experiment.run_experiment
+
+    def shrunk(spec, **kwargs):
+        asked.update(spec=spec, **kwargs)
+        kwargs.update(taus=(0.5, 1.0), config=FAST, n_boot=0, figures=False)
+        return real(resolve_dataset(str(dataset)), **kwargs)
+
+    monkeypatch.setattr(cttm.experiment, "run_experiment", shrunk)
+    out = tmp_path / "demo"
+    result = runner.invoke(app, ["demo", "--out", str(out), "--n-jobs", "1", "--seed", "1"])
+    assert result.exit_code == 0, result.output
+    assert asked["spec"] == "synthetic" and asked["methods"] == list(METHODS)
+    assert tuple(asked["taus"]) == PAPER_TAUS and asked["seed"] == 1
+    results = json.loads((out / "results.json").read_text())
+    assert list(results["methods"]) == list(METHODS)
+    for name in METHODS:
+        assert name in result.output
+        assert len(results["methods"][name]["f1_give"]) == 2
