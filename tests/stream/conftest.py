@@ -51,3 +51,62 @@ def trimmed_trial(seconds: float, *, subject: int = 1, trial: int = 1, seed: int
 @pytest.fixture(scope="session")
 def short_trial():
     return trimmed_trial(6.0)
+
+
+TAUS = (0.25, 0.5, 0.75, 1.0)
+
+
+@pytest.fixture(scope="session")
+def training_data():
+    """Events and recordings of 2 simulated subjects (1 trial each): the training side."""
+    from cttm.data.synthetic import SimulatorConfig, simulate
+
+    ds = simulate(SimulatorConfig(n_subjects=2, n_trials=1), seed=3)
+    return ds
+
+
+@pytest.fixture(scope="session")
+def held_out_trial():
+    """8 s of a third subject's trial: the recording the tests stream."""
+    return trimmed_trial(8.0, subject=3, trial=1, seed=3)
+
+
+def _small_cttm():
+    from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig
+    from cttm.models.cttm import CTTMClassifier
+
+    cfg = CTTMConfig(features=FeatureConfig(n_selected=3),
+                     training=TrainingConfig(n_presentations=40))
+    return CTTMClassifier(cfg, taus=TAUS, random_state=0)
+
+
+def _event_model(method, training_data):
+    from cttm.data.channels import PAPER_CHANNELS
+    from cttm.models.prefix_lr import PrefixLogisticClassifier
+    from cttm.stream.training import fit_event_model
+
+    ev = training_data.events
+    est = _small_cttm() if method == "cttm" else PrefixLogisticClassifier(taus=TAUS)
+    return fit_event_model(est, list(ev.X), ev.y, ev.groups, channel_names=PAPER_CHANNELS,
+                           sample_rate_hz=20.0, method=method)
+
+
+@pytest.fixture(scope="session")
+def cttm_event_model(training_data):
+    return _event_model("cttm", training_data)
+
+
+@pytest.fixture(scope="session")
+def lr_event_model(training_data):
+    return _event_model("prefix-lr", training_data)
+
+
+@pytest.fixture(scope="session")
+def lr_window_model(training_data):
+    from cttm.models.prefix_lr import PrefixLogisticClassifier
+    from cttm.stream.training import fit_window_model
+
+    model, spec, _ = fit_window_model(PrefixLogisticClassifier(), training_data.recordings,
+                                      training_data.annotations, window_samples=10,
+                                      hop_samples=2, train_hop_samples=5, method="prefix-lr")
+    return model, spec
