@@ -366,7 +366,8 @@ def raster(
 
 
 # Command modules register their commands on the shared app when imported.
-import cttm.cli_data  # noqa: E402, F401
+import cttm.cli_data  # noqa: E402
+import cttm.cli_live  # noqa: E402, F401
 
 
 def main() -> None:  # the console-script entry point

@@ -15,7 +15,8 @@ from cttm.stream import lsl
 
 @pytest.fixture(scope="session")
 def pylsl_loopback(tmp_path_factory):
-    lsl.configure_lsl(loopback=True, directory=tmp_path_factory.mktemp("lslcfg"))
+    lsl.configure_lsl(loopback=True, directory=tmp_path_factory.mktemp("lslcfg"),
+                      session_id=f"cttm-test-{uuid.uuid4().hex[:12]}")
     ok, reason = lsl.liblsl_status(loopback=True)
     if not ok:
         pytest.skip(f"liblsl cannot load here: {reason}")

@@ -132,11 +132,22 @@ class SampleGrid:
         self.stale = [False] * n
 
     @property
+    def origin_s(self) -> float:
+        """Time of grid row 0 (since the last restart); NaN before the first row."""
+        return math.nan if self._origin is None else self._origin
+
+    @property
     def next_time_s(self) -> float:
         return math.nan if self._origin is None else self._origin + self._k / self.rate
 
-    def push(self, stream: int, times_s: np.ndarray, values: np.ndarray) -> GridChunk:
-        """Add one stream's new samples and emit whatever grid rows are now complete."""
+    def push(self, stream: int, times_s: np.ndarray, values: np.ndarray, *,
+             stale_ok: Sequence[bool] | None = None) -> GridChunk:
+        """Add one stream's new samples and emit whatever grid rows are now complete.
+
+        `stale_ok` (per stream, default all True) says which streams may be declared
+        stale; a live loop passes False for streams that delivered within the last
+        moments (their next chunk is on its way), so that chunked delivery is not a fault.
+        """
         times = np.asarray(times_s, dtype=np.float64).reshape(-1)
         vals = np.asarray(values, dtype=np.float64).reshape(times.size, -1)
         if vals.shape[1] != self.columns[stream].size:
@@ -169,14 +180,18 @@ class SampleGrid:
                 notes.append(f"'{self.names[stream]}': {bad} sample(s) with NaN/inf")
             self._times[stream] = np.concatenate([self._times[stream], times[keep]])
             self._values[stream] = np.concatenate([self._values[stream], vals[keep]])
-        chunk = self._emit()
+        chunk = self._emit(stale_ok)
         chunk.notes[:0] = notes
         return chunk
+
+    def flush(self, stale_ok: Sequence[bool] | None = None) -> GridChunk:
+        """Emit rows that became due without new samples (see `push` for `stale_ok`)."""
+        return self._emit(stale_ok)
 
     def _latest(self) -> list[float]:
         return [t[-1] if t.size else -math.inf for t in self._times]
 
-    def _emit(self) -> GridChunk:
+    def _emit(self, stale_ok: Sequence[bool] | None = None) -> GridChunk:
         notes: list[str] = []
         restarted = False
         latest = self._latest()
@@ -207,8 +222,10 @@ class SampleGrid:
         out_t = []
         while True:
             g = self.next_time_s
-            complete = laggard >= g - _TOLERANCE_S
-            if not complete and (lead - g <= self.max_wait_s or g - laggard > self.max_gap_s):
+            behind = [s for s, t in enumerate(latest) if t < g - _TOLERANCE_S]
+            may = stale_ok is None or all(stale_ok[s] for s in behind)
+            if behind and (lead - g <= self.max_wait_s or g - laggard > self.max_gap_s
+                           or not may):
                 # Wait for the silent stream; past max_gap_s the grid pauses until a
                 # restart (nothing is filled over a long gap).
                 break

@@ -57,6 +57,7 @@ ResolveScope = machine
 
 [lab]
 KnownPeers = {127.0.0.1}
+SessionID = {session_id}
 
 [tuning]
 MulticastMinRTT = 0.05
@@ -75,7 +76,8 @@ class LSLUnavailableError(OptionalDependencyError):
     """pylsl is missing or liblsl cannot be loaded on this machine."""
 
 
-def configure_lsl(*, loopback: bool = True, directory: str | Path | None = None) -> Path | None:
+def configure_lsl(*, loopback: bool = True, directory: str | Path | None = None,
+                  session_id: str = "default") -> Path | None:
     """Point liblsl at its configuration before its first call.
 
     Parameters
@@ -86,6 +88,9 @@ def configure_lsl(*, loopback: bool = True, directory: str | Path | None = None)
         ``~/lsl_api/``, ``/etc/lsl_api/``) so streams of other machines are found.
     directory : path, optional
         Where to write the file (default: a private temporary folder).
+    session_id : str
+        liblsl's SessionID: only processes with the same id see each other's streams
+        (tests use a fresh one per process, so parallel runs never cross).
 
     Returns
     -------
@@ -112,7 +117,8 @@ def configure_lsl(*, loopback: bool = True, directory: str | Path | None = None)
             tempfile.mkdtemp(prefix="cttm-lsl-"))
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / "lsl_api.cfg"
-        path.write_text(LOOPBACK_CONFIG, encoding="utf-8")
+        path.write_text(LOOPBACK_CONFIG.replace("{session_id}", str(session_id)),
+                        encoding="utf-8")
         os.environ["LSLAPICFG"] = str(path)
     _STATE.update(config=path, configured=True, mode=wanted)
     return path

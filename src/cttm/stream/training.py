@@ -89,12 +89,20 @@ def _fitted_taus(model: Any) -> tuple[float, ...]:
     return tuple(float(t) for t in np.asarray(taus).reshape(-1))
 
 
+def _name_channels(estimator: Any, channel_names: Sequence[str]) -> None:
+    """Give the estimator the channel names, so that the fitted model records them."""
+    params = estimator.get_params(deep=False)
+    if "channel_names" in params and params["channel_names"] is None:
+        estimator.set_params(channel_names=list(channel_names))
+
+
 def fit_event_model(estimator: Any, X: Sequence[np.ndarray], y: Any, groups: Any, *,
                     channel_names: Sequence[str], sample_rate_hz: float,
                     policy: TriggerPolicy | None = None, max_samples: int | None = None,
                     method: str = "") -> tuple[Any, StreamingSpec]:
     """Fit `estimator` on training events; the spec maps n since onset to its readouts."""
     events = [np.asarray(x) for x in X]
+    _name_channels(estimator, channel_names)
     estimator.fit(events, np.asarray(y), groups=np.asarray(groups))
     lengths = [x.shape[0] for x in events]
     cap = int(max(lengths) if max_samples is None else max_samples)
@@ -116,6 +124,7 @@ def fit_window_model(estimator: Any, recordings: Sequence[Recording],
                                   hop_samples=train_hop_samples)
     if "taus" in estimator.get_params(deep=False):
         estimator.set_params(taus=(1.0,))
+    _name_channels(estimator, recordings[0].channel_names)
     estimator.fit(windows.X, windows.y, groups=windows.groups)
     first = recordings[0]
     spec = StreamingSpec(mode="window", channel_names=tuple(first.channel_names),

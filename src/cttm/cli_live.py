@@ -1,0 +1,325 @@
+"""The live commands: `cttm train-live`, `cttm replay`, `cttm live`, `cttm evaluate-online`.
+
+Argument parsing over `cttm.stream` (docs/architecture.md, "Streaming"); registered on
+the shared app of `cttm._cli_common` when `cttm.cli` imports this module. The live view
+is drawn here; everything it shows comes from `cttm.stream.live.LiveLoop`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Group
+from rich.table import Table
+from rich.text import Text
+
+from cttm._cli_common import app, clean_errors, console, err_console, progress_bar
+
+__all__ = ["evaluate_online_command", "live_command", "replay_command", "train_live_command"]
+
+_MODES = ("event", "window")
+_SPARK = " ▁▂▃▄▅▆▇█"
+
+
+def _policy(threshold: float, min_samples: int, holdoff_s: float) -> Any:
+    from cttm.stream.predictor import TriggerPolicy
+
+    return TriggerPolicy(threshold=threshold, min_samples=min_samples, holdoff_s=holdoff_s)
+
+
+def _estimator_factory(method: str, channel_names: Any, seed: int, taus: Any,
+                       n_jobs: int = 1) -> Any:
+    from cttm.experiment import make_estimator
+
+    def make() -> Any:
+        est = make_estimator(method, channel_names=channel_names, seed=seed, n_jobs=n_jobs)
+        if taus is not None and "taus" in est.get_params(deep=False):
+            est.set_params(taus=taus)
+        return est
+
+    return make
+
+
+def _check_mode(mode: str) -> str:
+    from cttm.exceptions import ConfigError
+
+    if mode not in _MODES:
+        raise ConfigError(f"--mode must be 'event' or 'window'. Got {mode!r}.")
+    return mode
+
+
+def _taus(text: str | None) -> tuple[float, ...] | None:
+    from cttm.exceptions import ConfigError
+
+    if text is None:
+        return None
+    try:
+        return tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise ConfigError(f"--taus must be comma-separated numbers. Got {text!r}.") from None
+
+
+@app.command("train-live")
+@clean_errors
+def train_live_command(
+    dataset: Annotated[str, typer.Argument(help="'synthetic' or a dataset folder.")],
+    out: Annotated[Path, typer.Option("--out", help="Streaming model file (*.cttm.npz).")],
+    method: Annotated[str, typer.Option(help="cttm, prefix-lr, dtw, ishii or snn-png.")]
+    = "cttm",
+    mode: Annotated[str, typer.Option(help="'event' (onsets given) or 'window'.")] = "event",
+    subjects: Annotated[int | None, typer.Option(help="Use only the first N subjects.")]
+    = None,
+    taus: Annotated[str | None, typer.Option(help="Event mode: τ with a readout each "
+                                                  "(default 0.1..1.0).")] = None,
+    window: Annotated[int, typer.Option(help="Window mode: W samples.")] = 20,
+    hop: Annotated[int, typer.Option(help="Window mode: samples between windows live.")] = 1,
+    train_hop: Annotated[int, typer.Option(help="Window mode: samples between training "
+                                                "windows.")] = 5,
+    threshold: Annotated[float, typer.Option(help="Give when P(give) >= this.")] = 0.5,
+    min_samples: Annotated[int, typer.Option(help="Event mode: no decision before n "
+                                                  "samples.")] = 2,
+    holdoff_s: Annotated[float, typer.Option(help="Window mode: seconds between "
+                                                  "decisions.")] = 2.0,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+) -> None:
+    """Fit a streaming model on every subject of a dataset and save it with its settings."""
+    from cttm.stream.evaluate import load_recordings
+    from cttm.stream.modelfile import save_streaming_model
+    from cttm.stream.training import fit_event_model, fit_window_model
+
+    _check_mode(mode)
+    name, recs, anns = load_recordings(dataset, seed=seed, n_subjects=subjects)
+    policy = _policy(threshold, min_samples, holdoff_s)
+    make = _estimator_factory(method, recs[0].channel_names, seed, _taus(taus), n_jobs=-1)
+    with err_console.status(f"fitting {method} ({mode} mode) on {name}"):
+        if mode == "event":
+            from cttm.data.segment import segment_many
+
+            events, _ = segment_many(list(zip(recs, anns, strict=True)), max_samples=39)
+            model, spec = fit_event_model(make(), list(events.X), events.y, events.groups,
+                                          channel_names=events.channel_names,
+                                          sample_rate_hz=events.sample_rate_hz,
+                                          policy=policy, method=method)
+            what = f"{len(events)} events"
+        else:
+            model, spec, windows = fit_window_model(
+                make(), recs, anns, window_samples=window, hop_samples=hop,
+                train_hop_samples=train_hop, policy=policy, method=method)
+            what = f"{len(windows.X)} windows of {window} samples"
+    path = save_streaming_model(model, spec, out)
+    console.print(f"trained {method} ({mode} mode) on {what} of {name}; policy "
+                  f"{spec.policy.describe()}; wrote {path}")
+
+
+@app.command("replay")
+@clean_errors
+def replay_command(
+    source: Annotated[str, typer.Argument(help="An XDF file, 'synthetic' or a dataset "
+                                               "folder.")],
+    subject: Annotated[str | None, typer.Option(help="Dataset trial: subject (default: "
+                                                     "the first).")] = None,
+    trial: Annotated[str | None, typer.Option(help="Dataset trial: trial (default: the "
+                                                   "first).")] = None,
+    speed: Annotated[float, typer.Option(help="Playback rate (1 = real time).")] = 1.0,
+    loop: Annotated[bool, typer.Option("--loop", help="Start again at the end.")] = False,
+    duration: Annotated[float | None, typer.Option(help="Stop after this many seconds.")]
+    = None,
+    lead_in: Annotated[float, typer.Option(help="Seconds between opening the streams and "
+                                                "the first sample.")] = 1.0,
+    seed: Annotated[int, typer.Option(help="Seed when SOURCE is 'synthetic'.")] = 0,
+    lan: Annotated[bool, typer.Option("--lan", help="Visible to other machines (default: "
+                                                    "this machine only).")] = False,
+) -> None:
+    """Play a recording (XDF file or dataset trial) as live LSL streams with its timing."""
+    from cttm.stream.lsl import configure_lsl
+    from cttm.stream.replay import Replayer, load_trial, streams_from_recording, streams_from_xdf
+
+    configure_lsl(loopback=not lan)
+    if source.lower().endswith(".xdf"):
+        streams = streams_from_xdf(source)
+        what = source
+    else:
+        rec, ann = load_trial(source, subject=subject, trial=trial, seed=seed)
+        streams = streams_from_recording(rec, ann)
+        what = f"{source} subject {rec.subject} trial {rec.trial} ({rec.duration_s:.1f} s)"
+    table = Table(title=f"replaying {what} at {speed:g}×" + (", looping" if loop else ""))
+    for col in ("stream", "type", "channels", "rate", "samples"):
+        table.add_column(col)
+    for s in streams:
+        table.add_row(s.name, s.type, str(len(s.channel_labels)),
+                      f"{s.nominal_srate_hz:g} Hz" if s.nominal_srate_hz else "irregular",
+                      str(s.times_s.size))
+    console.print(table)
+    player = Replayer(streams, speed=speed, loop=loop)
+    try:
+        player.open()
+        n = player.run(duration_s=duration, lead_in_s=lead_in)
+    except KeyboardInterrupt:
+        n = player.n_pushed
+    finally:
+        player.close()
+    console.print(f"pushed {n} samples")
+
+
+def _sparkline(values: list[float]) -> str:
+    out = []
+    for p in values:
+        out.append("·" if not math.isfinite(p) else _SPARK[min(8, max(0, round(p * 8)))])
+    return "".join(out)
+
+
+def _live_view(loop: Any) -> Group:
+    spec = loop.spec
+    streams = Table(title="streams", expand=False)
+    for col in ("stream", "status", "samples", "NaN/inf", "clock jumps", "last t"):
+        streams.add_column(col)
+    for inlet in loop.inlets:
+        h = inlet.health
+        style = "green" if h.status == "ok" else "yellow"
+        streams.add_row(h.name, f"[{style}]{h.status}[/]", str(h.n_samples),
+                        str(h.n_nonfinite), str(h.n_clock_jumps),
+                        f"{h.last_timestamp:.2f}" if math.isfinite(h.last_timestamp) else "—")
+    if loop.markers is not None:
+        h = loop.markers.health
+        streams.add_row(h.name, h.status, str(h.n_samples), "—", "—",
+                        f"{h.last_timestamp:.2f}" if math.isfinite(h.last_timestamp) else "—")
+    recent = [p for _, p in list(loop.recent_p)[-60:]]
+    last = next((p for p in reversed(recent) if math.isfinite(p)), math.nan)
+    p_line = Text(f"P(give) {last:5.2f}  " if math.isfinite(last) else "P(give)   —   ")
+    p_line.append(_sparkline(recent), style="cyan")
+    p_line.append(f"   threshold {spec.policy.threshold:g}")
+    decisions = Table(title="decisions (latest first)")
+    for col in ("t", "decision", "P(give)", "n"):
+        decisions.add_column(col)
+    for d in list(loop.decisions)[-6:][::-1]:
+        decisions.add_row(f"{d.time_s:.2f}", d.marker().split()[0], f"{d.p_give:.2f}",
+                          str(d.n_samples))
+    status = Text(f"{spec.method or 'model'} · {spec.mode} mode · rows {loop.n_rows} "
+                  f"(invalid {loop.n_invalid_rows}) · decisions {loop.n_decisions} · "
+                  f"{loop.predictor.status}")
+    notes = Text("\n".join(list(loop.notes)[-4:]), style="dim")
+    return Group(status, p_line, streams, decisions, notes)
+
+
+@app.command("live")
+@clean_errors
+def live_command(
+    model_path: Annotated[Path, typer.Argument(help="Streaming model file (cttm "
+                                                    "train-live).")],
+    stream: Annotated[list[str], typer.Option("--stream", help="Sensor stream name or type "
+                                                              "(repeat for each).")],
+    onset_stream: Annotated[str | None, typer.Option("--onset-stream",
+                                                     help="Markers stream with event "
+                                                          "onsets (event mode).")] = None,
+    duration: Annotated[float | None, typer.Option(help="Stop after this many seconds.")]
+    = None,
+    timeout: Annotated[float, typer.Option(help="Seconds to wait for each stream.")] = 10.0,
+    prefix: Annotated[str, typer.Option(help="Outlet name prefix.")] = "cttm",
+    plain: Annotated[bool, typer.Option("--plain", help="One line per decision instead of "
+                                                        "the live view.")] = False,
+    lan: Annotated[bool, typer.Option("--lan", help="Use streams of other machines "
+                                                    "(default: this machine only).")]
+    = False,
+) -> None:
+    """Predict live from LSL streams: P(give), decisions and stream health; Ctrl-C ends."""
+    from rich.live import Live
+
+    from cttm.stream.live import LiveLoop
+    from cttm.stream.modelfile import load_streaming_model
+
+    model, spec, sha = load_streaming_model(model_path)
+    with err_console.status("resolving streams"):
+        loop = LiveLoop(model, spec, sha, stream, onset_stream=onset_stream,
+                        timeout_s=timeout, loopback=not lan, prefix=prefix)
+    console.print(f"model {model_path.name} (sha256 {sha[:12]}…), {spec.method} "
+                  f"{spec.mode} mode, policy {spec.policy.describe()}; publishing "
+                  f"'{prefix}-decisions' and '{prefix}-probability'")
+    try:
+        if plain:
+            seen = 0
+            shown: set[str] = set()
+
+            def tick(lp: Any) -> None:
+                nonlocal seen
+                new = min(lp.n_decisions - seen, len(lp.decisions))
+                for d in list(lp.decisions)[len(lp.decisions) - new:]:
+                    console.print(f"{d.time_s:.3f} {d.marker()} (n = {d.n_samples})")
+                seen = lp.n_decisions
+                for note in lp.notes:
+                    if note not in shown:
+                        console.print(f"[dim]{note}[/]")
+                        shown.add(note)
+
+            loop.run(duration_s=duration, on_tick=tick)
+            tick(loop)
+        else:
+            with Live(_live_view(loop), console=console, refresh_per_second=4,
+                      transient=False) as view:
+                loop.run(duration_s=duration, on_tick=lambda lp: view.update(_live_view(lp)))
+                view.update(_live_view(loop))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        loop.close()
+    lat = sorted(loop.latencies_s)
+    p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1e3 if lat else math.nan
+    console.print(f"ended: {loop.n_rows} rows, {loop.n_invalid_rows} invalid, "
+                  f"{loop.n_decisions} decisions; p99 row-to-push {p99:.1f} ms")
+
+
+@app.command("evaluate-online")
+@clean_errors
+def evaluate_online_command(
+    dataset: Annotated[str, typer.Argument(help="'synthetic' or a dataset folder.")],
+    method: Annotated[str, typer.Option(help="Comma-separated methods.")] = "cttm",
+    mode: Annotated[str, typer.Option(help="'event' (annotated onsets) or 'window'.")]
+    = "event",
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")]
+    = Path("runs/online"),
+    subjects: Annotated[int | None, typer.Option(help="Use only the first N subjects.")]
+    = None,
+    taus: Annotated[str | None, typer.Option(help="Event mode: τ with a readout each "
+                                                  "(default 0.1..1.0).")] = None,
+    window: Annotated[int, typer.Option(help="Window mode: W samples.")] = 20,
+    hop: Annotated[int, typer.Option(help="Window mode: samples between windows.")] = 1,
+    train_hop: Annotated[int, typer.Option(help="Window mode: samples between training "
+                                                "windows.")] = 5,
+    threshold: Annotated[float, typer.Option(help="Default threshold.")] = 0.5,
+    min_samples: Annotated[int, typer.Option(help="Event mode: no decision before n "
+                                                  "samples.")] = 2,
+    holdoff_s: Annotated[float, typer.Option(help="Window mode: seconds between "
+                                                  "decisions.")] = 2.0,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+) -> None:
+    """Leave-one-subject-out streaming evaluation: detection, lead time, false decisions."""
+    from cttm.stream.evaluate import evaluate_online, load_recordings, write_online
+
+    _check_mode(mode)
+    name, recs, anns = load_recordings(dataset, seed=seed, n_subjects=subjects)
+    policy = _policy(threshold, min_samples, holdoff_s)
+    results = {}
+    methods = [m.strip() for m in method.split(",") if m.strip()]
+    with progress_bar() as bar:
+        for m in methods:
+            task = bar.add_task(f"{m}: folds", total=len({r.subject for r in recs}))
+            results[m] = evaluate_online(
+                recs, anns, _estimator_factory(m, recs[0].channel_names, seed, _taus(taus),
+                                               n_jobs=-1),
+                mode=mode, method=m, policy=policy, window_samples=window, hop_samples=hop,
+                train_hop_samples=train_hop,
+                progress=lambda d, t, task=task: bar.update(task, completed=d, total=t))
+    paths = write_online(results, out, dataset=name, seed=seed)
+    table = Table(title=f"online ({mode} mode, threshold {policy.threshold:g}) — {name}")
+    for col in ("method", "requests", "detected", "median lead (s)", "false / min",
+                "seconds"):
+        table.add_column(col, justify="right")
+    for m, block in results.items():
+        d = block["at_default"]
+        table.add_row(m, str(d["n_requests"]), f"{d['detection_rate']:.3f}",
+                      f"{d['median_lead_time_s']:.3f}", f"{d['false_per_min']:.3f}",
+                      f"{block['seconds']:.0f}")
+    console.print(table)
+    console.print("wrote " + ", ".join(str(p) for p in paths.values()))

@@ -1,0 +1,92 @@
+"""The live commands end to end: replay, live (with a saved model), evaluate-online."""
+
+import json
+import threading
+
+import pytest
+from typer.testing import CliRunner
+
+from cttm.cli import app
+from cttm.stream.modelfile import save_streaming_model
+from cttm.stream.predictor import TriggerPolicy
+from cttm.stream.replay import Replayer, streams_from_recording
+
+runner = CliRunner()
+
+
+def test_replay_plays_a_simulated_trial_as_streams(pylsl_loopback):
+    result = runner.invoke(app, ["replay", "synthetic", "--speed", "50", "--duration", "0.6",
+                                 "--lead-in", "0"])
+    assert result.exit_code == 0, result.output
+    for name in ("Epoc", "Kinect", "Myo", "cttm-events"):
+        assert name in result.output
+    assert "pushed" in result.output and "pushed 0 samples" not in result.output
+
+
+def test_live_runs_a_saved_model_on_replayed_streams_and_ends_cleanly(
+        pylsl_loopback, unique_name, cttm_event_model, held_out_trial, tmp_path):
+    model, spec = cttm_event_model
+    path = save_streaming_model(model, spec.with_policy(TriggerPolicy(threshold=0.5)),
+                                tmp_path / "live.cttm.npz")
+    rec, ann = held_out_trial
+    player = Replayer(streams_from_recording(rec, ann), speed=4.0)
+    player.open()
+    thread = threading.Thread(target=player.run, kwargs={"lead_in_s": 1.0})
+    thread.start()
+    try:
+        result = runner.invoke(app, ["live", str(path), "--stream", "Epoc", "--stream",
+                                     "Kinect", "--stream", "Myo", "--onset-stream",
+                                     "cttm-events", "--duration", "3", "--plain",
+                                     "--prefix", unique_name("cttm"), "--timeout", "5"])
+    finally:
+        player.stop()
+        thread.join(timeout=5)
+        player.close()
+    assert result.exit_code == 0, result.output
+    assert "event mode" in result.output and "ended:" in result.output
+    rows = int(result.output.split("ended:")[1].split("rows")[0])
+    assert rows > 20
+
+
+def test_live_refuses_a_missing_channel_before_starting(pylsl_loopback, unique_name,
+                                                         cttm_event_model, tmp_path):
+    model, spec = cttm_event_model
+    path = save_streaming_model(model, spec, tmp_path / "m.cttm.npz")
+    from cttm.stream import lsl
+
+    name = unique_name("Epoc")
+    outlet = lsl.make_outlet(lsl.OutletSpec(name, "EEG", ("AF3",), 20.0, "double64"))
+    markers = lsl.make_outlet(lsl.OutletSpec(unique_name("ev"), "Markers", ("e",), 0.0,
+                                             "string"))
+    result = runner.invoke(app, ["live", str(path), "--stream", name, "--onset-stream",
+                                 unique_name("ev"), "--timeout", "3"])
+    del outlet, markers
+    assert result.exit_code == 1
+    assert "channel(s) the model needs are in none of the streams" in result.output
+
+
+def test_evaluate_online_writes_the_sweep_the_plot_and_a_results_section(tmp_path):
+    out = tmp_path / "online"
+    result = runner.invoke(app, ["evaluate-online", "synthetic", "--method", "prefix-lr",
+                                 "--subjects", "2", "--out", str(out), "--taus",
+                                 "0.25,0.5,0.75,1.0"])
+    assert result.exit_code == 0, result.output
+    data = json.loads((out / "results.json").read_text())
+    block = data["online"]["methods"]["prefix-lr"]
+    d = block["at_default"]
+    assert block["n_folds"] == 2 and d["threshold"] == 0.5
+    assert 0.0 <= d["detection_rate"] <= 1.0 and d["n_requests"] > 20
+    assert d["false_per_min"] >= 0 and d["median_lead_time_s"] > 0
+    rates = [row["detection_rate"] for row in block["sweep"]]
+    assert rates == sorted(rates, reverse=True)  # a higher threshold never detects more
+    assert (out / "online_tradeoff.png").stat().st_size > 1000
+    assert (out / "online_sweep.tsv").is_file() and (out / "online_requests.tsv").is_file()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["evaluate-online", "hri:nowhere", "--method", "prefix-lr"], "continuous recordings"),
+    (["evaluate-online", "synthetic", "--mode", "sliding"], "--mode must be"),
+])
+def test_online_commands_reject_bad_input_with_one_line(args, message):
+    result = runner.invoke(app, args)
+    assert result.exit_code == 1 and message in result.output

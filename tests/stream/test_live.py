@@ -1,0 +1,135 @@
+"""The whole loop on loopback: replay → live → decisions inlet; faults while running."""
+
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cttm.data.segment import Recording
+from cttm.stream import lsl
+from cttm.stream.live import LiveLoop
+from cttm.stream.online import stream_recording
+from cttm.stream.predictor import StreamingSpec, TriggerPolicy
+from cttm.stream.replay import Replayer, streams_from_xdf
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from xdf_writer import XdfWriter
+
+
+def _write_xdf(rec, ann, path, offset_s=1000.0):
+    """The trial as an XDF file: one double64 stream per device and a Markers stream."""
+    w = XdfWriter()
+    t = rec.times_s + offset_s
+    for device in ("Epoc", "Kinect", "Myo"):
+        cols = [i for i, c in enumerate(rec.channel_names) if c.startswith(device + ".")]
+        sid = w.add_stream(device, device, "double64", rec.sample_rate_hz,
+                           labels=[rec.channel_names[i].split(".", 1)[1] for i in cols])
+        w.samples(sid, list(t), rec.signals[:, cols])
+    mk = w.add_stream("cttm-events", "Markers", "string", 0.0, labels=["event"])
+    marks = sorted([(o + d, 0, f"{lab}_end") for o, d, lab in
+                    zip(ann.onset_s, ann.duration_s, ann.label, strict=True)]
+                   + [(o, 1, f"{lab}_start") for o, lab in
+                      zip(ann.onset_s, ann.label, strict=True)])
+    w.samples(mk, [m[0] + offset_s for m in marks], [m[2] for m in marks])
+    return w.save(path)
+
+
+def _pull_all(inlet, seconds):
+    out, deadline = [], time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        out += inlet.pull()
+        time.sleep(0.02)
+    return out
+
+
+def test_replayed_xdf_through_the_live_loop_gives_the_offline_streaming_decisions(
+        pylsl_loopback, unique_name, lr_event_model, held_out_trial, tmp_path):
+    from cttm.data.xdf import read_xdf
+
+    model, spec = lr_event_model
+    spec = spec.with_policy(TriggerPolicy(threshold=0.5, min_samples=2))
+    rec, ann = held_out_trial
+    path = _write_xdf(rec, ann, tmp_path / "trial.xdf")
+
+    # Offline: the file as the XDF reader reads it, streamed through the predictor.
+    offline_rec, offline_ann, _ = read_xdf(path)
+    order = model.column_order(offline_rec.channel_names)  # XDF order → the model's
+    assert model.channel_names_in_.tolist() == list(spec.channel_names)
+    offline_rec = Recording(signals=offline_rec.signals[:, order],
+                            channel_names=tuple(spec.channel_names), sample_rate_hz=20.0,
+                            subject="x", trial=1)
+    _, offline = stream_recording(model, spec, offline_rec, offline_ann)
+    assert offline, "the test needs at least one decision"
+
+    prefix = unique_name("cttm")
+    player = Replayer(streams_from_xdf(path), speed=4.0)
+    player.open()
+    loop = LiveLoop(model, spec, "0" * 64, ["Epoc", "Kinect", "Myo"],
+                    onset_stream="cttm-events", timeout_s=5.0, prefix=prefix)
+    decisions_in = lsl.MarkerInlet(f"{prefix}-decisions", timeout_s=5.0)
+    try:
+        thread = threading.Thread(target=player.run, kwargs={"lead_in_s": 0.3})
+        thread.start()
+        loop.run(duration_s=rec.duration_s / 4.0 + 1.5)
+        thread.join(timeout=5.0)
+        received = _pull_all(decisions_in, 0.5)
+    finally:
+        decisions_in.close()
+        loop.close()
+        player.close()
+    origin = loop.grid.origin_s
+    live = [(round(t - origin, 6), text) for t, text in received]
+    expected = [(round(d.time_s, 6), d.marker()) for d in offline
+                if d.time_s <= loop.last_row_time - origin]
+    assert live == expected
+    assert loop.n_invalid_rows == 0
+
+
+class _Constant:
+    def predict_proba(self, X, tau=None):
+        return np.tile([0.2, 0.8], (len(X), 1))
+
+
+def test_a_stream_that_stops_and_sends_nan_is_reported_and_the_loop_recovers(
+        pylsl_loopback, unique_name):
+    a, b = unique_name("A"), unique_name("B")
+    spec = StreamingSpec(mode="window", channel_names=(f"{a}.x", f"{b}.y"),
+                         sample_rate_hz=20.0, window_samples=4, hop_samples=1,
+                         policy=TriggerPolicy(threshold=0.5, holdoff_s=0.0))
+    out_a = lsl.make_outlet(lsl.OutletSpec(a, "T", ("x",), 20.0, "double64"))
+    out_b = lsl.make_outlet(lsl.OutletSpec(b, "T", ("y",), 20.0, "double64"))
+    loop = LiveLoop(_Constant(), spec, "0" * 64, [a, b], timeout_s=5.0,
+                    prefix=unique_name("cttm"))
+    try:
+        t0 = lsl.local_clock()
+
+        def push(outlet, k0, k1, value=1.0):
+            for k in range(k0, k1):
+                outlet.push_sample([value], t0 + k / 20.0)
+
+        push(out_a, 0, 20)
+        push(out_b, 0, 20)
+        time.sleep(0.2)
+        loop.poll()
+        assert loop.n_rows == 20 and loop.n_decisions == 17  # full windows from row 4 on
+        push(out_a, 20, 40)  # B stops for 1 s
+        time.sleep(0.5)  # and stays silent in wall time too
+        loop.poll()
+        before = loop.n_decisions
+        assert loop.n_invalid_rows > 0 and loop.inlets[1].health.status.startswith("stale")
+        assert any("is stale" in n for n in loop.notes)
+        push(out_b, 20, 40)  # B is back (its late samples fill in)
+        push(out_a, 40, 60)
+        push(out_b, 40, 60)
+        push(out_a, 60, 61, value=float("nan"))
+        push(out_b, 60, 61)
+        time.sleep(0.2)
+        loop.poll()
+        assert any("NaN/inf" in n for n in loop.notes)
+        assert loop.inlets[0].health.n_nonfinite == 1
+        assert loop.n_decisions > before  # decisions again once the data are back
+    finally:
+        loop.close()
+        out_a = out_b = None
