@@ -129,6 +129,7 @@ class LiveLoop:
         self.n_invalid_rows = 0
         self.n_decisions = 0
         self.latencies_s: list[float] = []  # row available → pushed, per predicted row
+        self.end_to_end_s: list[float] = []  # row's sample timestamp → pushed (LSL clock)
         self.last_row_time = math.nan
         self._stop = threading.Event()
 
@@ -189,6 +190,7 @@ class LiveLoop:
         self.outlets.push_probabilities([p], [row.time_s])
         if math.isfinite(p):
             self.latencies_s.append(time.monotonic() - row.arrived)
+            self.end_to_end_s.append(local_clock() - row.time_s)
         self.n_rows += 1
         self.n_invalid_rows += int(not row.valid)
         self.last_row_time = row.time_s
