@@ -218,6 +218,8 @@ def live_command(
     = None,
     timeout: Annotated[float, typer.Option(help="Seconds to wait for each stream.")] = 10.0,
     prefix: Annotated[str, typer.Option(help="Outlet name prefix.")] = "cttm",
+    marker_wait_ms: Annotated[float, typer.Option(help="Event mode: how long a sample waits "
+                                                       "for a marker sent with it.")] = 10.0,
     plain: Annotated[bool, typer.Option("--plain", help="One line per decision instead of "
                                                         "the live view.")] = False,
     lan: Annotated[bool, typer.Option("--lan", help="Use streams of other machines "
@@ -233,7 +235,8 @@ def live_command(
     model, spec, sha = load_streaming_model(model_path)
     with err_console.status("resolving streams"):
         loop = LiveLoop(model, spec, sha, stream, onset_stream=onset_stream,
-                        timeout_s=timeout, loopback=not lan, prefix=prefix)
+                        timeout_s=timeout, loopback=not lan, prefix=prefix,
+                        marker_delay_s=marker_wait_ms / 1000.0)
     console.print(f"model {model_path.name} (sha256 {sha[:12]}…), {spec.method} "
                   f"{spec.mode} mode, policy {spec.policy.describe()}; publishing "
                   f"'{prefix}-decisions' and '{prefix}-probability'")

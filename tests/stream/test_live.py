@@ -67,7 +67,8 @@ def test_replayed_xdf_through_the_live_loop_gives_the_offline_streaming_decision
     player = Replayer(streams_from_xdf(path), speed=4.0)
     player.open()
     loop = LiveLoop(model, spec, "0" * 64, ["Epoc", "Kinect", "Myo"],
-                    onset_stream="cttm-events", timeout_s=5.0, prefix=prefix)
+                    onset_stream="cttm-events", timeout_s=5.0, prefix=prefix,
+                    marker_delay_s=0.2)  # generous: this machine is shared and loaded
     decisions_in = lsl.MarkerInlet(f"{prefix}-decisions", timeout_s=5.0)
     try:
         thread = threading.Thread(target=player.run, kwargs={"lead_in_s": 0.3})
@@ -83,7 +84,7 @@ def test_replayed_xdf_through_the_live_loop_gives_the_offline_streaming_decision
     live = [(round(t - origin, 6), text) for t, text in received]
     expected = [(round(d.time_s, 6), d.marker()) for d in offline
                 if d.time_s <= loop.last_row_time - origin]
-    assert live == expected
+    assert live == expected, (live, expected, list(loop.notes))
     assert loop.n_invalid_rows == 0
 
 

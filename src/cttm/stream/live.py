@@ -8,9 +8,11 @@ what happened (stale streams, NaN, clock jumps, dropped events). `cttm live` ren
 Markers of the onset stream follow the XDF marker grammar (docs/architecture.md):
 ``<label>_start`` (also ``-start``, `` start``) or ``onset`` starts an event,
 ``<label>_end`` ends it. The label is never used: the predictor only learns *that* an event
-started. Markers are applied in time order before the first grid row at or after them;
-in event mode rows wait `marker_delay_s` (wall time) after they arrive, so that a marker
-sent together with its first sample is seen first.
+started. Markers are applied in time order before the first grid row at or after them.
+They are pulled after the samples, and in event mode a row waits `marker_delay_s` (wall
+time, default 10 ms) after it arrived, so that a marker sent with its first sample is seen
+first; an onset that still comes late takes the samples already held
+(`StreamingPredictor.onset`).
 """
 
 from __future__ import annotations
@@ -84,7 +86,7 @@ class LiveLoop:
     def __init__(self, model: Any, spec: StreamingSpec, sha256: str, streams: Sequence[str],
                  *, onset_stream: str | None = None, timeout_s: float = 5.0,
                  loopback: bool = True, prefix: str = "cttm",
-                 marker_delay_s: float = 0.1, history: int = 400) -> None:
+                 marker_delay_s: float = 0.01, history: int = 400) -> None:
         if not streams:
             raise ConfigError("Name at least one sensor stream (--stream).")
         if spec.mode == "event" and onset_stream is None:
@@ -128,7 +130,7 @@ class LiveLoop:
         self.n_rows = 0
         self.n_invalid_rows = 0
         self.n_decisions = 0
-        self.latencies_s: list[float] = []  # row available → pushed, per predicted row
+        self.latencies_s: list[float] = []  # row taken → P(give)/decision pushed
         self.end_to_end_s: list[float] = []  # row's sample timestamp → pushed (LSL clock)
         self.last_row_time = math.nan
         self._stop = threading.Event()
@@ -137,12 +139,6 @@ class LiveLoop:
     def poll(self) -> list[Decision]:
         """Pull everything that arrived, predict every grid row that is ready."""
         now = time.monotonic()
-        if self.markers is not None:
-            for t, text in self.markers.pull():
-                kind = parse_marker(text)
-                if kind is not None:
-                    self._marks.append((t, 1 if kind == "onset" else 0, text))
-            self._marks.sort()
         pulled = [inlet.pull() for inlet in self.inlets]
         arrived_now = [times.size > 0 for times, _ in pulled]
         for s, got in enumerate(arrived_now):
@@ -154,6 +150,14 @@ class LiveLoop:
         chunks = [self.grid.push(s, times, values, stale_ok=stale_ok)
                   for s, (times, values) in enumerate(pulled) if times.size]
         chunks.append(self.grid.flush(stale_ok))
+        # Markers after samples: a marker sent before (or with) a sample we now hold has
+        # had the same time to arrive.
+        if self.markers is not None:
+            for t, text in self.markers.pull():
+                kind = parse_marker(text)
+                if kind is not None:
+                    self._marks.append((t, 1 if kind == "onset" else 0, text))
+            self._marks.sort()
         for chunk in chunks:
             for note in chunk.notes:
                 self._note(note)
@@ -169,6 +173,7 @@ class LiveLoop:
         return out
 
     def _process(self, row: _Row) -> list[Decision]:
+        started = time.monotonic()
         out: list[Decision] = []
         if row.restarted:
             self.predictor.reset()
@@ -189,7 +194,7 @@ class LiveLoop:
             self.n_decisions += 1
         self.outlets.push_probabilities([p], [row.time_s])
         if math.isfinite(p):
-            self.latencies_s.append(time.monotonic() - row.arrived)
+            self.latencies_s.append(time.monotonic() - started)
             self.end_to_end_s.append(local_clock() - row.time_s)
         self.n_rows += 1
         self.n_invalid_rows += int(not row.valid)

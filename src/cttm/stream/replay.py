@@ -206,6 +206,7 @@ class Replayer:
         rates = [s.nominal_srate_hz for s in self.streams if s.nominal_srate_hz > 0]
         self.first_time_s = first
         self.period_s = (last - first) + (1.0 / max(rates) if rates else 0.0)
+        self._order = sorted(range(len(self.streams)), key=lambda k: not self.streams[k].is_marker)
         self.n_pushed = 0
         self.time_offset_s = math.nan  # LSL time − recording time of the first pass
 
@@ -256,7 +257,8 @@ class Replayer:
             shift = self.time_offset_s + pass_index * self.period_s
             done = True
             next_due = math.inf
-            for k, (stream, outlet) in enumerate(zip(self.streams, self._outlets, strict=True)):
+            for k in self._order:  # markers first: a marker goes out before its samples
+                stream, outlet = self.streams[k], self._outlets[k]
                 times = stream.times_s
                 stop = int(np.searchsorted(times, due_time, side="right"))
                 start = cursor[k]
