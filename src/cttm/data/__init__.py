@@ -8,6 +8,7 @@ rate (§III; docs/methods.md §1). Where each part lives:
 module                 what it offers
 =====================  ===================================================================
 ``events``             `EventSet` (subset, truncate to τ, summary), `prefix_length`
+                       (the rule of `cttm._prefix`)
 ``segment``            `Recording` (one trial's signals), `Annotations` (give/keep
                        intervals), `segment` / `segment_many` → EventSet with a
                        `SegmentReport`, `interpolate_nans`, `concatenate_events`
