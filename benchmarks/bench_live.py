@@ -1,8 +1,8 @@
 """Latency and CPU share of live prediction, without LSL and through LSL on loopback.
 
-Workload: a streaming model (event mode, τ(n) schedule; CTTM with 10 encodings = 10
-networks, and prefix-lr) trained on a few simulated subjects, run on a held-out simulated
-trial at 20 Hz.
+Workload: a streaming model (event mode with its τ(n) schedule, or ``--mode window`` with
+W = 20; CTTM with 10 encodings = 10 networks, and prefix-lr) trained on 3 simulated
+subjects × 2 trials, run on a held-out simulated trial at 20 Hz.
 
 - without LSL: the recording fed to `StreamingPredictor.step` sample by sample (onsets
   from the annotations); latency = one step (sample in → P(give) and decision ready);
@@ -38,7 +38,7 @@ from cttm.data.segment import Annotations, Recording, segment_many
 from cttm.data.synthetic import SimulatorConfig, simulate
 from cttm.stream.online import event_windows
 from cttm.stream.predictor import StreamingPredictor, TriggerPolicy
-from cttm.stream.training import fit_event_model
+from cttm.stream.training import fit_event_model, fit_window_model
 
 
 def _cpu_s() -> float:
@@ -69,11 +69,16 @@ def _data(seconds: float) -> tuple[list, tuple[Recording, Annotations]]:
     return train, (short, ann)
 
 
-def _model(method: str, train: list) -> tuple[Any, Any]:
+def _model(method: str, train: list, mode: str) -> tuple[Any, Any]:
     from cttm.experiment import make_estimator
 
     events, _ = segment_many(train, max_samples=39)
     est = make_estimator(method, channel_names=events.channel_names, seed=0, n_jobs=1)
+    if mode == "window":
+        model, spec, _ = fit_window_model(est, [r for r, _ in train], [a for _, a in train],
+                                          window_samples=20, hop_samples=1,
+                                          train_hop_samples=10, method=method)
+        return model, spec
     return fit_event_model(est, list(events.X), events.y, events.groups,
                            channel_names=events.channel_names, sample_rate_hz=20.0,
                            policy=TriggerPolicy(), method=method)
@@ -81,8 +86,9 @@ def _model(method: str, train: list) -> tuple[Any, Any]:
 
 def bench_without_lsl(model: Any, spec: Any, rec: Recording, ann: Annotations) -> dict:
     pred = StreamingPredictor(model, spec)
-    starts = {ev.start: ev.onset_s for ev in event_windows(rec, ann)}
-    ends = {ev.stop: ev.end_s for ev in event_windows(rec, ann)}
+    windows = event_windows(rec, ann) if spec.mode == "event" else []
+    starts = {ev.start: ev.onset_s for ev in windows}
+    ends = {ev.stop: ev.end_s for ev in windows}
     times = rec.times_s
     lat, predicted = [], []
     cpu0 = _cpu_s()
@@ -126,7 +132,8 @@ def bench_with_lsl(model: Any, spec: Any, seconds: float, session: str) -> dict:
         if not ready.wait(120):
             raise RuntimeError("the replay process did not start")
         loop = LiveLoop(model, spec, "bench", ["Epoc", "Kinect", "Myo"],
-                        onset_stream="cttm-events", timeout_s=10.0,
+                        onset_stream="cttm-events" if spec.mode == "event" else None,
+                        timeout_s=10.0,
                         prefix=f"bench-{uuid.uuid4().hex[:6]}")
         try:
             cpu0, wall0 = _cpu_s(), time.monotonic()
@@ -147,6 +154,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--methods", default="cttm,prefix-lr")
+    parser.add_argument("--mode", choices=("event", "window"), default="event")
     parser.add_argument("--no-lsl", action="store_true")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
@@ -156,14 +164,16 @@ def main() -> None:
     configure_lsl(loopback=True, session_id=session)
     train, (rec, ann) = _data(args.seconds)
     out: dict[str, Any] = {"machine": f"{platform.machine()}, {os.cpu_count()} cores",
+                           "load_average_1min": os.getloadavg()[0], "mode": args.mode,
                            "seconds": args.seconds, "sample_rate_hz": 20.0, "methods": {}}
     for method in [m.strip() for m in args.methods.split(",") if m.strip()]:
         t0 = time.perf_counter()
-        model, spec = _model(method, train)
+        model, spec = _model(method, train, args.mode)
         fit_s = time.perf_counter() - t0
         bench_without_lsl(model, spec, rec, ann)  # warm-up (numba compilation, caches)
         block = {"fit_s": fit_s,
-                 "n_encodings": len(getattr(getattr(model, "extractor_", None),
+                 "mode": spec.mode,
+                 "n_encodings": len(getattr(getattr(model, "feature_extractor_", None),
                                             "selected_names_", []) or []),
                  "without_lsl": bench_without_lsl(model, spec, rec, ann)}
         if not args.no_lsl:

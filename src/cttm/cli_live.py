@@ -173,31 +173,35 @@ def _sparkline(values: list[float]) -> str:
 
 def _live_view(loop: Any) -> Group:
     spec = loop.spec
+    t0 = loop.first_row_time if math.isfinite(loop.first_row_time) else 0.0
+
+    def rel(t: float) -> str:
+        return f"{t - t0:.2f}" if math.isfinite(t) else "—"
+
     streams = Table(title="streams", expand=False)
-    for col in ("stream", "status", "samples", "NaN/inf", "clock jumps", "last t"):
+    for col in ("stream", "status", "samples", "NaN/inf", "clock jumps", "last t (s)"):
         streams.add_column(col)
     for inlet in loop.inlets:
         h = inlet.health
         style = "green" if h.status == "ok" else "yellow"
         streams.add_row(h.name, f"[{style}]{h.status}[/]", str(h.n_samples),
-                        str(h.n_nonfinite), str(h.n_clock_jumps),
-                        f"{h.last_timestamp:.2f}" if math.isfinite(h.last_timestamp) else "—")
+                        str(h.n_nonfinite), str(h.n_clock_jumps), rel(h.last_timestamp))
     if loop.markers is not None:
         h = loop.markers.health
-        streams.add_row(h.name, h.status, str(h.n_samples), "—", "—",
-                        f"{h.last_timestamp:.2f}" if math.isfinite(h.last_timestamp) else "—")
+        streams.add_row(h.name, h.status, str(h.n_samples), "—", "—", rel(h.last_timestamp))
     recent = [p for _, p in list(loop.recent_p)[-60:]]
     last = next((p for p in reversed(recent) if math.isfinite(p)), math.nan)
     p_line = Text(f"P(give) {last:5.2f}  " if math.isfinite(last) else "P(give)   —   ")
     p_line.append(_sparkline(recent), style="cyan")
-    p_line.append(f"   threshold {spec.policy.threshold:g}")
+    p_line.append(f"   threshold {spec.policy.threshold:g}  (last 3 s, · = no prediction)")
     decisions = Table(title="decisions (latest first)")
-    for col in ("t", "decision", "P(give)", "n"):
+    for col in ("t (s)", "decision", "P(give)", "samples since onset"):
         decisions.add_column(col)
     for d in list(loop.decisions)[-6:][::-1]:
-        decisions.add_row(f"{d.time_s:.2f}", d.marker().split()[0], f"{d.p_give:.2f}",
+        decisions.add_row(rel(d.time_s), d.marker().split()[0], f"{d.p_give:.2f}",
                           str(d.n_samples))
-    status = Text(f"{spec.method or 'model'} · {spec.mode} mode · rows {loop.n_rows} "
+    status = Text(f"{spec.method or 'model'} · {spec.mode} mode · t {rel(loop.last_row_time)} s"
+                  f" · rows {loop.n_rows} "
                   f"(invalid {loop.n_invalid_rows}) · decisions {loop.n_decisions} · "
                   f"{loop.predictor.status}")
     notes = Text("\n".join(list(loop.notes)[-4:]), style="dim")

@@ -133,6 +133,7 @@ class LiveLoop:
         self.latencies_s: list[float] = []  # row taken → P(give)/decision pushed
         self.end_to_end_s: list[float] = []  # row's sample timestamp → pushed (LSL clock)
         self.last_row_time = math.nan
+        self.first_row_time = math.nan
         self._stop = threading.Event()
 
     # -- one iteration -------------------------------------------------------------------
@@ -199,6 +200,8 @@ class LiveLoop:
         self.n_rows += 1
         self.n_invalid_rows += int(not row.valid)
         self.last_row_time = row.time_s
+        if math.isnan(self.first_row_time):
+            self.first_row_time = row.time_s
         self.recent_p.append((row.time_s, p))
         return out
 
