@@ -1,12 +1,17 @@
-"""Does CTTM's small default SVM grid lose anything against the paper's full grid?
+"""Does CTTM's default SVM search lose anything against the paper's full grid?
 
-    python benchmarks/bench_grid.py [--folds 3] [--json]
+    python benchmarks/bench_grid.py [--folds 4] [--json]
+    python benchmarks/bench_grid.py --searches small:halving,small:exhaustive,paper:exhaustive
 
 On the built-in simulated dataset, for the first `--folds` leave-one-subject-out folds:
-fit CTTM once (its descriptors do not depend on the grid), then fit each τ's SVM with the
-'small' grid (3 × 3) and with the 'paper' grid (11 × 10, §V-C) on the same training
-descriptors, and score both on the held-out subject. Prints pooled F1(give) per τ for
-each grid and the SVM search time of each.
+fit CTTM once (its descriptors do not depend on the SVM search), then fit each τ's SVM
+with every search given as GRID:SEARCH (grid 'small' = 4 × 4 or 'paper' = 11 × 10, §V-C;
+search 'exhaustive' or 'halving', see `cttm.models.svm.fit_rbf_svm`) on the same training
+descriptors, and score each on the held-out subjects. Prints pooled F1(give) per τ, the
+SVM search CPU seconds of each, and, against the reference (the last search given,
+`paper:exhaustive` by default), the difference of the mean over τ and the worst τ. The
+project's acceptance rule for a default search: mean within 0.01 of the paper grid's and
+no τ worse by more than 0.03, on at least 4 folds.
 """
 
 from __future__ import annotations
@@ -25,20 +30,22 @@ from cttm.models.svm import fit_rbf_svm
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--folds", type=int, default=3)
+    parser.add_argument("--folds", type=int, default=4)
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--grids", default="small,paper",
-                        help="which grids to run (the paper grid takes ~6 min a fold)")
+    parser.add_argument("--searches", default="small:halving,small:exhaustive,paper:exhaustive",
+                        help="GRID:SEARCH, comma-separated; the last is the reference (the "
+                             "paper grid takes several CPU minutes a fold)")
+    parser.add_argument("--n-jobs", type=int, default=1, help="threads for the SVM fits")
     args = parser.parse_args()
     ev = simulate(seed=args.seed).events
     subjects = np.unique(ev.subjects)[: args.folds]
     taus = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0])
     y_true: list[np.ndarray] = []
-    grids = [g for g in args.grids.split(",") if g]
-    preds: dict[str, list[list[np.ndarray]]] = {g: [] for g in grids}
-    seconds = dict.fromkeys(grids, 0.0)
-    chosen: dict[str, list] = {g: [] for g in grids}
+    specs = [s for s in args.searches.split(",") if s]
+    preds: dict[str, list[list[np.ndarray]]] = {s: [] for s in specs}
+    seconds = dict.fromkeys(specs, 0.0)
+    chosen: dict[str, list] = {s: [] for s in specs}
     for held in subjects:
         test = ev.subjects == held
         X_train = [x for x, t in zip(ev.X, test, strict=True) if not t]
@@ -49,23 +56,32 @@ def main() -> None:
         H_train = model._descriptors(X_train, taus)
         H_test = model._descriptors(X_test, taus)
         y_true.append(ev.y[test])
-        for grid in grids:
+        for spec in specs:
+            grid, search = spec.split(":")
             fold_preds = []
             for t in range(taus.size):
-                t0 = time.perf_counter()
-                state, search = fit_rbf_svm(H_train[t], ev.y[~test], ev.subjects[~test],
-                                            grid=grid, random_state=args.seed)
-                seconds[grid] += time.perf_counter() - t0
-                chosen[grid].append((float(taus[t]), search["C"], search["gamma"]))
+                t0 = time.process_time()
+                state, record = fit_rbf_svm(H_train[t], ev.y[~test], ev.subjects[~test],
+                                            grid=grid, search=search,
+                                            random_state=args.seed, n_jobs=args.n_jobs)
+                seconds[spec] += time.process_time() - t0
+                chosen[spec].append((str(held), float(taus[t]), record["C"], record["gamma"]))
                 fold_preds.append(state.predict(H_test[t]))
-            preds[grid].append(fold_preds)
+            preds[spec].append(fold_preds)
     y = np.concatenate(y_true)
-    out = {"folds": [str(s) for s in subjects], "taus": taus.tolist(), "seconds": seconds,
-           "f1_give": {}, "chosen": chosen}
-    for grid in grids:
-        out["f1_give"][grid] = [
-            classification_metrics(y, np.concatenate([f[t] for f in preds[grid]]))["f1_give"]
+    out: dict = {"folds": [str(s) for s in subjects], "taus": taus.tolist(),
+                 "cpu_seconds": seconds, "f1_give": {}, "chosen": chosen, "vs_reference": {}}
+    for spec in specs:
+        out["f1_give"][spec] = [
+            classification_metrics(y, np.concatenate([f[t] for f in preds[spec]]))["f1_give"]
             for t in range(taus.size)]
+    ref = np.array(out["f1_give"][specs[-1]])
+    for spec in specs[:-1]:
+        diff = np.array(out["f1_give"][spec]) - ref
+        out["vs_reference"][spec] = {
+            "reference": specs[-1], "mean_diff": float(diff.mean()),
+            "worst_tau_diff": float(diff.min()),
+            "passes": bool(diff.mean() >= -0.01 and diff.min() >= -0.03)}
     if args.json:
         print(json.dumps(out, indent=2))
         return
@@ -73,14 +89,19 @@ def main() -> None:
     from rich.table import Table
 
     table = Table(title=f"CTTM F1(give), folds held out: {', '.join(out['folds'])}")
-    table.add_column("grid")
+    table.add_column("search")
     for t in taus:
         table.add_column(f"{t:g}", justify="right")
-    table.add_column("search s", justify="right")
-    for grid in grids:
-        table.add_row(grid, *[f"{v:.3f}" for v in out["f1_give"][grid]],
-                      f"{seconds[grid]:.0f}")
+    table.add_column("mean", justify="right")
+    table.add_column("CPU s", justify="right")
+    for spec in specs:
+        f1 = out["f1_give"][spec]
+        table.add_row(spec, *[f"{v:.3f}" for v in f1], f"{np.mean(f1):.3f}",
+                      f"{seconds[spec]:.0f}")
     Console().print(table)
+    for spec, v in out["vs_reference"].items():
+        Console().print(f"{spec} vs {v['reference']}: mean {v['mean_diff']:+.3f}, worst τ "
+                        f"{v['worst_tau_diff']:+.3f} -> {'passes' if v['passes'] else 'FAILS'}")
 
 
 if __name__ == "__main__":

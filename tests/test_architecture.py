@@ -15,7 +15,8 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src" / "cttm"
 LAYERS = ["foundation", "data", "features", "encoding", "snn", "descriptors", "models",
           "evaluation", "outputs"]
-FOUNDATION = {"_types", "exceptions", "_validation", "config", "_version", "_prefix"}
+FOUNDATION = {"_types", "exceptions", "_validation", "config", "_version", "_prefix",
+              "_parallel"}
 FORBIDDEN = {
     "models": {"data"},
     "snn": {"data", "features", "encoding"},

@@ -216,11 +216,14 @@ def evaluate(
                                                 "against.")] = "prefix-lr",
     repeats: Annotated[int, typer.Option(help="Rerun each method with K model seeds and "
                                               "report the spread.")] = 1,
+    scheduler: Annotated[str | None, typer.Option(
+        help="Run the folds on a dask cluster: a scheduler address, or 'local' for a "
+             "LocalCluster on this machine.")] = None,
 ) -> None:
     """Leave-one-subject-out early evaluation: results.json, report.md and figures."""
     _evaluate(dataset, [m.strip() for m in methods.split(",") if m.strip()], out,
               _parse_taus(taus), seed, n_jobs, figures, n_boot=n_boot, reference=reference,
-              repeats=repeats, data_seed=data_seed)
+              repeats=repeats, data_seed=data_seed, scheduler=scheduler)
 
 
 @app.command()

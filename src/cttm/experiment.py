@@ -18,6 +18,7 @@ import numpy as np
 
 from cttm.config import PAPER_TAUS, CTTMConfig, config_to_dict
 from cttm.data.events import EventSet
+from cttm.evaluation.cluster import scheduler_context
 from cttm.evaluation.loso import EarlyEvaluation, evaluate_early
 from cttm.evaluation.results import DEFAULT_REFERENCE, build_results, write_results
 from cttm.exceptions import ConfigError
@@ -137,6 +138,19 @@ def seed_spread(runs: dict[str, list[EarlyEvaluation]], seeds: Sequence[int]) ->
     return out
 
 
+def svm_search_record(estimator_params: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """How the methods with an SVM readout searched their grid (see fit_rbf_svm)."""
+    from cttm.models.svm import HALVING_FACTOR, HALVING_MIN_TRAIN
+
+    out: dict[str, Any] = {}
+    for method, params in estimator_params.items():
+        if "search" in params and "grid" in params:
+            out[method] = {"grid": params["grid"], "search": params["search"]}
+            if params["search"] == "halving":
+                out[method].update(factor=HALVING_FACTOR, min_train_rows=HALVING_MIN_TRAIN)
+    return out
+
+
 def run_experiment(
     dataset: str | DatasetInfo,
     *,
@@ -153,6 +167,7 @@ def run_experiment(
     n_boot: int = 2000,
     reference: str | None = DEFAULT_REFERENCE,
     repeats: int = 1,
+    scheduler: str | None = None,
 ) -> dict[str, Any]:
     """Evaluate `methods` on `dataset` and write results.json, report.md and figures.
 
@@ -179,6 +194,10 @@ def run_experiment(
         K ≥ 1: rerun every method with K model seeds (seed, seed + 1, …) on the same data
         and folds, and report the spread of each metric in ``results["repeats"]``; the
         main tables are those of `seed`.
+    scheduler : str, optional
+        Run the outer folds on a dask.distributed cluster: 'local' (a LocalCluster on
+        127.0.0.1) or a scheduler address (`cttm.evaluation.cluster`). Folds then use every
+        worker whatever `n_jobs` says; the results are those of a local run.
 
     Returns
     -------
@@ -199,7 +218,7 @@ def run_experiment(
     events = info.events
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    inner_jobs = -1 if n_jobs == 1 else 1
+    inner_jobs = -1 if n_jobs == 1 and scheduler is None else 1
     splits = None
     if info.split is not None:
         # A dataset with its own train/test split is evaluated on that split (one fold).
@@ -209,32 +228,33 @@ def run_experiment(
     seconds: dict[str, float] = {"dataset": t_data - t_start}
     repeat_runs: dict[str, list[EarlyEvaluation]] = {}
     estimator_params: dict[str, dict[str, Any]] = {}
-    for method in methods:
-        runs = []
-        t0 = time.perf_counter()
-        for k in range(repeats):
-            est = make_estimator(method, channel_names=events.channel_names, seed=seed + k,
-                                 n_jobs=inner_jobs, config=config,
-                                 sample_rate_hz=events.sample_rate_hz)
-            runs.append(evaluate_early(
-                est, list(events.X), events.y, events.groups, taus=taus, method=method,
-                n_jobs=n_jobs,
-                progress=None if on_fold is None else (lambda d, t, m=method: on_fold(m, d, t)),
-                stage_hook=None if on_stage is None else
-                (lambda s, d, t, m=method: on_stage(m, s, d, t)),
-                keep_estimators="last" if (k == 0 and figures and method == "cttm")
-                else "none",
-                splits=splits,
-            ))
-        evaluations[method] = runs[0]
-        recorded = describe_params(make_estimator(
-            method, channel_names=events.channel_names, seed=seed, n_jobs=inner_jobs,
-            config=config, sample_rate_hz=events.sample_rate_hz))
-        if "taus" in recorded:  # the runner sets the evaluation's τ on every estimator
-            recorded["taus"] = [float(t) for t in taus]
-        estimator_params[method] = recorded
-        repeat_runs[method] = runs
-        seconds[method] = time.perf_counter() - t0
+    with scheduler_context(scheduler):
+        for method in methods:
+            runs = []
+            t0 = time.perf_counter()
+            for k in range(repeats):
+                est = make_estimator(method, channel_names=events.channel_names, seed=seed + k,
+                                     n_jobs=inner_jobs, config=config,
+                                     sample_rate_hz=events.sample_rate_hz)
+                runs.append(evaluate_early(
+                    est, list(events.X), events.y, events.groups, taus=taus, method=method,
+                    n_jobs=-1 if scheduler is not None else n_jobs,
+                    progress=None if on_fold is None else (lambda d, t, m=method: on_fold(m, d, t)),
+                    stage_hook=None if on_stage is None else
+                    (lambda s, d, t, m=method: on_stage(m, s, d, t)),
+                    keep_estimators="last" if (k == 0 and figures and method == "cttm")
+                    else "none",
+                    splits=splits,
+                ))
+            evaluations[method] = runs[0]
+            recorded = describe_params(make_estimator(
+                method, channel_names=events.channel_names, seed=seed, n_jobs=inner_jobs,
+                config=config, sample_rate_hz=events.sample_rate_hz))
+            if "taus" in recorded:  # the runner sets the evaluation's τ on every estimator
+                recorded["taus"] = [float(t) for t in taus]
+            estimator_params[method] = recorded
+            repeat_runs[method] = runs
+            seconds[method] = time.perf_counter() - t0
     counts = events.counts()
     dataset_block = {
         "name": info.name, "n_events": len(events),
@@ -250,7 +270,7 @@ def run_experiment(
         dataset=dataset_block, evaluations=evaluations,
         config={"cttm": config_to_dict(cfg), "methods": list(methods),
                 "n_jobs": n_jobs, "taus": [float(t) for t in taus], "repeats": repeats,
-                "estimators": estimator_params},
+                "estimators": estimator_params, "svm_search": svm_search_record(estimator_params)},
         seed=seed, data_seed=data_seed, seconds=seconds, n_boot=n_boot, reference=reference,
     )
     if repeats > 1:

@@ -98,6 +98,17 @@ def test_tau_chooses_the_svm_only_when_there_is_one_per_tau(models):
     one = fitted["one-svm"]
     np.testing.assert_array_equal(one.predict_proba(observed, tau=0.3),
                                   one.predict_proba(observed, tau=1.0))
+    # The per-τ model uses the SVM of the τ asked for. (Its Platt sigmoids can both be
+    # flat at the give share here, two training subjects giving no usable out-of-fold
+    # signal, so compare the SVMs' decisions rather than the probabilities.)
     base = fitted["default"]
-    assert not np.allclose(base.predict_proba(observed, tau=0.3),
-                           base.predict_proba(observed, tau=1.0))
+    H = base._descriptors(observed, np.array([1.0]))[0]
+    decisions = {}
+    for tau in (0.3, 1.0):
+        svm = base.svms_[base._svm_index(tau)][0]
+        decisions[tau] = svm.decision_function(H)
+        np.testing.assert_array_equal(base.predict_proba(observed, tau=tau),
+                                      svm.proba_from_decision(decisions[tau]))
+        np.testing.assert_array_equal(base.predict(observed, tau=tau),
+                                      (decisions[tau] > 0).astype(np.int64))
+    assert not np.allclose(decisions[0.3], decisions[1.0])

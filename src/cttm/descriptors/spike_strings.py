@@ -19,11 +19,8 @@ integer arrays (docs/architecture.md, descriptors layer).
 
 from __future__ import annotations
 
-import itertools
 import math
-import os
 from collections.abc import Iterable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,6 +29,7 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
+from cttm._parallel import chunk_bounds, resolve_n_jobs, thread_map
 from cttm._types import FloatArray, IntArray
 from cttm._validation import check_fraction, check_positive_int
 from cttm.exceptions import DataError
@@ -484,21 +482,12 @@ def similarity_matrix(queries: SpikeStrings, templates: SpikeStrings,
     out = np.zeros((n_q, n_t))
     if n_q == 0 or n_t == 0:
         return out
-    if n_jobs == -1:
-        workers = os.cpu_count() or 1
-    else:
-        workers = check_positive_int(n_jobs, "n_jobs")
+    workers = resolve_n_jobs(n_jobs)
     args = (queries.words, queries.sizes, _signatures(queries.words), queries.offsets,
             templates.words, templates.sizes, _signatures(templates.words), templates.offsets,
             theta, bool(normalize))
     workers = min(workers, n_q)
-    if workers == 1:
-        _similarity_block(*args, 0, n_q, out)
-        return out
-    bounds = np.linspace(0, n_q, 4 * workers + 1).astype(np.int64)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        jobs = [pool.submit(_similarity_block, *args, int(lo), int(hi), out)
-                for lo, hi in itertools.pairwise(bounds) if hi > lo]
-        for job in jobs:
-            job.result()
+    # Each block writes its own rows of `out`; 4 blocks per thread balance uneven rows.
+    blocks = chunk_bounds(n_q, 4 * workers if workers > 1 else 1)
+    thread_map(lambda lo, hi: _similarity_block(*args, lo, hi, out), blocks, workers)
     return out

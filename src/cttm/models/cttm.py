@@ -32,7 +32,7 @@ from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._contract import EarlyPredictionMixin, resolve_seed
 from cttm.models.snn_bank import SNNBank, fit_snn_front_end
-from cttm.models.svm import RBFSVMState, fit_rbf_svm
+from cttm.models.svm import DEFAULT_SEARCH, RBFSVMState, fit_rbf_svm
 
 __all__ = ["CTTMClassifier"]
 
@@ -51,6 +51,10 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     grid : {'small', 'paper'} or (C exponents, γ exponents)
         SVM grid. 'paper' is §V-C's 11 × 10 grid; 'small' (default) 4 × 4 points of it
         (C ∈ 2^{−5,−3,−1,1}, γ ∈ 2^{−4,−2,0,2} / D; see `cttm.models.svm.SMALL_GRID`).
+    search : {'exhaustive', 'halving'}
+        How the grid is searched (`cttm.models.svm.fit_rbf_svm`): every point on every
+        inner fold with all training rows, or successive halving; the default is
+        `cttm.models.svm.DEFAULT_SEARCH`.
     per_tau : bool, optional
         One SVM per τ (paper; default from config.evaluation.per_tau_classifier) or one
         SVM trained at τ = 1 for all τ.
@@ -67,7 +71,8 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         inner CV when stratified). Same seed, same model; None draws a fresh seed, as in
         scikit-learn.
     n_jobs : int
-        Threads for STDP training and response simulation (−1: all cores).
+        Threads for STDP training, response simulation and the SVM fits (−1: all cores);
+        results do not depend on it.
 
     Examples
     --------
@@ -88,6 +93,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         *,
         taus: Sequence[float] = PAPER_TAUS,
         grid: Any = "small",
+        search: str = DEFAULT_SEARCH,
         per_tau: bool | None = None,
         fusion: str | None = None,
         channel_names: Sequence[str] | None = None,
@@ -98,6 +104,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         self.config = config
         self.taus = taus
         self.grid = grid
+        self.search = search
         self.per_tau = per_tau
         self.fusion = fusion
         self.channel_names = channel_names
@@ -186,11 +193,13 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
             states, oof_proba = [], []
             for block in blocks:
                 state, record = fit_rbf_svm(
-                    block, labels, groups_arr, grid=self.grid,
-                    inner_folds=cfg.evaluation.inner_folds, random_state=seed)
+                    block, labels, groups_arr, grid=self.grid, search=self.search,
+                    inner_folds=cfg.evaluation.inner_folds, random_state=seed,
+                    n_jobs=self.n_jobs)
                 states.append(state)
                 search.append({"tau": float(tau), **{k: record[k] for k in
-                                                     ("C", "gamma", "cv", "f1_give_cv")}})
+                                                     ("C", "gamma", "cv", "f1_give_cv",
+                                                      "search")}})
                 oof_proba.append(state.proba_from_decision(record["oof_decision"]))
                 oof_labels.append(record["oof_decision"] > 0)
                 oof_tested &= record["oof_tested"]

@@ -23,7 +23,7 @@ from cttm.config import PAPER_TAUS, EvaluationConfig, FeatureConfig, PreprocessC
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
 from cttm.models._contract import EarlyPredictionMixin, resolve_seed
-from cttm.models.svm import RBFSVMState, fit_rbf_svm
+from cttm.models.svm import DEFAULT_SEARCH, RBFSVMState, fit_rbf_svm
 
 __all__ = ["IshiiClassifier", "ishii_features"]
 
@@ -110,6 +110,8 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     grid : {'small', 'paper'} or (C exponents, γ exponents), default 'small'
         SVM grid C = 2^c, γ = 2^g, as CTTMClassifier's: 'paper' is §V-C's 11 × 10 grid,
         'small' (default) 4 × 4 points of it with γ relative to the descriptor size.
+    search : {'exhaustive', 'halving'}
+        How the grid is searched, as CTTMClassifier's (`cttm.models.svm.fit_rbf_svm`).
     inner_folds : int, optional
         Inner CV folds; default `EvaluationConfig.inner_folds` (5).
     n_features : int or None, default None
@@ -146,6 +148,7 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         taus: Sequence[float] = PAPER_TAUS,
         sample_rate_hz: float = 20.0,
         grid: Any = "small",
+        search: str = DEFAULT_SEARCH,
         inner_folds: int | None = None,
         n_features: int | None = None,
         preprocess: PreprocessConfig | None = None,
@@ -156,6 +159,7 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         self.taus = taus
         self.sample_rate_hz = sample_rate_hz
         self.grid = grid
+        self.search = search
         self.inner_folds = inner_folds
         self.n_features = n_features
         self.preprocess = preprocess
@@ -218,7 +222,7 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         for tau in taus:
             desc = self._descriptors(extractor.transform(truncate_events(events, tau)))
             state, search = fit_rbf_svm(desc, labels, groups_arr, grid=self.grid,
-                                        inner_folds=folds, random_state=seed)
+                                        search=self.search, inner_folds=folds, random_state=seed)
             decision = search.pop("oof_decision")
             tested &= search.pop("oof_tested")
             inner_labels.append((decision > 0).astype(np.int64))

@@ -230,6 +230,7 @@ _PARAM_CHECKS: dict[str, Callable[[Any], bool]] = {
     "features": _is_config(FeatureConfig),
     "taus": _taus,
     "grid": _grid,
+    "search": _choice("exhaustive", "halving"),
     "per_tau": _choice(None, True, False),
     "fusion": _choice(None, "concatenate", "average"),
     "channel_names": _names,
@@ -362,6 +363,8 @@ def load_model_file(path: str | Path, *, max_bytes: int = MAX_BYTES) -> ModelFil
                 extra is None or isinstance(extra, dict)):
             raise ValueError("the header's params, fitted or extra entry is not an object")
         params = {k: _decode(v) for k, v in raw.items()}
+        if "grid" in params and "search" not in params:
+            params["search"] = "exhaustive"  # files from before the search option
         _check_params(cls, params)
         model = cls.from_model_state(params, meta, arrays)
     except (ValueError, TypeError, KeyError, IndexError, CTTMError) as exc:

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
+from cttm._parallel import resolve_n_jobs
 from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import check_fitted, check_fraction, check_labels, check_positive_int
@@ -145,8 +146,7 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
             raise ConfigError(f"The 'n_neighbors' parameter ({k}) exceeds 'n_templates' "
                               f"({n_templates}); at most n_templates neighbours per class exist.")
         theta = check_fraction(self.jaccard_threshold, "jaccard_threshold")
-        if self.n_jobs != -1:
-            check_positive_int(self.n_jobs, "n_jobs")
+        resolve_n_jobs(self.n_jobs)  # the one n_jobs rule of the thread pools
         return n_templates, k, theta
 
     # -- encoding ----------------------------------------------------------------------

@@ -20,15 +20,17 @@ from typing import Any
 
 import numpy as np
 from numba import njit
+from sklearn import config_context
 from sklearn.linear_model import LogisticRegression
-from sklearn.metrics import f1_score
 from sklearn.metrics.pairwise import euclidean_distances
 from sklearn.model_selection import GroupKFold, StratifiedKFold
 from sklearn.svm import SVC
 
-from cttm.exceptions import DataError
+from cttm._parallel import resolve_n_jobs, thread_map
+from cttm.exceptions import ConfigError, DataError
 
-__all__ = ["PAPER_GRID", "SMALL_GRID", "RBFSVMState", "fit_rbf_svm", "grid_values"]
+__all__ = ["DEFAULT_SEARCH", "PAPER_GRID", "SEARCHES", "SMALL_GRID", "RBFSVMState", "fit_rbf_svm",
+           "grid_values"]
 
 # §V-C: C ∈ 2^{−5,−3,…,15}, γ ∈ 2^{−15,−13,…,3} (the LIBSVM guide's grid).
 PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
@@ -38,6 +40,11 @@ PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
 # one default serves descriptors of any size (Ishii's are 3·m = 30-d). A first 3 × 3 choice
 # at C ≥ 2 lost about 0.1 F1 at τ ≤ 0.2 against the paper grid.
 SMALL_GRID = ((-5, -3, -1, 1), (-4, -2, 0, 2))
+# Searches over a grid: every point on all rows, or successive halving (see fit_rbf_svm).
+SEARCHES = ("exhaustive", "halving")
+DEFAULT_SEARCH = "exhaustive"
+HALVING_FACTOR = 3
+HALVING_MIN_TRAIN = 100
 
 
 @njit(cache=True)
@@ -58,6 +65,18 @@ def _rbf_decision(Z, sv, coef, gamma):  # pragma: no cover - compiled
                 d2 += diff * diff
             total += coef[s] * np.exp(-gamma * d2)
         out[i] = total
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _take2(A, rows, cols):  # pragma: no cover - compiled
+    """A[np.ix_(rows, cols)] as a C-ordered copy: the same values, several times faster."""
+    out = np.empty((rows.size, cols.size))
+    for i in range(rows.size):
+        src = A[rows[i]]
+        dst = out[i]
+        for j in range(cols.size):
+            dst[j] = src[cols[j]]
     return out
 
 
@@ -155,6 +174,14 @@ class RBFSVMState:
                    gamma=float(s[1]), C=float(s[2]), platt_a=float(s[3]), platt_b=float(s[4]))
 
 
+def _f1_give(y_true: np.ndarray, give: np.ndarray) -> float:
+    """F1 of class 1, 0 when nothing is true or predicted: sklearn's f1_score (zero_division=0)
+    with its arithmetic, 2·tp / (n_true + n_predicted), without its per-call validation."""
+    tp = float(np.count_nonzero(give & (y_true == 1)))
+    denom = float(np.count_nonzero(y_true == 1)) + float(np.count_nonzero(give))
+    return 2.0 * tp / denom if denom > 0 else 0.0
+
+
 def _inner_splits(y: np.ndarray, groups: np.ndarray | None, n_folds: int,
                   random_state: int) -> tuple[list[tuple[np.ndarray, np.ndarray]], str]:
     n_groups = 0 if groups is None else np.unique(groups).size
@@ -166,15 +193,85 @@ def _inner_splits(y: np.ndarray, groups: np.ndarray | None, n_folds: int,
     return list(cv.split(y, y)), f"StratifiedKFold({k})"
 
 
+def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.ndarray]],
+                points: list[tuple[int, int]], c_values: np.ndarray,
+                gamma_values: np.ndarray, class_weight: str | None,
+                n_jobs: int) -> dict[tuple[int, int], list[tuple[np.ndarray, float]]]:
+    """Fit every (γ index, C index) point on every inner fold: its (decisions, F1) per fold.
+
+    Each γ's kernel blocks are computed once and shared by every C. With all rows in play
+    the kernel is exponentiated once on the whole distance matrix and sliced (elementwise,
+    so the blocks equal a per-fold exponentiation bit for bit). libsvm releases the GIL, so
+    the fits run in `n_jobs` threads; the result does not depend on it.
+    """
+    by_gamma: dict[int, list[int]] = {}
+    for gi, ci in points:
+        by_gamma.setdefault(gi, []).append(ci)
+    n_rows = sum(tr.size + te.size for tr, te in folds[:1])
+    results: dict[tuple[int, int], list[tuple[np.ndarray, float]]] = {}
+    for gi, cis in by_gamma.items():
+        gamma = gamma_values[gi]
+        if n_rows == y.size:
+            K = np.exp(-gamma * D)
+            kernels = [(_take2(K, tr, tr), _take2(K, te, tr)) for tr, te in folds]
+            del K
+        else:
+            kernels = [(np.exp(-gamma * _take2(D, tr, tr)), np.exp(-gamma * _take2(D, te, tr)))
+                       for tr, te in folds]
+
+        def fit_one(ci: int, f: int, kernels=kernels) -> tuple[np.ndarray, float]:
+            (train, test), (k_train, k_test) = folds[f], kernels[f]
+            # The descriptors were checked finite and the parameters are ours: skip sklearn's
+            # re-checks (its config is per thread, hence here).
+            with config_context(assume_finite=True, skip_parameter_validation=True):
+                svc = SVC(kernel="precomputed", C=c_values[ci],
+                          class_weight=class_weight).fit(k_train, y[train])
+                dec = svc.decision_function(k_test)
+            return dec, _f1_give(y[test], dec > 0)
+
+        tasks = [(ci, f) for ci in cis for f in range(len(folds))]
+        out = thread_map(fit_one, tasks, n_jobs)
+        for (ci, f), res in zip(tasks, out, strict=True):
+            results.setdefault((gi, ci), [None] * len(folds))[f] = res  # type: ignore[list-item]
+    return results
+
+
+def _subsample(rows: np.ndarray, y: np.ndarray, fraction: float,
+               rng: np.random.Generator) -> np.ndarray:
+    """A class-stratified random subset (sorted) of `rows`, ⌈fraction·n_c⌉ per class."""
+    keep = []
+    for c in (0, 1):
+        idx = rows[y[rows] == c]
+        n = max(1, int(np.ceil(fraction * idx.size)))
+        keep.append(rng.choice(idx, size=min(n, idx.size), replace=False))
+    return np.sort(np.concatenate(keep))
+
+
+def _halving_plan(n_points: int, n_train_min: int, factor: int,
+                  min_train: int) -> list[float]:
+    """Training fractions of each successive-halving round (the last is 1.0).
+
+    As scikit-learn's HalvingGridSearchCV with min_resources='exhaust': 1 + ⌊log_f(P)⌋
+    rounds for P points, the resource multiplied by `factor` each round; rounds whose
+    smallest inner training set would fall under `min_train` rows are dropped.
+    """
+    n_rounds = 1 + int(np.floor(np.log(n_points) / np.log(factor) + 1e-9)) if n_points > 1 \
+        else 1
+    fractions = [float(factor) ** (r - n_rounds + 1) for r in range(n_rounds)]
+    return [f for f in fractions if f == 1.0 or f * n_train_min >= min_train]
+
+
 def fit_rbf_svm(
     X: np.ndarray,
     y: np.ndarray,
     groups: np.ndarray | None = None,
     *,
     grid: str | tuple[Sequence[int], Sequence[int]] = "small",
+    search: str = "exhaustive",
     inner_folds: int = 5,
     random_state: int = 0,
     class_weight: str | None = "balanced",
+    n_jobs: int = 1,
 ) -> tuple[RBFSVMState, dict[str, Any]]:
     """Standardise, grid-search (C, γ) by grouped inner CV on F1(give), refit, calibrate.
 
@@ -186,28 +283,57 @@ def fit_rbf_svm(
     groups : ndarray of shape (n,), optional
         Subjects: inner folds never split a subject (GroupKFold); without groups, or with
         one subject only, stratified folds are used and the search record says so.
+    grid : {'small', 'paper'} or (C exponents, γ exponents)
+    search : {'exhaustive', 'halving'}
+        'exhaustive' scores every grid point on every inner fold with all training rows.
+        'halving' is successive halving (as scikit-learn's HalvingGridSearchCV, factor 3,
+        resource = training rows): every point is scored on the same inner folds with a
+        class-stratified third, then ninth, … of each fold's training rows (scored on the
+        fold's whole test part), the best third goes on to the next round, and the last
+        round uses all rows; rounds under `HALVING_MIN_TRAIN` rows are skipped. The chosen
+        point's decisions of the last round calibrate the sigmoid as in the exhaustive
+        search. Far fewer fits; the choice can differ (see benchmarks/bench_grid.py).
     class_weight : {'balanced', None}
         'balanced' (default) weighs each class's errors by the inverse of its frequency, so
         that where the descriptors carry little information (early τ) the SVM does not
         collapse onto the majority class (keep), which would score F1(give) ≈ 0; None is
         libsvm's unweighted default.
+    n_jobs : int
+        Threads for the fits (−1: all cores); the result does not depend on it.
 
     Returns
     -------
     state : RBFSVMState
     search : dict
-        The best C and γ, the CV scheme and the mean F1(give) of every grid point; also
+        The best C and γ, the CV scheme, the search that ran and the mean F1(give) of
+        every grid point (for 'halving': at the last round the point reached, with
+        ``grid_rows``, the training rows per inner fold of that round); also
         ``oof_decision`` (n,) and ``oof_tested`` (n,) bool, the out-of-fold decisions of
         the chosen point and which rows an inner fold tested (arrays, not JSON).
+
+    Notes
+    -----
+    The Platt sigmoid P(give) = σ(a·decision + b) is fitted on the chosen point's
+    out-of-fold decisions with a ≥ 0, so that P(give) never falls as the decision rises:
+    when the unconstrained fit's slope comes out negative (the out-of-fold decisions carry
+    no signal, e.g. at early τ with few subjects), the constrained maximum-likelihood fit
+    is a = 0, b = logit(share of give among the training events): P(give) is then the
+    prior for every event, and labels still follow the SVM's sign.
     """
     X = np.asarray(X, dtype=np.float64)
     y = np.asarray(y, dtype=np.int64)
     if X.ndim != 2 or X.shape[0] != y.shape[0]:
         raise DataError(f"X must be (n, D) with one label per row. Got {X.shape}, {y.shape}.")
+    if not np.all(np.isfinite(X)):
+        raise DataError("The SVM's descriptors contain NaN or infinite values.")
     if np.unique(y).size < 2:
         raise DataError("The SVM needs training events of both classes (give and keep).")
     if class_weight not in ("balanced", None):
-        raise DataError(f"class_weight must be 'balanced' or None. Got {class_weight!r}.")
+        raise ConfigError(f"class_weight must be 'balanced' or None. Got {class_weight!r}.")
+    if search not in SEARCHES:
+        raise ConfigError(f"The 'search' parameter must be one of {', '.join(SEARCHES)}. "
+                          f"Got {search!r}.")
+    threads = resolve_n_jobs(n_jobs)
     mean = X.mean(axis=0)
     scale = X.std(axis=0)
     scale[scale == 0] = 1.0  # constant descriptor dimensions carry no information
@@ -215,44 +341,73 @@ def fit_rbf_svm(
     D = euclidean_distances(Z, squared=True)
     c_values, gamma_values = grid_values(grid, X.shape[1])
     splits, scheme = _inner_splits(y, groups, inner_folds, random_state)
-    scores = np.zeros((gamma_values.size, c_values.size))
-    oof = np.zeros((gamma_values.size, c_values.size, y.size))
     usable = [(tr, te) for tr, te in splits if np.unique(y[tr]).size == 2]
-    # Slice each inner fold's distances once; every (γ, C) reuses them.
-    blocks = [(D[np.ix_(tr, tr)], D[np.ix_(te, tr)]) for tr, te in usable]
-    for gi, gamma in enumerate(gamma_values):
-        kernels = [(np.exp(-gamma * a), np.exp(-gamma * b)) for a, b in blocks]
-        for ci, C in enumerate(c_values):
-            fold_f1 = []
-            for (train, test), (k_train, k_test) in zip(usable, kernels, strict=True):
-                svc = SVC(kernel="precomputed", C=C, class_weight=class_weight).fit(
-                    k_train, y[train])
-                dec = svc.decision_function(k_test)
-                oof[gi, ci, test] = dec
-                fold_f1.append(f1_score(y[test], (dec > 0).astype(int), zero_division=0))
-            scores[gi, ci] = float(np.mean(fold_f1)) if fold_f1 else 0.0
-    # Best mean F1; ties go to the smaller C, then the smaller γ (simpler models).
-    order = sorted((-scores[g, c], c_values[c], gamma_values[g], g, c)
-                    for g in range(gamma_values.size) for c in range(c_values.size))
-    _, C, gamma, gi, ci = order[0]
+    scores = np.zeros((gamma_values.size, c_values.size))
+    rows_used = np.zeros((gamma_values.size, c_values.size), dtype=np.int64)
+    oof = np.zeros(y.size)
+    points = [(g, c) for g in range(gamma_values.size) for c in range(c_values.size)]
+
+    def rank(pts: list[tuple[int, int]]) -> list[tuple[int, int]]:
+        # Best mean F1; ties go to the smaller C, then the smaller γ (simpler models).
+        return sorted(pts, key=lambda p: (-scores[p], c_values[p[1]], gamma_values[p[0]]))
+
+    fractions = [1.0]
+    if search == "halving" and usable:
+        fractions = _halving_plan(len(points), min(tr.size for tr, _ in usable),
+                                  HALVING_FACTOR, HALVING_MIN_TRAIN)
+    rng = np.random.default_rng(random_state)
+    fold_results: dict[tuple[int, int], list[tuple[np.ndarray, float]]] = {}
+    for r, fraction in enumerate(fractions):
+        if r > 0:
+            keep = int(np.ceil(len(points) / HALVING_FACTOR))
+            points = rank(points)[:keep]
+        folds = usable if fraction == 1.0 else [
+            (_subsample(tr, y, fraction, rng), te) for tr, te in usable]
+        fold_results = _fold_tasks(D, y, folds, points, c_values, gamma_values,
+                                   class_weight, threads)
+        for p in points:
+            scores[p] = float(np.mean([f1 for _, f1 in fold_results[p]])) if usable else 0.0
+            rows_used[p] = min(tr.size for tr, _ in folds) if folds else 0
+    gi, ci = rank(points)[0]
+    C, gamma = c_values[ci], gamma_values[gi]
+    for (_, test), (dec, _) in zip(usable, fold_results.get((gi, ci), []), strict=True):
+        oof[test] = dec
     K = np.exp(-gamma * D)
-    svc = SVC(kernel="precomputed", C=C, class_weight=class_weight).fit(K, y)
-    platt = LogisticRegression(C=1e4).fit(oof[gi, ci][:, None], y)
+    with config_context(assume_finite=True, skip_parameter_validation=True):
+        svc = SVC(kernel="precomputed", C=C, class_weight=class_weight).fit(K, y)
+    platt_a, platt_b = _platt(oof, y)
     state = RBFSVMState(
         mean=mean, scale=scale, support_vectors=Z[svc.support_].copy(),
         dual_coef=svc.dual_coef_[0].astype(np.float64).copy(),
         intercept=float(svc.intercept_[0]), gamma=float(gamma), C=float(C),
-        platt_a=float(platt.coef_[0, 0]), platt_b=float(platt.intercept_[0]),
+        platt_a=platt_a, platt_b=platt_b,
     )
-    search = {
+    record = {
         "C": float(C), "gamma": float(gamma), "cv": scheme, "f1_give_cv": float(scores[gi, ci]),
-        "grid_f1": [[float(s) for s in row] for row in scores],
+        "search": search, "grid_f1": [[float(s) for s in row] for row in scores],
         "c_values": c_values.tolist(), "gamma_values": gamma_values.tolist(),
         # Out-of-fold decisions of the chosen (C, γ) on the training rows (0 where an
         # inner fold was unusable): the model's own inner validation, e.g. for choosing an
         # early-decision threshold without the held-out subject. Not JSON; callers pop it.
-        "oof_decision": oof[gi, ci].copy(),
+        "oof_decision": oof.copy(),
         "oof_tested": np.isin(np.arange(y.size), np.concatenate(
             [te for _, te in usable]) if usable else np.array([], dtype=np.int64)),
     }
-    return state, search
+    if search == "halving":
+        record["grid_rows"] = rows_used.tolist()
+        record["rounds"] = len(fractions)
+    return state, record
+
+
+def _platt(decision: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """(a, b) of P(give) = σ(a·decision + b), maximum likelihood under a ≥ 0.
+
+    The log-likelihood is concave in (a, b), so when the unconstrained optimum has a < 0
+    the constrained one lies on a = 0, where the best b is the logit of the give share.
+    """
+    platt = LogisticRegression(C=1e4).fit(decision[:, None], y)
+    a, b = float(platt.coef_[0, 0]), float(platt.intercept_[0])
+    if a >= 0:
+        return a, b
+    share = float(np.mean(y == 1))
+    return 0.0, float(np.log(share / (1.0 - share)))

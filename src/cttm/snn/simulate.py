@@ -20,16 +20,14 @@ means "no input" (padding); trailing −1 do not count towards an event's length
 
 from __future__ import annotations
 
-import itertools
-import os
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numba import njit
 
+from cttm._parallel import chunk_bounds, resolve_n_jobs, thread_map
 from cttm._types import IntArray
 from cttm._validation import check_positive_int
 from cttm.config import DescriptorConfig, QuantizeConfig, STDPConfig, TrainingConfig
@@ -569,26 +567,6 @@ def response_durations_ms(
     return np.full(n_samples.shape, duration_ms, dtype=np.int64)
 
 
-def _n_jobs(n_jobs: Any) -> int:
-    if n_jobs == -1:
-        return os.cpu_count() or 1
-    return check_positive_int(n_jobs, "n_jobs")
-
-
-def _chunks(n_items: int, n_parts: int) -> list[tuple[int, int]]:
-    bounds = np.linspace(0, n_items, min(n_parts, max(n_items, 1)) + 1).astype(int)
-    return [(int(s), int(e)) for s, e in itertools.pairwise(bounds) if e > s]
-
-
-def _in_threads(fn: Any, args_list: list[Any], n_jobs: int) -> list[Any]:
-    # The kernels release the GIL (nogil=True), so plain threads use all cores without
-    # copying networks into worker processes.
-    if n_jobs == 1 or len(args_list) <= 1:
-        return [fn(*args) for args in args_list]
-    with ThreadPoolExecutor(max_workers=n_jobs) as pool:
-        return list(pool.map(lambda args: fn(*args), args_list))
-
-
 # --------------------------------------------------------------------------- training
 
 
@@ -799,7 +777,7 @@ def train_networks(
     list of Network
         The trained networks, in input order.
     """
-    n_jobs = _n_jobs(n_jobs)
+    n_jobs = resolve_n_jobs(n_jobs)
     count = len(networks)
     orders = [None] * count if orders is None else list(orders)
     rngs = [None] * count if rngs is None else list(rngs)
@@ -824,7 +802,7 @@ def train_networks(
             stimulus_current=stimulus_current, noise_current=training_config.noise_current,
         ).network
 
-    return _in_threads(one, jobs, n_jobs)
+    return thread_map(one, jobs, n_jobs)
 
 
 # --------------------------------------------------------------------------- inference
@@ -865,7 +843,7 @@ def simulate_responses(
     network = _check_network(network)
     lv = _check_level_neurons(level_neurons, network, sample_period_ms)
     batch = _level_batch(levels, lv.shape[0], "levels")
-    n_jobs = _n_jobs(n_jobs)
+    n_jobs = resolve_n_jobs(n_jobs)
     durations = response_durations_ms(
         batch.lengths, tail_ms=tail_ms,
         duration_ms=duration_ms, sample_period_ms=sample_period_ms,
@@ -903,7 +881,7 @@ def simulate_schedules(
     RasterBatch
     """
     network = _check_network(network)
-    n_jobs = _n_jobs(n_jobs)
+    n_jobs = resolve_n_jobs(n_jobs)
     if isinstance(stimulus_neuron_per_ms, np.ndarray) and stimulus_neuron_per_ms.ndim == 2:
         stimulus_neuron_per_ms = list(stimulus_neuron_per_ms)
     if isinstance(stimulus_neuron_per_ms, np.ndarray) or not isinstance(
@@ -950,7 +928,7 @@ def _batched_responses(
             float(stimulus_current),
         )
 
-    parts = _in_threads(chunk, _chunks(len(durations), n_jobs), n_jobs)
+    parts = thread_map(chunk, chunk_bounds(len(durations), n_jobs), n_jobs)
     spikes = np.vstack(parts) if parts else np.zeros((0, 3), dtype=np.int64)
     return RasterBatch(spikes=spikes, durations_ms=durations, n_neurons=network.n_neurons)
 
@@ -1012,7 +990,7 @@ def simulate_prefix_responses(
     """
     network = _check_network(network)
     lv = _check_level_neurons(level_neurons, network, sample_period_ms)
-    n_jobs = _n_jobs(n_jobs)
+    n_jobs = resolve_n_jobs(n_jobs)
     if isinstance(prefix_levels, np.ndarray) or not isinstance(prefix_levels, Sequence):
         raise DataError(
             "prefix_levels must be a sequence (one entry per event) of sequences of level "
@@ -1099,7 +1077,7 @@ def simulate_prefix_responses(
             trunk[e0:e1] - r0, r0, float(stimulus_current),
         )
 
-    parts = _in_threads(chunk, _chunks(len(counts), n_jobs), n_jobs)
+    parts = thread_map(chunk, chunk_bounds(len(counts), n_jobs), n_jobs)
     spikes = np.vstack(parts) if parts else np.zeros((0, 3), dtype=np.int64)
     # the kernel emits the trunk before its branches; put responses back in input order
     spikes = spikes[np.argsort(spikes[:, 0], kind="stable")]

@@ -1,0 +1,48 @@
+"""Outer folds on a loopback dask LocalCluster give the results of a local run."""
+
+import json
+
+import pytest
+
+from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig
+from cttm.data.synthetic import SimulatorConfig, simulate
+from cttm.evaluation import strip_timing
+from cttm.evaluation.cluster import scheduler_context
+from cttm.exceptions import ConfigError
+from cttm.experiment import DatasetInfo, run_experiment
+
+pytest.importorskip("dask.distributed", reason="the cluster path needs the 'dask' extra")
+
+FAST = CTTMConfig(features=FeatureConfig(n_selected=3), training=TrainingConfig(n_presentations=60))
+
+
+def test_local_cluster_results_equal_the_local_run(tmp_path):
+    info = DatasetInfo(name="tiny", events=simulate(SimulatorConfig(n_subjects=3, n_trials=1),
+                                                    seed=5).events)
+    kwargs = dict(methods=("ishii", "prefix-lr"), taus=(0.5, 1.0), seed=2, n_jobs=1,
+                  config=FAST, figures=False)
+    local = run_experiment(info, out=tmp_path / "local", **kwargs)
+    cluster = run_experiment(info, out=tmp_path / "cluster", scheduler="local", **kwargs)
+    assert strip_timing(cluster) == strip_timing(local)
+    on_disk = [json.loads((tmp_path / d / "results.json").read_text())
+               for d in ("local", "cluster")]
+    assert strip_timing(on_disk[0]) == strip_timing(on_disk[1])
+    assert len(local["methods"]["ishii"]["folds"]) == 3
+
+
+def test_scheduler_context_hands_joblib_to_dask():
+    from joblib import Parallel, delayed
+
+    with scheduler_context("local", n_workers=1) as client:
+        assert client is not None and client.scheduler.address.startswith("tcp://127.0.0.1")
+        assert Parallel(n_jobs=-1)(delayed(pow)(i, 2) for i in range(4)) == [0, 1, 4, 9]
+    with scheduler_context(None) as none:
+        assert none is None
+
+
+def test_bad_scheduler_is_a_config_error():
+    with pytest.raises(ConfigError, match="--scheduler"), scheduler_context(" "):
+        pass
+    with pytest.raises(ConfigError, match="Cannot reach the dask scheduler"), \
+            scheduler_context("tcp://127.0.0.1:9", timeout_s=2):
+        pass
