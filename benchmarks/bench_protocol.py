@@ -3,13 +3,19 @@
     python benchmarks/bench_protocol.py                # 12 subjects, all methods, 10 τ
     python benchmarks/bench_protocol.py --quick        # 4 subjects × 2 trials
     python benchmarks/bench_protocol.py --json         # one JSON object on stdout
+    python benchmarks/bench_protocol.py --scaling      # seconds vs number of events
+    python benchmarks/bench_protocol.py --scaling --sizes 3,6,12,24 --methods cttm,ishii
 
 Two measurements, both on the built-in simulated dataset:
 1. the whole protocol per method (every outer fold, folds in parallel over all cores), as
    `cttm evaluate` runs it;
 2. one CTTM fold run sequentially with a stage hook, to show where the time goes
    (features, STDP, responses, SVM search, prediction).
-Numbers depend on the machine; the script prints it.
+3. with --scaling, instead: the whole protocol per method on simulated datasets of 3, 6,
+   12 and 24 subjects (5 trials each: about 530 → 4200 events, one fold per subject), and
+   the exponent b of seconds ≈ a · n_events^b fitted by least squares on the log-log points.
+Numbers depend on the machine; the script prints it and its load average (a loaded
+machine inflates every figure: compare ratios within one run).
 """
 
 from __future__ import annotations
@@ -48,9 +54,34 @@ def cttm_stage_breakdown(events, seed: int) -> dict[str, float]:
     marks["fit_total"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     model.set_progress_hook(None)
-    model.predict_proba_taus(X_test, model.taus)
+    model.predict_with_proba_taus(X_test, model.taus)
     marks["predict_test_subject"] = time.perf_counter() - t1
     return marks
+
+
+def protocol_seconds(events, method: str, seed: int) -> float:
+    est = make_estimator(method, channel_names=events.channel_names, seed=seed, n_jobs=1)
+    t0 = time.perf_counter()
+    evaluate_early(est, list(events.X), events.y, events.groups, n_jobs=-1)
+    return time.perf_counter() - t0
+
+
+def scaling(methods: list[str], sizes: list[int], seed: int) -> dict[str, object]:
+    """Protocol seconds per method at each dataset size, and the fitted exponent."""
+    n_events: list[int] = []
+    seconds: dict[str, list[float]] = {m: [] for m in methods}
+    for n_subjects in sizes:
+        events = simulate(SimulatorConfig(n_subjects=n_subjects), seed=seed).events
+        n_events.append(len(events))
+        for method in methods:
+            seconds[method].append(protocol_seconds(events, method, seed))
+    exponent = {}
+    for method in methods:
+        if len(sizes) >= 2:
+            b, _ = np.polyfit(np.log(n_events), np.log(seconds[method]), 1)
+            exponent[method] = float(b)
+    return {"n_subjects": sizes, "n_events": n_events, "seconds": seconds,
+            "exponent": exponent}
 
 
 def main() -> None:
@@ -59,21 +90,43 @@ def main() -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--methods", default=",".join(METHODS))
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--scaling", action="store_true",
+                        help="seconds vs number of events, with the fitted exponent")
+    parser.add_argument("--sizes", default="3,6,12,24", help="subjects per --scaling run")
     args = parser.parse_args()
+    methods = [m for m in args.methods.split(",") if m]
+    machine = {"cpus": os.cpu_count(), "platform": platform.platform(),
+               "python": platform.python_version(), "load_average": os.getloadavg()}
+    if args.scaling:
+        result = {"machine": machine,
+                  **scaling(methods, [int(v) for v in args.sizes.split(",")], args.seed)}
+        if args.json:
+            print(json.dumps(result, indent=2))
+            return
+        from rich.console import Console
+        from rich.table import Table
+
+        table = Table(title=f"Protocol seconds vs events ({machine['cpus']} cores, load "
+                            f"{machine['load_average'][0]:.1f})")
+        table.add_column("method")
+        for n in result["n_events"]:
+            table.add_column(f"{n} ev", justify="right")
+        table.add_column("exponent", justify="right")
+        for method in methods:
+            table.add_row(method, *[f"{v:.1f}" for v in result["seconds"][method]],
+                          f"{result['exponent'].get(method, float('nan')):.2f}")
+        Console().print(table)
+        return
     cfg = SimulatorConfig(n_subjects=4, n_trials=2) if args.quick else SimulatorConfig()
     events = simulate(cfg, seed=args.seed).events
     out: dict[str, object] = {
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                    "python": platform.python_version()},
+        "machine": machine,
         "dataset": {"n_events": len(events), "n_subjects": int(np.unique(events.groups).size)},
         "protocol_seconds": {},
     }
-    for method in [m for m in args.methods.split(",") if m]:
-        est = make_estimator(method, channel_names=events.channel_names, seed=args.seed,
-                             n_jobs=1)
-        t0 = time.perf_counter()
-        evaluate_early(est, list(events.X), events.y, events.groups, n_jobs=-1)
-        out["protocol_seconds"][method] = time.perf_counter() - t0  # type: ignore[index]
+    for method in methods:
+        out["protocol_seconds"][method] = protocol_seconds(  # type: ignore[index]
+            events, method, args.seed)
     if "cttm" in args.methods:
         out["cttm_one_fold_stages_s"] = cttm_stage_breakdown(events, args.seed)
     if args.json:

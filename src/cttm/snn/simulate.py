@@ -32,7 +32,14 @@ from cttm._types import IntArray
 from cttm._validation import check_positive_int
 from cttm.config import DescriptorConfig, QuantizeConfig, STDPConfig, TrainingConfig
 from cttm.exceptions import ConfigError, DataError
-from cttm.snn.izhikevich import SPIKE_THRESHOLD_MV
+from cttm.snn._kernels import (
+    Drive,
+    NetworkArrays,
+    StdpRule,
+    prefix_kernel,
+    responses_kernel,
+    stdp_kernel,
+)
 from cttm.snn.raster import RasterBatch
 from cttm.snn.stdp import ltd_factor
 from cttm.snn.topology import Network
@@ -53,336 +60,6 @@ _STIMULUS_CURRENT = _QUANTIZE.stimulus_current  # §IV-A: I = 20
 _SAMPLE_PERIOD_MS = _QUANTIZE.sample_period_ms  # §IV-B: one sample per 5 ms
 _TAIL_MS = DescriptorConfig().tail_ms  # §IV-C.1: 50 ms without input after the event
 _EMPTY_INT = np.zeros(0, dtype=np.int64)
-
-
-# --------------------------------------------------------------------------- kernels
-
-
-@njit(cache=True, nogil=True)
-def _reserve(buf, count, extra):  # pragma: no cover - compiled
-    """`buf` with room for `extra` more rows after `count` (grown by doubling)."""
-    if count + extra <= buf.shape[0]:
-        return buf
-    bigger = np.empty((max(2 * buf.shape[0], count + extra) + 1024, 3), dtype=np.int64)
-    bigger[:count] = buf[:count]
-    return bigger
-
-
-@njit(cache=True, nogil=True)
-def _advance(  # pragma: no cover - compiled
-    t0, t1, response,
-    post, delay, weights, a, b, c, d,
-    v, u, pending, pending_cnt, current,
-    ext, ext_current, noise, noise_current,
-    stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
-    pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
-    buf, count,
-):
-    """Advance the state in place from the start of step t0 towards the start of step t1.
-
-    Spikes are written to ``buf`` from row ``count``. Returns (t, count): t == t1 when
-    done, or the first step not simulated when ``buf`` might overflow in that step (the
-    caller grows ``buf`` and calls again from t; the state is whole at step boundaries).
-    ``buf`` is never replaced in here: reassigning an array inside this loop makes numba
-    keep reference counts in the hot path and runs ~15× slower.
-    """
-    n = v.shape[0]
-    n_syn = post.shape[1]
-    ring = pending.shape[0]
-    hist = trace_hist.shape[0]
-    # flat views (no copies): synapse (p, m) is index p·M + m
-    post_f = post.reshape(post.size)
-    w_f = weights.reshape(weights.size)
-    sd_f = sd.reshape(sd.size)
-    exc_syn = n_exc * n_syn
-    fired_now = np.empty(n, dtype=np.int64)
-    # neurons at or above threshold, counted during the update so that the detection
-    # scan is skipped in the (many) steps without a spike; unknown on entry: scan
-    above = 1
-    for t in range(t0, t1):
-        if count + n > buf.shape[0]:
-            return t, count
-        # 1. detect (neurons ascending) and reset
-        slot = t % ring
-        nf = 0
-        for i in range(n if above else 0):
-            if v[i] >= SPIKE_THRESHOLD_MV:
-                fired_now[nf] = i
-                nf += 1
-                v[i] = c[i]
-                u[i] = u[i] + d[i]
-                buf[count, 0] = response
-                buf[count, 1] = t
-                buf[count, 2] = i
-                count += 1
-        # 2. potentiation: the pre trace at t - D only sees pre spikes delivered earlier
-        if stdp:
-            row = t % hist
-            for q in range(nf):
-                trace_hist[row, fired_now[q]] = pre_trace
-            for q in range(nf):
-                k = fired_now[q]
-                for idx in range(in_ptr[k], in_ptr[k + 1]):
-                    p = in_pre[idx]
-                    m = in_slot[idx]
-                    t_pre = t - delay[p, m]
-                    if t_pre >= 0:
-                        sd[p, m] += trace_hist[t_pre % hist, p]
-        # Schedule this step's spikes for step t + D − 1. Appending as we detect keeps
-        # every step's arrival list in the oracle's summation order (t_f ascending, then
-        # p ascending, then slot ascending) at no sorting cost.
-        for q in range(nf):
-            p = fired_now[q]
-            base = p * n_syn
-            for m in range(n_syn):
-                s = slot + delay[p, m] - 1
-                if s >= ring:
-                    s -= ring
-                pending[s, pending_cnt[s]] = base + m
-                pending_cnt[s] += 1
-        # 3. synaptic input of this step, summed from 0 in arrival-list order (`current`
-        # is all zeros here: the update below clears it after use)
-        arrivals = pending_cnt[slot]
-        if stdp:
-            row = t % hist
-            for q in range(arrivals):
-                syn = pending[slot, q]
-                target = post_f[syn]
-                current[target] += w_f[syn]
-                if syn < exc_syn:
-                    sd_f[syn] -= ltd * trace_hist[row, target]
-        else:
-            for q in range(arrivals):
-                syn = pending[slot, q]
-                current[post_f[syn]] += w_f[syn]
-        pending_cnt[slot] = 0
-        # 4. external drive
-        if t < ext.shape[0] and ext[t] >= 0:
-            current[ext[t]] += ext_current
-        if t < noise.shape[0] and noise[t] >= 0:
-            current[noise[t]] += noise_current
-        # 5. two 0.5 ms half-steps of v, then u (written out: no fused multiply-add)
-        above = 0
-        for i in range(n):
-            vi = v[i]
-            ui = u[i]
-            ii = current[i]
-            vi = vi + 0.5 * ((0.04 * vi + 5.0) * vi + 140.0 - ui + ii)
-            vi = vi + 0.5 * ((0.04 * vi + 5.0) * vi + 140.0 - ui + ii)
-            u[i] = ui + a[i] * (b[i] * vi - ui)
-            v[i] = vi
-            current[i] = 0.0
-            above += vi >= SPIKE_THRESHOLD_MV
-        if stdp:
-            # 6. trace decay into the next history row; 7. the periodic weight update
-            row = t % hist
-            nxt = (t + 1) % hist
-            for i in range(n):
-                trace_hist[nxt, i] = trace_decay * trace_hist[row, i]
-            if (t + 1) % update_interval == 0:
-                for p in range(n_exc):
-                    for m in range(weights.shape[1]):
-                        w = weight_bias + weights[p, m] + sd[p, m]
-                        weights[p, m] = min(max(w, 0.0), w_max)
-                        sd[p, m] = sd_decay * sd[p, m]
-    return t1, count
-
-
-@njit(cache=True, nogil=True)
-def _run(  # pragma: no cover - compiled
-    t0, t1, response,
-    post, delay, weights, a, b, c, d,
-    v, u, pending, pending_cnt, current,
-    ext, ext_current, noise, noise_current,
-    stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
-    pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
-    buf, count,
-):
-    """`_advance` from t0 to t1, growing the spike buffer as needed; returns (buf, count)."""
-    t = t0
-    while True:
-        t, count = _advance(
-            t, t1, response,
-            post, delay, weights, a, b, c, d,
-            v, u, pending, pending_cnt, current,
-            ext, ext_current, noise, noise_current,
-            stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
-            pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
-            buf, count,
-        )
-        if t >= t1:
-            return buf, count
-        buf = _reserve(buf, count, v.shape[0])
-
-
-@njit(cache=True, nogil=True)
-def _reset(v, u, pending_cnt, b, v_init):  # pragma: no cover - compiled
-    for i in range(v.shape[0]):
-        v[i] = v_init
-        u[i] = b[i] * v_init
-    pending_cnt[:] = 0
-
-
-@njit(cache=True, nogil=True)
-def _stdp_kernel(  # pragma: no cover - compiled
-    post, delay, weights, a, b, c, d, v_init,
-    ext, ext_current, noise, noise_current,
-    n_exc, in_ptr, in_pre, in_slot,
-    pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
-    duration_ms,
-):
-    n, m = post.shape
-    ring = max(delay.max() if delay.size else 1, 1)
-    v = np.empty(n)
-    u = np.empty(n)
-    pending = np.zeros((ring, max(post.size, 1)), dtype=np.int64)
-    pending_cnt = np.zeros(ring, dtype=np.int64)
-    current = np.zeros(n)
-    sd = np.zeros((n, m))
-    trace_hist = np.zeros((ring + 1, n))
-    _reset(v, u, pending_cnt, b, v_init)
-    buf = np.empty((4096, 3), dtype=np.int64)
-    buf, count = _run(
-        0, duration_ms, 0,
-        post, delay, weights, a, b, c, d,
-        v, u, pending, pending_cnt, current,
-        ext, ext_current, noise, noise_current,
-        True, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist,
-        pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max,
-        buf, 0,
-    )
-    return buf[:count, 1:].copy()
-
-
-@njit(cache=True, nogil=True)
-def _responses_kernel(  # pragma: no cover - compiled
-    post, delay, weights, a, b, c, d, v_init,
-    ext_flat, ext_ptr, durations, first_response, ext_current,
-):
-    n = post.shape[0]
-    ring = max(delay.max() if delay.size else 1, 1)
-    v = np.empty(n)
-    u = np.empty(n)
-    pending = np.zeros((ring, max(post.size, 1)), dtype=np.int64)
-    pending_cnt = np.zeros(ring, dtype=np.int64)
-    current = np.zeros(n)
-    dummy_sd = np.zeros((0, 0))
-    dummy_trace = np.zeros((1, 0))
-    noext = np.zeros(0, dtype=np.int64)
-    noidx = np.zeros(0, dtype=np.int64)
-    buf = np.empty((4096, 3), dtype=np.int64)
-    count = 0
-    for r in range(durations.shape[0]):
-        _reset(v, u, pending_cnt, b, v_init)
-        buf, count = _run(
-            0, durations[r], first_response + r,
-            post, delay, weights, a, b, c, d,
-            v, u, pending, pending_cnt, current,
-            ext_flat[ext_ptr[r]:ext_ptr[r + 1]], ext_current, noext, 0.0,
-            False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
-            0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
-            buf, count,
-        )
-    return buf[:count].copy()
-
-
-@njit(cache=True, nogil=True)
-def _prefix_kernel(  # pragma: no cover - compiled
-    post, delay, weights, a, b, c, d, v_init,
-    ext_flat, ext_ptr, durations, branch_ms, event_ptr, trunk, first_response, ext_current,
-):
-    """Per event: simulate the trunk once, snapshot at every branch time, run the branches."""
-    n = post.shape[0]
-    ring = max(delay.max() if delay.size else 1, 1)
-    v = np.empty(n)
-    u = np.empty(n)
-    pending = np.zeros((ring, max(post.size, 1)), dtype=np.int64)
-    pending_cnt = np.zeros(ring, dtype=np.int64)
-    current = np.zeros(n)
-    dummy_sd = np.zeros((0, 0))
-    dummy_trace = np.zeros((1, 0))
-    noext = np.zeros(0, dtype=np.int64)
-    noidx = np.zeros(0, dtype=np.int64)
-    max_p = 1
-    for e in range(event_ptr.shape[0] - 1):
-        max_p = max(max_p, event_ptr[e + 1] - event_ptr[e])
-    snap_v = np.empty((max_p, n))
-    snap_u = np.empty((max_p, n))
-    snap_pending = np.empty((max_p, ring, max(post.size, 1)), dtype=np.int64)
-    snap_pending_cnt = np.empty((max_p, ring), dtype=np.int64)
-    buf = np.empty((4096, 3), dtype=np.int64)
-    count = 0
-    for e in range(event_ptr.shape[0] - 1):
-        r0 = event_ptr[e]
-        r1 = event_ptr[e + 1]
-        k = trunk[e]
-        others = np.empty(r1 - r0 - 1, dtype=np.int64)
-        q = 0
-        for r in range(r0, r1):
-            if r != k:
-                others[q] = r
-                q += 1
-        order = others[np.argsort(branch_ms[others], kind="mergesort")]
-        # the trunk, pausing at each branch time to keep a copy of the state
-        _reset(v, u, pending_cnt, b, v_init)
-        trunk_ext = ext_flat[ext_ptr[k]:ext_ptr[k + 1]]
-        trunk_start = count
-        t = 0
-        for j in range(order.shape[0]):
-            stop = branch_ms[order[j]]
-            buf, count = _run(
-                t, stop, first_response + k,
-                post, delay, weights, a, b, c, d,
-                v, u, pending, pending_cnt, current,
-                trunk_ext, ext_current, noext, 0.0,
-                False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
-                0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
-                buf, count,
-            )
-            t = stop
-            snap_v[j] = v
-            snap_u[j] = u
-            snap_pending_cnt[j] = pending_cnt
-            for q in range(ring):  # only the pending part: the lists are mostly empty
-                snap_pending[j, q, : pending_cnt[q]] = pending[q, : pending_cnt[q]]
-        buf, count = _run(
-            t, durations[k], first_response + k,
-            post, delay, weights, a, b, c, d,
-            v, u, pending, pending_cnt, current,
-            trunk_ext, ext_current, noext, 0.0,
-            False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
-            0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
-            buf, count,
-        )
-        trunk_stop = count
-        # each branch: the trunk's spikes before the branch time, then its own rest
-        for j in range(order.shape[0]):
-            r = order[j]
-            stop = branch_ms[r]
-            shared = trunk_start
-            while shared < trunk_stop and buf[shared, 1] < stop:
-                shared += 1
-            buf = _reserve(buf, count, shared - trunk_start)
-            for s in range(trunk_start, shared):
-                buf[count, 0] = first_response + r
-                buf[count, 1] = buf[s, 1]
-                buf[count, 2] = buf[s, 2]
-                count += 1
-            v[:] = snap_v[j]
-            u[:] = snap_u[j]
-            pending_cnt[:] = snap_pending_cnt[j]
-            for q in range(ring):
-                pending[q, : pending_cnt[q]] = snap_pending[j, q, : pending_cnt[q]]
-            buf, count = _run(
-                stop, durations[r], first_response + r,
-                post, delay, weights, a, b, c, d,
-                v, u, pending, pending_cnt, current,
-                ext_flat[ext_ptr[r]:ext_ptr[r + 1]], ext_current, noext, 0.0,
-                False, 0, noidx, noidx, noidx, dummy_sd, dummy_trace,
-                0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0,
-                buf, count,
-            )
-    return buf[:count].copy()
 
 
 # --------------------------------------------------------------------------- helpers
@@ -411,13 +88,13 @@ def _tables(network: Network) -> _Tables:
     )
 
 
-def _network_args(network: Network, tables: _Tables, weights: np.ndarray) -> tuple[Any, ...]:
+def _network_arrays(network: Network) -> NetworkArrays:
     # Writable copies: numba compiles a separate (and write-protected) specialisation for
     # read-only arrays, and the Network record keeps its arrays read-only.
-    return (
-        network.post.copy(), network.delay_ms.copy(), np.array(weights, dtype=np.float64),
-        network.a.copy(), network.b.copy(), network.c.copy(), network.d.copy(),
-        network.v_init_mv,
+    return NetworkArrays(
+        network.post.copy(), network.delay_ms.copy(),
+        np.array(network.weights, dtype=np.float64), network.a.copy(), network.b.copy(),
+        network.c.copy(), network.d.copy(), float(network.v_init_mv),
     )
 
 
@@ -635,18 +312,17 @@ def run_stdp(
         else _check_schedule(noise_neuron_per_ms, network, "noise_neuron_per_ms")
     )
     tables = _tables(network)
-    args = _network_args(network, tables, network.weights)
-    weights = args[2]  # trained in place by the kernel
-    spikes = _stdp_kernel(
-        *args,
-        ext, float(stimulus_current), noise, float(noise_current),
-        network.n_excitatory, tables.in_ptr, tables.in_pre, tables.in_slot,
-        stdp_config.pre_trace, ltd_factor(stdp_config), stdp_config.trace_decay,
-        int(stdp_config.update_interval_ms), stdp_config.weight_bias,
-        stdp_config.derivative_decay, network.w_max,
+    net = _network_arrays(network)
+    rule = StdpRule(float(stdp_config.pre_trace), float(ltd_factor(stdp_config)),
+                    float(stdp_config.trace_decay), int(stdp_config.update_interval_ms),
+                    float(stdp_config.weight_bias), float(stdp_config.derivative_decay),
+                    float(network.w_max))
+    spikes = stdp_kernel(
+        net, Drive(ext, float(stimulus_current), noise, float(noise_current)),
+        (int(network.n_excitatory), tables.in_ptr, tables.in_pre, tables.in_slot), rule,
         int(max(ext.shape[0], noise.shape[0])),
     )
-    return StdpRun(network=network.with_weights(weights), spikes=spikes)
+    return StdpRun(network=network.with_weights(net.weights), spikes=spikes)
 
 
 def _training_schedule(
@@ -918,12 +594,11 @@ def _batched_responses(
     n_jobs: int,
     stimulus_current: float,
 ) -> RasterBatch:
-    tables = _tables(network)
-    args = _network_args(network, tables, network.weights)
+    net = _network_arrays(network)
 
     def chunk(start: int, stop: int) -> IntArray:
-        return _responses_kernel(
-            *args, ext_flat[ext_ptr[start] : ext_ptr[stop]],
+        return responses_kernel(
+            net, ext_flat[ext_ptr[start] : ext_ptr[stop]],
             ext_ptr[start : stop + 1] - ext_ptr[start], durations[start:stop], start,
             float(stimulus_current),
         )
@@ -1066,13 +741,12 @@ def simulate_prefix_responses(
     same = (shared == batch.lengths) & (batch.lengths == batch.lengths[trunk_of])
     branch_ms[same] = limit[same]
     flat, ext_ptr = _schedules(batch, lv, sample_period_ms)
-    tables = _tables(network)
-    args = _network_args(network, tables, network.weights)
+    net = _network_arrays(network)
 
     def chunk(e0: int, e1: int) -> IntArray:
         r0, r1 = event_ptr[e0], event_ptr[e1]
-        return _prefix_kernel(
-            *args, flat[ext_ptr[r0] : ext_ptr[r1]], ext_ptr[r0 : r1 + 1] - ext_ptr[r0],
+        return prefix_kernel(
+            net, flat[ext_ptr[r0] : ext_ptr[r1]], ext_ptr[r0 : r1 + 1] - ext_ptr[r0],
             durations[r0:r1], branch_ms[r0:r1], event_ptr[e0 : e1 + 1] - r0,
             trunk[e0:e1] - r0, r0, float(stimulus_current),
         )

@@ -1,0 +1,349 @@
+"""The compiled engine of `cttm.snn.simulate`: one Izhikevich/STDP step loop and its drivers.
+
+Kernels take small records (named tuples, which numba passes by value) instead of long
+argument lists:
+
+- `NetworkArrays` (post, delay, weights, a, b, c, d, v_init): the network, weights
+  writable (STDP trains them in place);
+- `NeuronState` (v, u, pending, pending_cnt, current): membrane state and the ring of
+  synaptic events in flight;
+- `Drive` (ext, ext_current, noise, noise_current): the external input per ms;
+- `Plasticity` (stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist) and `StdpRule`
+  (pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max): STDP
+  bookkeeping and constants (off and unused for inference).
+
+Only `cttm.snn.simulate` calls these; it checks every input first. The arithmetic and its
+order are what the reference loop (`cttm.snn.reference`) and the shared test vectors pin.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from cttm.snn.izhikevich import SPIKE_THRESHOLD_MV
+
+__all__ = ["Drive", "NetworkArrays", "NeuronState", "Plasticity", "StdpRule", "prefix_kernel",
+           "responses_kernel", "stdp_kernel"]
+
+
+class NetworkArrays(NamedTuple):
+    post: np.ndarray  # (N, M) int64 target of synapse (p, m)
+    delay: np.ndarray  # (N, M) int64 ms
+    weights: np.ndarray  # (N, M) float64, trained in place by STDP
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    v_init: float
+
+
+class NeuronState(NamedTuple):
+    v: np.ndarray
+    u: np.ndarray
+    pending: np.ndarray  # (ring, N·M) synapses arriving per ring slot
+    pending_cnt: np.ndarray  # (ring,)
+    current: np.ndarray  # (N,) all zeros between steps
+
+
+class Drive(NamedTuple):
+    ext: np.ndarray  # neuron driven at each ms, −1 none
+    ext_current: float
+    noise: np.ndarray
+    noise_current: float
+
+
+class Plasticity(NamedTuple):
+    stdp: bool
+    n_exc: int
+    in_ptr: np.ndarray
+    in_pre: np.ndarray
+    in_slot: np.ndarray
+    sd: np.ndarray  # (N, M) weight derivatives
+    trace_hist: np.ndarray  # (ring + 1, N) pre-synaptic trace history
+
+
+class StdpRule(NamedTuple):
+    pre_trace: float
+    ltd: float
+    trace_decay: float
+    update_interval: int
+    weight_bias: float
+    sd_decay: float
+    w_max: float
+
+
+@njit(cache=True, nogil=True)
+def _reserve(buf, count, extra):  # pragma: no cover - compiled
+    """`buf` with room for `extra` more rows after `count` (grown by doubling)."""
+    if count + extra <= buf.shape[0]:
+        return buf
+    bigger = np.empty((max(2 * buf.shape[0], count + extra) + 1024, 3), dtype=np.int64)
+    bigger[:count] = buf[:count]
+    return bigger
+
+
+@njit(cache=True, nogil=True)
+def _advance(t0, t1, response, net, state, drive, plastic, rule, buf,
+             count):  # pragma: no cover - compiled
+    """Advance the state in place from the start of step t0 towards the start of step t1.
+
+    Spikes are written to ``buf`` from row ``count``. Returns (t, count): t == t1 when
+    done, or the first step not simulated when ``buf`` might overflow in that step (the
+    caller grows ``buf`` and calls again from t; the state is whole at step boundaries).
+    ``buf`` is never replaced in here: reassigning an array inside this loop makes numba
+    keep reference counts in the hot path and runs ~15× slower.
+    """
+    post, delay, weights, a, b, c, d, _ = net
+    v, u, pending, pending_cnt, current = state
+    ext, ext_current, noise, noise_current = drive
+    stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist = plastic
+    pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max = rule
+    n = v.shape[0]
+    n_syn = post.shape[1]
+    ring = pending.shape[0]
+    hist = trace_hist.shape[0]
+    # flat views (no copies): synapse (p, m) is index p·M + m
+    post_f = post.reshape(post.size)
+    w_f = weights.reshape(weights.size)
+    sd_f = sd.reshape(sd.size)
+    exc_syn = n_exc * n_syn
+    fired_now = np.empty(n, dtype=np.int64)
+    # neurons at or above threshold, counted during the update so that the detection
+    # scan is skipped in the (many) steps without a spike; unknown on entry: scan
+    above = 1
+    for t in range(t0, t1):
+        if count + n > buf.shape[0]:
+            return t, count
+        # 1. detect (neurons ascending) and reset
+        slot = t % ring
+        nf = 0
+        for i in range(n if above else 0):
+            if v[i] >= SPIKE_THRESHOLD_MV:
+                fired_now[nf] = i
+                nf += 1
+                v[i] = c[i]
+                u[i] = u[i] + d[i]
+                buf[count, 0] = response
+                buf[count, 1] = t
+                buf[count, 2] = i
+                count += 1
+        # 2. potentiation: the pre trace at t - D only sees pre spikes delivered earlier
+        if stdp:
+            row = t % hist
+            for q in range(nf):
+                trace_hist[row, fired_now[q]] = pre_trace
+            for q in range(nf):
+                k = fired_now[q]
+                for idx in range(in_ptr[k], in_ptr[k + 1]):
+                    p = in_pre[idx]
+                    m = in_slot[idx]
+                    t_pre = t - delay[p, m]
+                    if t_pre >= 0:
+                        sd[p, m] += trace_hist[t_pre % hist, p]
+        # Schedule this step's spikes for step t + D − 1. Appending as we detect keeps
+        # every step's arrival list in the oracle's summation order (t_f ascending, then
+        # p ascending, then slot ascending) at no sorting cost.
+        for q in range(nf):
+            p = fired_now[q]
+            base = p * n_syn
+            for m in range(n_syn):
+                s = slot + delay[p, m] - 1
+                if s >= ring:
+                    s -= ring
+                pending[s, pending_cnt[s]] = base + m
+                pending_cnt[s] += 1
+        # 3. synaptic input of this step, summed from 0 in arrival-list order (`current`
+        # is all zeros here: the update below clears it after use)
+        arrivals = pending_cnt[slot]
+        if stdp:
+            row = t % hist
+            for q in range(arrivals):
+                syn = pending[slot, q]
+                target = post_f[syn]
+                current[target] += w_f[syn]
+                if syn < exc_syn:
+                    sd_f[syn] -= ltd * trace_hist[row, target]
+        else:
+            for q in range(arrivals):
+                syn = pending[slot, q]
+                current[post_f[syn]] += w_f[syn]
+        pending_cnt[slot] = 0
+        # 4. external drive
+        if t < ext.shape[0] and ext[t] >= 0:
+            current[ext[t]] += ext_current
+        if t < noise.shape[0] and noise[t] >= 0:
+            current[noise[t]] += noise_current
+        # 5. two 0.5 ms half-steps of v, then u (written out: no fused multiply-add)
+        above = 0
+        for i in range(n):
+            vi = v[i]
+            ui = u[i]
+            ii = current[i]
+            vi = vi + 0.5 * ((0.04 * vi + 5.0) * vi + 140.0 - ui + ii)
+            vi = vi + 0.5 * ((0.04 * vi + 5.0) * vi + 140.0 - ui + ii)
+            u[i] = ui + a[i] * (b[i] * vi - ui)
+            v[i] = vi
+            current[i] = 0.0
+            above += vi >= SPIKE_THRESHOLD_MV
+        if stdp:
+            # 6. trace decay into the next history row; 7. the periodic weight update
+            row = t % hist
+            nxt = (t + 1) % hist
+            for i in range(n):
+                trace_hist[nxt, i] = trace_decay * trace_hist[row, i]
+            if (t + 1) % update_interval == 0:
+                for p in range(n_exc):
+                    for m in range(weights.shape[1]):
+                        w = weight_bias + weights[p, m] + sd[p, m]
+                        weights[p, m] = min(max(w, 0.0), w_max)
+                        sd[p, m] = sd_decay * sd[p, m]
+    return t1, count
+
+
+@njit(cache=True, nogil=True)
+def _run(t0, t1, response, net, state, drive, plastic, rule, buf,
+         count):  # pragma: no cover - compiled
+    """`_advance` from t0 to t1, growing the spike buffer as needed; returns (buf, count)."""
+    t = t0
+    while True:
+        t, count = _advance(t, t1, response, net, state, drive, plastic, rule, buf, count)
+        if t >= t1:
+            return buf, count
+        buf = _reserve(buf, count, state.v.shape[0])
+
+
+@njit(cache=True, nogil=True)
+def _reset(state, net):  # pragma: no cover - compiled
+    """The state at rest: v = v_init, u = b·v_init, nothing in flight."""
+    for i in range(state.v.shape[0]):
+        state.v[i] = net.v_init
+        state.u[i] = net.b[i] * net.v_init
+    state.pending_cnt[:] = 0
+
+
+@njit(cache=True, nogil=True)
+def _fresh_state(net):  # pragma: no cover - compiled
+    n = net.post.shape[0]
+    ring = max(net.delay.max() if net.delay.size else 1, 1)
+    return NeuronState(np.empty(n), np.empty(n),
+                       np.zeros((ring, max(net.post.size, 1)), dtype=np.int64),
+                       np.zeros(ring, dtype=np.int64), np.zeros(n))
+
+
+@njit(cache=True, nogil=True)
+def _no_plasticity():  # pragma: no cover - compiled
+    """Plasticity and rule records of a frozen network (inference)."""
+    noidx = np.zeros(0, dtype=np.int64)
+    return (Plasticity(False, 0, noidx, noidx, noidx, np.zeros((0, 0)), np.zeros((1, 0))),
+            StdpRule(0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0))
+
+
+@njit(cache=True, nogil=True)
+def stdp_kernel(net, drive, topo, rule, duration_ms):  # pragma: no cover - compiled
+    """STDP run of `duration_ms` from rest; trains net.weights in place; (t, neuron) spikes.
+
+    topo = (n_exc, in_ptr, in_pre, in_slot): the incoming excitatory synapses per neuron.
+    """
+    n, m = net.post.shape
+    ring = max(net.delay.max() if net.delay.size else 1, 1)
+    state = _fresh_state(net)
+    n_exc, in_ptr, in_pre, in_slot = topo
+    plastic = Plasticity(True, n_exc, in_ptr, in_pre, in_slot, np.zeros((n, m)),
+                         np.zeros((ring + 1, n)))
+    _reset(state, net)
+    buf = np.empty((4096, 3), dtype=np.int64)
+    buf, count = _run(0, duration_ms, 0, net, state, drive, plastic, rule, buf, 0)
+    return buf[:count, 1:].copy()
+
+
+@njit(cache=True, nogil=True)
+def responses_kernel(net, ext_flat, ext_ptr, durations, first_response,
+                      ext_current):  # pragma: no cover - compiled
+    """Each schedule ext_flat[ext_ptr[r]:ext_ptr[r+1]] from rest for durations[r] ms."""
+    state = _fresh_state(net)
+    plastic, rule = _no_plasticity()
+    noext = np.zeros(0, dtype=np.int64)
+    buf = np.empty((4096, 3), dtype=np.int64)
+    count = 0
+    for r in range(durations.shape[0]):
+        _reset(state, net)
+        drive = Drive(ext_flat[ext_ptr[r]:ext_ptr[r + 1]], ext_current, noext, 0.0)
+        buf, count = _run(0, durations[r], first_response + r, net, state, drive, plastic,
+                          rule, buf, count)
+    return buf[:count].copy()
+
+
+@njit(cache=True, nogil=True)
+def prefix_kernel(net, ext_flat, ext_ptr, durations, branch_ms, event_ptr, trunk,
+                   first_response, ext_current):  # pragma: no cover - compiled
+    """Per event: simulate the trunk once, snapshot at every branch time, run the branches."""
+    n = net.post.shape[0]
+    ring = max(net.delay.max() if net.delay.size else 1, 1)
+    state = _fresh_state(net)
+    v, u, pending, pending_cnt, _ = state
+    plastic, rule = _no_plasticity()
+    noext = np.zeros(0, dtype=np.int64)
+    max_p = 1
+    for e in range(event_ptr.shape[0] - 1):
+        max_p = max(max_p, event_ptr[e + 1] - event_ptr[e])
+    snap_v = np.empty((max_p, n))
+    snap_u = np.empty((max_p, n))
+    snap_pending = np.empty((max_p, ring, max(net.post.size, 1)), dtype=np.int64)
+    snap_pending_cnt = np.empty((max_p, ring), dtype=np.int64)
+    buf = np.empty((4096, 3), dtype=np.int64)
+    count = 0
+    for e in range(event_ptr.shape[0] - 1):
+        r0 = event_ptr[e]
+        r1 = event_ptr[e + 1]
+        k = trunk[e]
+        others = np.empty(r1 - r0 - 1, dtype=np.int64)
+        q = 0
+        for r in range(r0, r1):
+            if r != k:
+                others[q] = r
+                q += 1
+        order = others[np.argsort(branch_ms[others], kind="mergesort")]
+        # the trunk, pausing at each branch time to keep a copy of the state
+        _reset(state, net)
+        trunk_ext = ext_flat[ext_ptr[k]:ext_ptr[k + 1]]
+        trunk_drive = Drive(trunk_ext, ext_current, noext, 0.0)
+        trunk_start = count
+        t = 0
+        for j in range(order.shape[0]):
+            stop = branch_ms[order[j]]
+            buf, count = _run(t, stop, first_response + k, net, state, trunk_drive, plastic,
+                              rule, buf, count)
+            t = stop
+            snap_v[j] = v
+            snap_u[j] = u
+            snap_pending_cnt[j] = pending_cnt
+            for q in range(ring):  # only the pending part: the lists are mostly empty
+                snap_pending[j, q, : pending_cnt[q]] = pending[q, : pending_cnt[q]]
+        buf, count = _run(t, durations[k], first_response + k, net, state, trunk_drive,
+                          plastic, rule, buf, count)
+        trunk_stop = count
+        # each branch: the trunk's spikes before the branch time, then its own rest
+        for j in range(order.shape[0]):
+            r = order[j]
+            stop = branch_ms[r]
+            shared = trunk_start
+            while shared < trunk_stop and buf[shared, 1] < stop:
+                shared += 1
+            buf = _reserve(buf, count, shared - trunk_start)
+            for s in range(trunk_start, shared):
+                buf[count, 0] = first_response + r
+                buf[count, 1] = buf[s, 1]
+                buf[count, 2] = buf[s, 2]
+                count += 1
+            v[:] = snap_v[j]
+            u[:] = snap_u[j]
+            pending_cnt[:] = snap_pending_cnt[j]
+            for q in range(ring):
+                pending[q, : pending_cnt[q]] = snap_pending[j, q, : pending_cnt[q]]
+            drive = Drive(ext_flat[ext_ptr[r]:ext_ptr[r + 1]], ext_current, noext, 0.0)
+            buf, count = _run(stop, durations[r], first_response + r, net, state, drive,
+                              plastic, rule, buf, count)
+    return buf[:count].copy()
