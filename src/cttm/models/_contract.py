@@ -289,7 +289,8 @@ class EarlyPredictionMixin:
     # -- the contract ------------------------------------------------------------------
     def _checked_events(self, X: Any) -> list[FloatArray]:
         check_fitted(self, self._fitted_attributes)
-        return check_events(X, n_channels=self.n_channels_in_, fitted_hint=_FIT_HINT)
+        return check_events(X, n_channels=self.n_channels_in_, fitted_hint=_FIT_HINT,
+                            estimator_name=type(self).__name__)
 
     def _resolve_tau(self, tau: Any) -> float:
         """τ as a float in (0, 1] with a readout (1.0 when None), or one ConfigError."""
