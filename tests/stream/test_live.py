@@ -70,13 +70,25 @@ def test_replayed_xdf_through_the_live_loop_gives_the_offline_streaming_decision
                     onset_stream="cttm-events", timeout_s=5.0, prefix=prefix,
                     marker_delay_s=0.2)  # generous: this machine is shared and loaded
     decisions_in = lsl.MarkerInlet(f"{prefix}-decisions", timeout_s=5.0)
+    pylsl = lsl.load_pylsl()
+    proba_in = pylsl.StreamInlet(lsl.find_stream(f"{prefix}-probability", timeout_s=5.0))
+    proba_in.open_stream(timeout=5.0)
+    # Both outlets describe the model: hash, version, mode and policy.
+    for info in (decisions_in._inlet.info(timeout=5.0), proba_in.info(timeout=5.0)):
+        desc = info.desc()
+        assert desc.child_value("model_sha256") == "0" * 64
+        assert desc.child_value("mode") == "event" and desc.child_value("cttm_version")
+        assert '"threshold": 0.5' in desc.child_value("policy")
+    assert proba_in.info().channel_format() == pylsl.cf_float32
     try:
         thread = threading.Thread(target=player.run, kwargs={"lead_in_s": 0.3})
         thread.start()
         loop.run(duration_s=rec.duration_s / 4.0 + 1.5)
         thread.join(timeout=5.0)
         received = _pull_all(decisions_in, 0.5)
+        p_values, _ = proba_in.pull_chunk(timeout=1.0, max_samples=100000)
     finally:
+        proba_in.close_stream()
         decisions_in.close()
         loop.close()
         player.close()
@@ -86,6 +98,9 @@ def test_replayed_xdf_through_the_live_loop_gives_the_offline_streaming_decision
                 if d.time_s <= loop.last_row_time - origin]
     assert live == expected, (live, expected, list(loop.notes))
     assert loop.n_invalid_rows == 0
+    # One probability sample per grid row (NaN where no prediction was made).
+    assert len(p_values) == loop.n_rows
+    assert np.isnan(np.asarray(p_values, dtype=float)).any()
 
 
 class _Constant:
