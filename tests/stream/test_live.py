@@ -68,7 +68,9 @@ def test_replayed_xdf_through_the_live_loop_gives_the_offline_streaming_decision
     player.open()
     loop = LiveLoop(model, spec, "0" * 64, ["Epoc", "Kinect", "Myo"],
                     onset_stream="cttm-events", timeout_s=5.0, prefix=prefix,
-                    marker_delay_s=0.2)  # generous: this machine is shared and loaded
+                    # Generous waits: this machine is shared and loaded, and a starved
+                    # replay thread must not look like a stale sensor here.
+                    marker_delay_s=0.2, stale_after_s=3.0)
     decisions_in = lsl.MarkerInlet(f"{prefix}-decisions", timeout_s=5.0)
     pylsl = lsl.load_pylsl()
     proba_in = pylsl.StreamInlet(lsl.find_stream(f"{prefix}-probability", timeout_s=5.0))

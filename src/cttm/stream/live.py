@@ -81,12 +81,18 @@ class LiveLoop:
         Restrict liblsl to this machine (see `cttm.stream.lsl.configure_lsl`).
     prefix : str
         Outlet names ``<prefix>-decisions`` and ``<prefix>-probability``.
+    marker_delay_s : float
+        Event mode: how long a row waits for a marker sent with it (wall time).
+    stale_after_s : float, optional
+        Wall time a stream must have been silent before it may be declared stale
+        (default max(0.2 s, the grid's max_wait_s)).
     """
 
     def __init__(self, model: Any, spec: StreamingSpec, sha256: str, streams: Sequence[str],
                  *, onset_stream: str | None = None, timeout_s: float = 5.0,
                  loopback: bool = True, prefix: str = "cttm",
-                 marker_delay_s: float = 0.01, history: int = 400) -> None:
+                 marker_delay_s: float = 0.01, stale_after_s: float | None = None,
+                 history: int = 400) -> None:
         if not streams:
             raise ConfigError("Name at least one sensor stream (--stream).")
         if spec.mode == "event" and onset_stream is None:
@@ -120,7 +126,8 @@ class LiveLoop:
             self.close()
             raise
         self.marker_delay_s = float(marker_delay_s) if self.markers is not None else 0.0
-        self.silent_s = max(0.2, self.grid.max_wait_s)
+        self.silent_s = (max(0.2, self.grid.max_wait_s) if stale_after_s is None
+                         else float(stale_after_s))
         self._last_arrival = [-math.inf] * len(self.inlets)
         self._pending: deque[_Row] = deque()
         self._marks: list[tuple[float, int, str]] = []  # (time, 0 end / 1 onset, text)
