@@ -271,106 +271,10 @@ def features(
     console.print(f"wrote {target}")
 
 
-@app.command()
-@clean_errors
-def train(
-    dataset: Annotated[str, typer.Argument(help="Dataset folder, 'synthetic', 'hri:PATH', "
-                                                "'watch' or 'blink'.")],
-    out: Annotated[Path, typer.Option("--out", help="Model file to write (*.cttm.npz).")],
-    taus: Annotated[str | None, typer.Option(help="Comma-separated τ with their own SVM.")]
-    = None,
-    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
-) -> None:
-    """Fit CTTM on every event of a dataset and save it in the safe model format."""
-    from cttm.experiment import resolve_dataset
-    from cttm.models.cttm import CTTMClassifier
-    from cttm.models.persist import save_model
-
-    ev = resolve_dataset(dataset, seed=seed).events
-    model = CTTMClassifier(taus=_parse_taus(taus), channel_names=ev.channel_names,
-                           random_state=seed, n_jobs=-1)
-    with progress_bar() as bar:
-        tasks: dict[str, Any] = {}
-
-        def hook(stage: str, done: int, total: int) -> None:
-            if stage not in tasks:
-                tasks[stage] = bar.add_task(stage, total=total)
-            bar.update(tasks[stage], completed=done, total=total)
-
-        model.set_progress_hook(hook)
-        model.fit(list(ev.X), ev.y, groups=ev.groups)
-        model.set_progress_hook(None)
-    save_model(model, out)
-    console.print(f"trained on {len(ev)} events; selected "
-                  f"{', '.join(model.feature_extractor_.selected_names_)}; wrote {out}")
-
-
-@app.command()
-@clean_errors
-def predict(
-    model_path: Annotated[Path, typer.Argument(help="Model file from 'cttm train'.")],
-    dataset: Annotated[str, typer.Argument(help="Dataset folder (or another dataset spec).")],
-    tau: Annotated[float, typer.Option(help="Observed fraction of each event to use.")] = 1.0,
-    out: Annotated[Path | None, typer.Option("--out", help="TSV of per-event predictions.")]
-    = None,
-    seed: Annotated[int, typer.Option(help="Seed when DATASET is 'synthetic'.")] = 0,
-) -> None:
-    """Predict give/keep for every event's τ-prefix with a saved model."""
-    import pandas as pd
-
-    from cttm.evaluation.metrics import classification_metrics
-    from cttm.experiment import resolve_dataset
-    from cttm.models.persist import load_model
-
-    model = load_model(model_path)
-    ev = resolve_dataset(dataset, seed=seed).events
-    proba = model.predict_proba_taus(list(ev.X), [tau])[0]
-    frame = pd.DataFrame({"subject": ev.subjects, "trial": ev.trials, "onset_s": ev.onsets_s,
-                          "label": ev.y, "p_give": proba[:, 1],
-                          "predicted": (proba[:, 1] > proba[:, 0]).astype(int)})
-    m = classification_metrics(ev.y, frame["predicted"].to_numpy())
-    console.print(f"τ = {tau:g}: F1(give) {m['f1_give']:.3f}, macro-F1 {m['macro_f1']:.3f}, "
-                  f"balanced accuracy {m['balanced_accuracy']:.3f} on {len(ev)} events")
-    if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        frame.to_csv(out, sep="\t", index=False)
-        console.print(f"wrote {out}")
-
-
-@app.command()
-@clean_errors
-def raster(
-    model_path: Annotated[Path, typer.Argument(help="Model file from 'cttm train'.")],
-    dataset: Annotated[str, typer.Argument(help="Dataset folder (or another dataset spec).")],
-    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")],
-    event: Annotated[int, typer.Option(help="Event index.")] = 0,
-    feature: Annotated[int, typer.Option(help="Network (selected feature) index.")] = 0,
-    tau: Annotated[float, typer.Option(help="Observed fraction.")] = 1.0,
-    seed: Annotated[int, typer.Option(help="Seed when DATASET is 'synthetic'.")] = 0,
-) -> None:
-    """Plot the firing map of one event in one network, with its NHNF (paper Fig. 5)."""
-    from cttm.exceptions import DataError
-    from cttm.experiment import resolve_dataset
-    from cttm.models.persist import load_model
-    from cttm.plots import plot_nhnf_over_raster
-
-    model = load_model(model_path)
-    ev = resolve_dataset(dataset, seed=seed).events
-    if not 0 <= event < len(ev):
-        raise DataError(f"--event must be in [0, {len(ev)}). Got {event}.")
-    batch = model.responses([ev.X[event]], feature=feature, tau=tau)
-    label = "give" if ev.y[event] == 1 else "keep"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    plot_nhnf_over_raster(batch.spikes_of(0), int(batch.durations_ms[0]),
-                          n_neurons=batch.n_neurons, n_bins=model.bank_.descriptor.n_bins,
-                          title=f"{ev.describe(event)}, {label}, τ = {tau:g}, network of "
-                                f"{model.feature_extractor_.selected_names_[feature]}", out=out)
-    console.print(f"wrote {out}")
-
-
 # Command modules register their commands on the shared app when imported.
 import cttm.cli_data  # noqa: E402
-import cttm.cli_live  # noqa: E402, F401
+import cttm.cli_live  # noqa: E402
+import cttm.cli_model  # noqa: E402, F401
 
 
 def main() -> None:  # the console-script entry point

@@ -38,6 +38,7 @@ class DatasetInfo:
     licence: str = ""
     notes: str = ""
     split: np.ndarray | None = None  # a given "train"/"test" split, used as the one fold
+    units: tuple[str, ...] = ()  # one per channel where the source gives them
 
 
 def resolve_dataset(spec: str, *, seed: int = 0) -> DatasetInfo:
@@ -48,7 +49,8 @@ def resolve_dataset(spec: str, *, seed: int = 0) -> DatasetInfo:
         ds = simulate(seed=seed)
         return DatasetInfo(name=f"{ds.name} (seed {seed})", events=ds.events,
                            source="cttm.data.synthetic (built-in simulator)",
-                           notes="simulated data: not the paper's recordings")
+                           notes="simulated data: not the paper's recordings",
+                           units=tuple(str(u) for u in ds.units))
     if spec.split(":", 1)[0] in ("hri", "watch", "blink"):
         from cttm.data.public import load_named_dataset
 
@@ -66,7 +68,8 @@ def resolve_dataset(spec: str, *, seed: int = 0) -> DatasetInfo:
     from cttm.data.tables import load_dataset
 
     loaded = load_dataset(path)
-    return DatasetInfo(name=loaded.name, events=loaded.events, source=str(path))
+    return DatasetInfo(name=loaded.name, events=loaded.events, source=str(path),
+                       units=tuple(str(u) for u in loaded.units))
 
 
 def make_estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: int,

@@ -41,8 +41,8 @@ from cttm.models.ishii import IshiiClassifier
 from cttm.models.prefix_lr import PrefixLogisticClassifier
 from cttm.models.snn_png import SNNPNGClassifier
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "METHOD_OF", "ModelFile", "load_model",
-           "load_model_file", "save_model"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "METHOD_OF", "ModelFile", "decode_params",
+           "load_model", "load_model_file", "save_model"]
 
 FORMAT = "cttm-model"
 FORMAT_VERSION = 2
@@ -87,6 +87,14 @@ def _encode(value: Any, where: str) -> Any:
     if isinstance(value, list | tuple | np.ndarray):
         return [_encode(v, f"{where}[{i}]") for i, v in enumerate(value)]
     raise ModelFileError(f"Cannot store parameter {where} of type {type(value).__name__}.")
+
+
+def decode_params(params: dict[str, Any]) -> dict[str, Any]:
+    """Estimator parameters from a header's ``params`` (configs rebuilt, lists as tuples)."""
+    try:
+        return {name: _decode(value) for name, value in params.items()}
+    except (ValueError, TypeError, CTTMError) as exc:
+        raise ModelFileError(f"The stored parameters cannot be read ({exc}).") from None
 
 
 def _decode(value: Any) -> Any:

@@ -1,0 +1,202 @@
+"""`cttm train / inspect / predict / raster`: every method deploys through the command line.
+
+Each method trains on a small simulated dataset, writes its model file and Markdown card,
+reloads, is inspected and predicts; the labels the CLI prints are the model's own (the
+reloaded model's `predict_with_proba_taus`), and data without labels, with reordered
+channels or from an XDF file are predicted by channel name.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from cttm.cli import app
+from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig, to_toml
+from cttm.experiment import METHODS, resolve_dataset
+from cttm.models.persist import load_model, load_model_file
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from xdf_writer import XdfWriter
+
+runner = CliRunner()
+TAUS = "0.3,1.0"
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory):
+    root = tmp_path_factory.mktemp("deploy")
+    result = runner.invoke(app, ["simulate", "--out", str(root / "ds"), "--subjects", "3",
+                                 "--trials", "1", "--seed", "4"])
+    assert result.exit_code == 0, result.output
+    fast = CTTMConfig(features=FeatureConfig(n_selected=3),
+                      training=TrainingConfig(n_presentations=60))
+    (root / "fast.toml").write_text(to_toml(fast), encoding="utf-8")
+    return root
+
+
+@pytest.fixture(scope="module")
+def trained(workspace):
+    paths = {}
+    for method in METHODS:
+        out = workspace / "models" / f"{method}.cttm.npz"
+        args = ["train", str(workspace / "ds"), "--method", method, "--out", str(out),
+                "--taus", TAUS, "--config", str(workspace / "fast.toml"), "--n-jobs", "1"]
+        if method == "prefix-lr":
+            args.append("--cv")
+        result = runner.invoke(app, args)
+        assert result.exit_code == 0, (method, result.output)
+        assert f"{method}: trained on 119 events of 3 subjects" in result.output
+        paths[method] = out
+    return paths
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_trains_saves_reloads_inspects_and_predicts(workspace, trained, method):
+    path = trained[method]
+    card_md = path.with_suffix(".md")
+    assert path.is_file() and card_md.is_file()
+    loaded = load_model_file(path)
+    assert loaded.header["method"] == method
+    card = loaded.extra["card"]
+    assert card["method"] == method and card["training_data"]["subjects"] == ["P01", "P02",
+                                                                              "P03"]
+    assert card["sample_rate_hz"] == 20.0 and len(card["channels"]) == 50
+    # inspect: the Markdown card written at training time, and --json with the digest
+    result = runner.invoke(app, ["inspect", str(path)])
+    assert result.exit_code == 0, result.output
+    assert result.output == card_md.read_text(encoding="utf-8")
+    assert loaded.sha256 in result.output and "## Training data" in result.output
+    result = runner.invoke(app, ["inspect", str(path), "--json"])
+    assert result.exit_code == 0, result.output
+    info = json.loads(result.output)
+    assert info["sha256"] == loaded.sha256 and info["method"] == method
+    assert info["card"]["training_data"]["counts"] == card["training_data"]["counts"]
+    # predict: labels are the reloaded model's own, at every τ asked for
+    out = workspace / f"pred-{method}.tsv"
+    result = runner.invoke(app, ["predict", str(path), str(workspace / "ds"), "--tau", TAUS,
+                                 "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "τ = 0.3: F1(give)" in result.output and "on 119 events" in result.output
+    frame = pd.read_csv(out, sep="\t")
+    ev = resolve_dataset(str(workspace / "ds")).events
+    labels, proba = load_model(path).predict_with_proba_taus(list(ev.X), (0.3, 1.0))
+    for t, tau in enumerate((0.3, 1.0)):
+        part = frame[frame["tau"] == tau]
+        assert part["predicted"].tolist() == labels[t].tolist()
+        np.testing.assert_allclose(part["p_give"].to_numpy(), proba[t, :, 1], rtol=0,
+                                   atol=1e-12)
+        assert part["label"].tolist() == ev.y.tolist()
+
+
+def test_the_cv_scores_per_tau_are_stored_in_the_card(trained):
+    card = load_model_file(trained["prefix-lr"]).extra["card"]
+    cv = card["cross_validation"]
+    assert "leave-one-subject-out over the 3 training subjects" in cv["protocol"]
+    assert [row["tau"] for row in cv["rows"]] == [0.3, 1.0]
+    assert all(0.0 <= row["f1_give"] <= 1.0 for row in cv["rows"])
+    assert load_model_file(trained["ishii"]).extra["card"]["cross_validation"] is None
+    text = trained["prefix-lr"].with_suffix(".md").read_text(encoding="utf-8")
+    assert "| 0.3 |" in text and "leave-one-subject-out" in text
+
+
+def _unlabelled_trial(workspace, reverse=True):
+    trial = workspace / "ds" / "sub-P02" / "trial-1"
+    signals = pd.read_parquet(trial / "signals.parquet")
+    columns = [signals.columns[0], *(reversed(signals.columns[1:]) if reverse
+                                     else signals.columns[1:])]
+    signals[columns].to_csv(workspace / "signals.csv", index=False)
+    events = pd.read_csv(trial / "events.tsv", sep="\t")
+    events[["onset", "duration"]].to_csv(workspace / "onsets.tsv", sep="\t", index=False)
+    return signals, events
+
+
+@pytest.mark.parametrize("method", ["prefix-lr", "cttm"])
+def test_a_signals_table_without_labels_in_another_column_order_is_used_by_name(
+        workspace, trained, method):
+    _, events = _unlabelled_trial(workspace)
+    out = workspace / "unlabelled.tsv"
+    result = runner.invoke(app, ["predict", str(trained[method]), str(workspace / "signals.csv"),
+                                 "--events", str(workspace / "onsets.tsv"), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "no labels in the data" in result.output
+    got = pd.read_csv(out, sep="\t")
+    assert "label" not in got.columns and len(got) == len(events)
+    ref = pd.read_csv(workspace / f"pred-{method}.tsv", sep="\t")
+    ref = ref[(ref["subject"] == "P02") & (ref["tau"] == 1.0)]
+    assert got["predicted"].tolist() == ref["predicted"].tolist()
+    np.testing.assert_allclose(got["p_give"], ref["p_give"], rtol=0, atol=1e-12)
+
+
+def test_an_xdf_recording_with_an_events_table_is_predicted(workspace, trained):
+    pytest.importorskip("pyxdf", reason="pyxdf (extra [xdf]) is not installed")
+    signals, events = _unlabelled_trial(workspace, reverse=False)
+    writer = XdfWriter()
+    t0 = 50.0
+    times = t0 + signals["time"].to_numpy()
+    for device in ("Myo", "Kinect", "Epoc"):
+        cols = [c for c in signals.columns[1:] if c.startswith(device + ".")]
+        sid = writer.add_stream(device, "Signals", "double64", 20.0,
+                                labels=[c.split(".", 1)[1] for c in cols])
+        writer.samples(sid, times, signals[cols].to_numpy())
+    path = writer.save(workspace / "trial.xdf")
+    out = workspace / "xdf.tsv"
+    result = runner.invoke(app, ["predict", str(trained["prefix-lr"]), str(path), "--events",
+                                 str(workspace / "onsets.tsv"), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    got = pd.read_csv(out, sep="\t")
+    assert len(got) == len(events) and set(got["predicted"]) <= {0, 1}
+    assert got["p_give"].between(0, 1).all()
+
+
+def test_a_missing_channel_or_another_rate_is_one_clear_line(workspace, trained):
+    signals, _ = _unlabelled_trial(workspace)
+    signals.drop(columns=["Myo.emg3"]).to_csv(workspace / "short.csv", index=False)
+    result = runner.invoke(app, ["predict", str(trained["ishii"]), str(workspace / "short.csv"),
+                                 "--events", str(workspace / "onsets.tsv")])
+    assert result.exit_code == 1
+    assert "lack channel(s) 'Myo.emg3'" in result.output and "Traceback" not in result.output
+    slow = signals.iloc[::2].copy()
+    slow.to_csv(workspace / "slow.csv", index=False)
+    result = runner.invoke(app, ["predict", str(trained["ishii"]), str(workspace / "slow.csv"),
+                                 "--events", str(workspace / "onsets.tsv"),
+                                 "--sample-rate-hz", "10"])
+    assert result.exit_code == 1
+    assert "sampled at 10 Hz" in result.output and "fitted on 20 Hz" in result.output
+
+
+def test_model_command_errors_are_one_line(workspace, trained):
+    bad = workspace / "bad.cttm.npz"
+    data = bytearray(trained["prefix-lr"].read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    bad.write_bytes(bytes(data))
+    for args in (["inspect", str(bad)], ["predict", str(bad), str(workspace / "ds")],
+                 ["predict", str(trained["dtw"]), str(workspace / "ds"), "--out",
+                  str(workspace)],
+                 ["predict", str(trained["dtw"]), str(workspace / "ds"), "--tau", "nan"],
+                 ["train", str(workspace / "ds"), "--method", "svm", "--out",
+                  str(workspace / "x.npz")],
+                 ["train", str(workspace / "ds"), "--out", str(workspace)],
+                 ["raster", str(trained["prefix-lr"]), str(workspace / "ds"), "--out",
+                  str(workspace / "r.png")],
+                 ["raster", str(trained["cttm"]), str(workspace / "ds"), "--out",
+                  str(workspace / "r.png"), "--tau", "1.5"]):
+        result = runner.invoke(app, args)
+        assert result.exit_code == 1, (args, result.output)
+        assert result.output.count("\n") <= 2 and "Traceback" not in result.output, args
+        assert "error:" in result.output
+
+
+@pytest.mark.parametrize("method", ["cttm", "snn-png"])
+def test_raster_plots_a_network_of_a_saved_model(workspace, trained, method):
+    out = workspace / f"raster-{method}.png"
+    result = runner.invoke(app, ["raster", str(trained[method]), str(workspace / "ds"),
+                                 "--out", str(out), "--tau", "0.5", "--feature", "1"])
+    assert result.exit_code == 0, result.output
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
