@@ -110,8 +110,6 @@ def _decode(value: Any) -> Any:
 # Bounds on config values read from a file: wide around the paper's values, tight enough
 # that no value makes prediction hang or allocate without end (e.g. tail_ms = 1e7).
 _CONFIG_BOUNDS: dict[str, tuple[float, float]] = {
-    "preprocess.max_event_samples": (1, 1_000_000),
-    "preprocess.sample_rate_hz": (1e-6, 1e6),
     "features.n_selected": (1, 10_000),
     "quantize.n_levels": (2, 10_000),
     "quantize.neurons_per_level": (1, 10_000),
