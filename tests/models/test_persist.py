@@ -48,15 +48,16 @@ def _fit(model, events):
 
 MAKERS = {
     "cttm": lambda ev: CTTMClassifier(FAST, taus=TAUS, channel_names=ev.channel_names,
-                                      sample_rate_hz=20.0),
-    "cttm-average": lambda ev: CTTMClassifier(FAST, taus=TAUS, fusion="average"),
-    "cttm-one-svm": lambda ev: CTTMClassifier(FAST, taus=TAUS, per_tau=False),
+                                      sample_rate_hz=20.0, random_state=0),
+    "cttm-average": lambda ev: CTTMClassifier(FAST, taus=TAUS, fusion="average",
+                                              random_state=0),
+    "cttm-one-svm": lambda ev: CTTMClassifier(FAST, taus=TAUS, per_tau=False, random_state=0),
     "dtw": lambda ev: DTWClassifier(n_templates=4, n_features=3, random_state=0,
                                     channel_names=ev.channel_names),
-    "ishii": lambda ev: IshiiClassifier(taus=TAUS, n_features=3),
-    "snn-png": lambda ev: SNNPNGClassifier(FAST, taus=TAUS, n_templates=3),
+    "ishii": lambda ev: IshiiClassifier(taus=TAUS, n_features=3, random_state=0),
+    "snn-png": lambda ev: SNNPNGClassifier(FAST, taus=TAUS, n_templates=3, random_state=0),
     "prefix-lr": lambda ev: PrefixLogisticClassifier(taus=TAUS, channel_names=ev.channel_names,
-                                                     sample_rate_hz=20.0),
+                                                     sample_rate_hz=20.0, random_state=0),
 }
 
 
@@ -239,19 +240,33 @@ def test_a_flipped_byte_anywhere_is_refused_or_changes_nothing(tmp_path, fitted,
     assert refused >= 0.9 * len(offsets)
 
 
-def test_a_flipped_byte_inside_a_deflated_member_is_a_model_file_error(tmp_path, fitted):
-    path = save_model(fitted["cttm"], tmp_path / "m.cttm.npz")
+def test_a_flipped_byte_inside_a_deflated_member_is_a_model_file_error(tmp_path, fitted,
+                                                                     events):
+    """Before: zlib.error escaped. A flip in the unused padding bits of a stream's last
+    byte leaves the decompressed bytes (CRC, digest) unchanged, so the model may load:
+    then it must predict exactly as before."""
+    model = fitted["cttm"]
+    path = save_model(model, tmp_path / "m.cttm.npz")
     with zipfile.ZipFile(path) as zf:
         info = max(zf.infolist(), key=lambda i: i.compress_size)
     data = bytearray(path.read_bytes())
     start = info.header_offset + 30 + len(info.filename.encode())
     bad = tmp_path / "flipped.npz"
-    for k in range(0, info.compress_size, max(1, info.compress_size // 40)):
+    expected = model.predict_proba(list(events.X[:4]))
+    refused = 0
+    offsets = range(0, info.compress_size, max(1, info.compress_size // 40))
+    for k in offsets:
         flipped = bytearray(data)
         flipped[start + k] ^= 0x5A
         bad.write_bytes(bytes(flipped))
-        with pytest.raises(ModelFileError, match="corrupt"):
-            load_model(bad)
+        try:
+            back = load_model(bad)
+        except ModelFileError as exc:
+            assert "corrupt" in str(exc) and str(bad) in str(exc)
+            refused += 1
+        else:
+            np.testing.assert_array_equal(back.predict_proba(list(events.X[:4])), expected)
+    assert refused >= len(offsets) - 1
 
 
 def test_truncated_files_are_refused(tmp_path, fitted):
@@ -373,5 +388,5 @@ def test_garbage_inside_a_stored_member_is_refused(tmp_path):
     with zipfile.ZipFile(buf, "w") as zf:
         zf.writestr("__header__.npy", zlib.compress(b"x" * 100))
     (tmp_path / "g.npz").write_bytes(buf.getvalue())
-    with pytest.raises(ModelFileError, match="header cannot be read"):
+    with pytest.raises(ModelFileError, match="header cannot be read.*corrupt"):
         load_model(tmp_path / "g.npz")

@@ -304,7 +304,8 @@ def _read_archive(path: Path, zf: zipfile.ZipFile, max_bytes: int,
         raw = _read_member(zf, members[HEADER_MEMBER], MAX_HEADER_BYTES)
         text_arr = _parse_npy(raw, "the header member", None)
     except ValueError as exc:
-        raise _refuse(path, f"the header cannot be read: {exc}.") from None
+        raise _refuse(path, f"the header cannot be read ({exc}); the file is corrupt.") \
+            from None
     if text_arr.dtype.kind != "U" or text_arr.shape != ():
         raise _refuse(path, "the header is not one text value; the file is corrupt.")
     try:
