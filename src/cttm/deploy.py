@@ -239,6 +239,9 @@ def card_markdown(header: dict[str, Any], card: dict[str, Any] | None, sha256: s
     lines += [f"- cttm version: {header.get('cttm_version')} (model format "
               f"{header.get('format_version')})",
               f"- file SHA-256: `{sha256}` (detects corruption and edits; not a signature)"]
+    sections = sorted(k for k in (header.get("extra") or {}) if k != "card")
+    if sections:
+        lines.append(f"- further sections stored with the model: {', '.join(sections)}")
     if card is None:
         lines += ["", "No model card was stored with this model (saved without `cttm train`)."]
         lines += ["", "## Configuration", "", *_params_lines(header.get("params", {}))]

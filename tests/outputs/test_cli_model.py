@@ -128,10 +128,12 @@ def test_a_signals_table_without_labels_in_another_column_order_is_used_by_name(
     assert "no labels in the data" in result.output
     got = pd.read_csv(out, sep="\t")
     assert "label" not in got.columns and len(got) == len(events)
-    ref = pd.read_csv(workspace / f"pred-{method}.tsv", sep="\t")
-    ref = ref[(ref["subject"] == "P02") & (ref["tau"] == 1.0)]
-    assert got["predicted"].tolist() == ref["predicted"].tolist()
-    np.testing.assert_allclose(got["p_give"], ref["p_give"], rtol=0, atol=1e-12)
+    ev = resolve_dataset(str(workspace / "ds")).events
+    mine = ev.subjects == "P02"
+    labels, proba = load_model(trained[method]).predict_with_proba_taus(
+        [x for x, keep in zip(ev.X, mine, strict=True) if keep], (1.0,))
+    assert got["predicted"].tolist() == labels[0].tolist()
+    np.testing.assert_allclose(got["p_give"], proba[0, :, 1], rtol=0, atol=1e-12)
 
 
 def test_an_xdf_recording_with_an_events_table_is_predicted(workspace, trained):
