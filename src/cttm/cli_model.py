@@ -15,7 +15,7 @@ from typing import Annotated, Any
 import typer
 
 from cttm._cli_common import app, clean_errors, console, progress_bar
-from cttm.exceptions import ConfigError, DataError
+from cttm.exceptions import ConfigError
 
 __all__ = ["inspect_command", "predict_command", "raster_command", "train_command"]
 
@@ -186,9 +186,9 @@ def raster_command(
                           "networks; raster needs a cttm or snn-png model.")
     ev = resolve_dataset(dataset, seed=seed).events
     if not 0 <= event < len(ev):
-        raise DataError(f"--event must be in [0, {len(ev)}). Got {event}.")
+        raise ConfigError(f"--event must be in [0, {len(ev)}). Got {event}.")
     if not 0 <= feature < bank.n_features:
-        raise DataError(f"--feature must be in [0, {bank.n_features}). Got {feature}.")
+        raise ConfigError(f"--feature must be in [0, {bank.n_features}). Got {feature}.")
     x = ev.X[event][:, model.column_order(ev.channel_names, ev.sample_rate_hz)]
     encoded = model.feature_extractor_.transform(truncate_events([x], tau))
     levels = model.quantizer_.transform(encoded)

@@ -443,10 +443,10 @@ def read_prediction_input(
         from cttm.data.tables import read_signals
 
         if events is None:
-            raise DataError(f"{path}: a signals table needs an events table (--events) with "
+            raise ConfigError(f"{path}: a signals table needs an events table (--events) with "
                             "onset and duration columns in seconds.")
         if sample_rate_hz is None:
-            raise DataError(f"{path}: give the table's sample rate (--sample-rate-hz); the "
+            raise ConfigError(f"{path}: give the table's sample rate (--sample-rate-hz); the "
                             "model does not record one.")
         channels = _signals_columns(path)
         signals, start = read_signals(path, channels, float(sample_rate_hz))
