@@ -24,6 +24,7 @@ import numpy as np
 
 from cttm.data.synthetic import simulate
 from cttm.evaluation.metrics import classification_metrics
+from cttm.models import svm
 from cttm.models.cttm import CTTMClassifier
 from cttm.models.svm import fit_rbf_svm
 
@@ -37,7 +38,13 @@ def main() -> None:
                         help="GRID:SEARCH, comma-separated; the last is the reference (the "
                              "paper grid takes several CPU minutes a fold)")
     parser.add_argument("--n-jobs", type=int, default=1, help="threads for the SVM fits")
+    parser.add_argument("--halving-min-train", type=int, default=None,
+                        help="rows below which a halving round is skipped (default "
+                             "cttm.models.svm.HALVING_MIN_TRAIN; 400 starts at a third of "
+                             "the rows on this dataset)")
     args = parser.parse_args()
+    if args.halving_min_train is not None:
+        svm.HALVING_MIN_TRAIN = args.halving_min_train
     ev = simulate(seed=args.seed).events
     subjects = np.unique(ev.subjects)[: args.folds]
     taus = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0])
@@ -70,6 +77,7 @@ def main() -> None:
             preds[spec].append(fold_preds)
     y = np.concatenate(y_true)
     out: dict = {"folds": [str(s) for s in subjects], "taus": taus.tolist(),
+                 "halving_min_train": svm.HALVING_MIN_TRAIN,
                  "cpu_seconds": seconds, "f1_give": {}, "chosen": chosen, "vs_reference": {}}
     for spec in specs:
         out["f1_give"][spec] = [

@@ -161,3 +161,52 @@ def test_clear_errors():
     state, _ = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)
     with pytest.raises(DataError, match="Descriptors must have 3 columns"):
         state.decision_function(np.zeros(3))
+
+
+def test_halving_plan_follows_sklearn_rounds_and_skips_tiny_ones():
+    from cttm.models.svm import _halving_plan
+
+    # 16 points, factor 3: 1 + floor(log3 16) = 3 rounds at 1/9, 1/3, all rows
+    assert _halving_plan(16, 1800, 3, 100) == [1 / 9, 1 / 3, 1.0]
+    assert _halving_plan(16, 600, 3, 100) == [1 / 3, 1.0]  # 600/9 < 100 rows
+    assert _halving_plan(16, 200, 3, 100) == [1.0]
+    assert _halving_plan(1, 5000, 3, 100) == [1.0]
+
+
+def test_halving_search_ends_on_all_rows_and_is_deterministic():
+    X, y, g = _rows(seed=3, n=600, groups=6, shift=1.0)
+    grid = ((-3, -1, 1), (-5, -3, -1))
+    state, search = fit_rbf_svm(X, y, g, grid=grid, inner_folds=3, search="halving")
+    again, _ = fit_rbf_svm(X, y, g, grid=grid, inner_folds=3, search="halving")
+    np.testing.assert_array_equal(state.dual_coef, again.dual_coef)
+    assert search["search"] == "halving" and search["rounds"] == 2  # 400 rows: 1/3 and all
+    rows = np.array(search["grid_rows"])
+    gi = search["gamma_values"].index(search["gamma"])
+    ci = search["c_values"].index(search["C"])
+    full = rows.max()
+    assert full == 400 and rows[gi, ci] == full
+    assert set(np.unique(rows)) == {134, 400}  # a third of each class, then every row
+    assert (rows == full).sum() == 3  # ceil(9 / 3) points go on to the last round
+    # the chosen point has the best F1 among those that reached all rows
+    scores = np.array(search["grid_f1"])
+    assert search["f1_give_cv"] == scores[rows == full].max()
+    _, ex = fit_rbf_svm(X, y, g, grid=grid, inner_folds=3)
+    # at all rows the shared points score exactly as in the exhaustive search
+    for g_, c_ in zip(*np.nonzero(rows == full), strict=True):
+        assert scores[g_, c_] == ex["grid_f1"][g_][c_]
+
+
+def test_unknown_search_is_a_config_error():
+    from cttm.exceptions import ConfigError
+
+    X, y, g = _rows()
+    with pytest.raises(ConfigError, match="'search' parameter"):
+        fit_rbf_svm(X, y, g, grid=GRID, search="random")
+
+
+def test_threads_do_not_change_the_search():
+    X, y, g = _rows(seed=4, shift=1.0)
+    a, ra = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3, n_jobs=1)
+    b, rb = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3, n_jobs=2)
+    np.testing.assert_array_equal(a.dual_coef, b.dual_coef)
+    assert ra["grid_f1"] == rb["grid_f1"] and (a.platt_a, a.platt_b) == (b.platt_a, b.platt_b)
