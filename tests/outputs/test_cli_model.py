@@ -202,3 +202,17 @@ def test_raster_plots_a_network_of_a_saved_model(workspace, trained, method):
                                  "--out", str(out), "--tau", "0.5", "--feature", "1"])
     assert result.exit_code == 0, result.output
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_inspect_a_model_saved_without_a_card_lists_its_other_sections(workspace):
+    from cttm.models import PrefixLogisticClassifier, save_model
+
+    ev = resolve_dataset(str(workspace / "ds")).events
+    model = PrefixLogisticClassifier(taus=(1.0,), random_state=0).fit(list(ev.X), ev.y)
+    path = save_model(model, workspace / "plain.cttm.npz", extra={"streaming": {"mode": "x"}})
+    result = runner.invoke(app, ["inspect", str(path)])
+    assert result.exit_code == 0, result.output
+    assert "No model card was stored" in result.output
+    assert "further sections stored with the model: streaming" in result.output
+    info = json.loads(runner.invoke(app, ["inspect", str(path), "--json"]).output)
+    assert info["card"] is None and info["extra_sections"] == ["streaming"]
