@@ -119,7 +119,8 @@ def test_model_file_round_trip_gives_identical_predictions(tmp_path, fitted, eve
 def test_learns_on_simulated_data_and_improves_with_tau():
     ev = simulate(SimulatorConfig(n_subjects=4, n_trials=2), seed=2).events
     model = CTTMClassifier(CTTMConfig(training=TrainingConfig(n_presentations=200)),
-                           taus=(0.2, 0.6, 1.0), channel_names=ev.channel_names)
+                           taus=(0.2, 0.6, 1.0), channel_names=ev.channel_names,
+                           random_state=0)
     result = evaluate_early(model, list(ev.X), ev.y, ev.groups, taus=(0.2, 0.6, 1.0))
     f1 = [row["f1_give"] for row in result.per_tau()]
     bacc = [row["balanced_accuracy"] for row in result.per_tau()]

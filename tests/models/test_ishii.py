@@ -13,6 +13,7 @@ from cttm.features import FeatureExtractor
 from cttm.models.ishii import IshiiClassifier, ishii_features
 
 SMALL_GRID = {"grid": ((-1, 3), (-3, -1)), "inner_folds": 3}
+SEEDED = {**SMALL_GRID, "random_state": 0}
 
 
 def _bump_events(seed=0, n=36, m=4, bump=3.0, subjects=4):
@@ -65,7 +66,7 @@ def test_degenerate_series():
 # -- estimator ---------------------------------------------------------------------------
 def test_clipping_statistics_come_from_training_frames_and_bound_the_signal():
     X, y, g = _bump_events()
-    clf = IshiiClassifier(taus=(0.5, 1.0), n_features=3, **SMALL_GRID).fit(X, y, g)
+    clf = IshiiClassifier(taus=(0.5, 1.0), n_features=3, **SEEDED).fit(X, y, g)
     frames = np.concatenate(clf.feature_extractor_.transform(X))
     np.testing.assert_allclose(clf.clip_mean_, frames.mean(axis=0))
     np.testing.assert_allclose(clf.clip_scale_, frames.std(axis=0))
@@ -92,7 +93,7 @@ def test_separable_bumps_are_classified_at_full_and_early_tau():
 
 def test_each_tau_has_its_own_grid_searched_svm():
     X, y, g = _bump_events(seed=2)
-    clf = IshiiClassifier(taus=(0.3, 1.0), n_features=2, **SMALL_GRID).fit(X, y, g)
+    clf = IshiiClassifier(taus=(0.3, 1.0), n_features=2, **SEEDED).fit(X, y, g)
     assert len(clf.models_) == len(clf.search_) == 2
     for model, search in zip(clf.models_, clf.search_, strict=True):
         assert np.log2(search["C"]) in (-1, 3) and np.log2(search["gamma"]) in (-3, -1)
@@ -106,7 +107,7 @@ def test_each_tau_has_its_own_grid_searched_svm():
 
 def test_unfitted_tau_is_named():
     X, y, g = _bump_events(seed=3)
-    clf = IshiiClassifier(taus=(0.5,), n_features=2, **SMALL_GRID).fit(X, y, g)
+    clf = IshiiClassifier(taus=(0.5,), n_features=2, **SEEDED).fit(X, y, g)
     with pytest.raises(ConfigError, match=r"has no model for τ = 0\.3; it was fitted for τ in "
                                           r"\[0\.5\]"):
         clf.predict(X, tau=0.3)
@@ -117,16 +118,16 @@ def test_unfitted_tau_is_named():
 
 def test_no_groups_falls_back_to_stratified_folds():
     X, y, _ = _bump_events(seed=4)
-    clf = IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, y)
+    clf = IshiiClassifier(taus=(1.0,), n_features=2, **SEEDED).fit(X, y)
     assert clf.cv_strategy_ == "stratified"
     assert clf.search_[0]["cv"].startswith("StratifiedKFold")
-    one = IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, y, np.zeros(len(y)))
+    one = IshiiClassifier(taus=(1.0,), n_features=2, **SEEDED).fit(X, y, np.zeros(len(y)))
     assert one.cv_strategy_ == "stratified"
 
 
 def test_probabilities_and_predict_follow_the_margin():
     X, y, g = _bump_events(seed=5)
-    clf = IshiiClassifier(taus=(0.5, 1.0), n_features=2, **SMALL_GRID).fit(X, y, g)
+    clf = IshiiClassifier(taus=(0.5, 1.0), n_features=2, **SEEDED).fit(X, y, g)
     for tau in (0.5, 1.0):
         Xo = X if tau == 1.0 else [x[: prefix_length(len(x), tau)] for x in X]
         p = clf.predict_proba(Xo, tau=tau)
@@ -160,7 +161,7 @@ def test_clear_errors():
     with pytest.raises(NotFittedError, match="This IshiiClassifier instance is not fitted yet"):
         IshiiClassifier().predict([np.zeros((3, 2))])
     X, y, g = _bump_events(seed=7, m=4)
-    clf = IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, y, g)
+    clf = IshiiClassifier(taus=(1.0,), n_features=2, **SEEDED).fit(X, y, g)
     with pytest.raises(DataError, match=r"Event 2 has 5 channels but the model was fitted on 4"):
         clf.predict([X[0], X[1], np.zeros((4, 5))])
     with pytest.raises(ConfigError, match="taus must be strictly increasing"):
@@ -170,15 +171,15 @@ def test_clear_errors():
     with pytest.raises(DataError, match="'grid' parameter must be 'small', 'paper'"):
         IshiiClassifier(taus=(1.0,), n_features=2, grid="huge").fit(X, y, g)
     with pytest.raises(DataError, match="groups must have one entry per event"):
-        IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, y, g[:5])
+        IshiiClassifier(taus=(1.0,), n_features=2, **SEEDED).fit(X, y, g[:5])
     with pytest.raises(DataError, match="both classes"):
-        IshiiClassifier(taus=(1.0,), n_features=2, **SMALL_GRID).fit(X, np.ones(len(y), int), g)
+        IshiiClassifier(taus=(1.0,), n_features=2, **SEEDED).fit(X, np.ones(len(y), int), g)
 
 
 def test_fitted_state_comes_from_training_events_only():
     X, y, g = _bump_events(seed=8)
     other, _, _ = _bump_events(seed=9, bump=8.0)
-    clf = IshiiClassifier(taus=(0.5, 1.0), n_features=2, **SMALL_GRID).fit(X, y, g)
+    clf = IshiiClassifier(taus=(0.5, 1.0), n_features=2, **SEEDED).fit(X, y, g)
     before = copy.deepcopy(clf)
     clf.predict(other)
     clf.predict(other, tau=0.5)

@@ -41,9 +41,10 @@ def _states(model):
 def _fit(method, bump):
     X, y, g = _events(bump)
     if method == "cttm":
-        model = CTTMClassifier(CFG, taus=TAUS, grid=GRID)
+        model = CTTMClassifier(CFG, taus=TAUS, grid=GRID, random_state=0)
     else:
-        model = IshiiClassifier(taus=TAUS, n_features=2, grid=GRID, inner_folds=3)
+        model = IshiiClassifier(taus=TAUS, n_features=2, grid=GRID, inner_folds=3,
+                                random_state=0)
     return model.fit(X, y, groups=g), X
 
 
