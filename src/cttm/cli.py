@@ -136,7 +136,7 @@ def _available_methods() -> list[str]:
     from cttm.experiment import METHODS
 
     modules = {"cttm": "cttm", "dtw": "dtw", "ishii": "ishii", "snn-png": "snn_png",
-               "prefix-lr": "prefix_lr"}
+               "prefix-lr": "prefix_lr", "cttm-plus": "cttm_plus"}
     found = []
     for name in METHODS:
         try:
@@ -197,7 +197,7 @@ def evaluate(
     dataset: Annotated[str, typer.Argument(help="'synthetic', a dataset folder, 'hri:PATH', "
                                                 "'watch' or 'blink'.")],
     methods: Annotated[str, typer.Option(help="Comma-separated: cttm,dtw,ishii,snn-png,"
-                                              "prefix-lr.")] = "cttm",
+                                              "prefix-lr,cttm-plus.")] = "cttm",
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("runs/evaluate"),
     taus: Annotated[str | None, typer.Option(help="Comma-separated τ (default 0.1..1.0).")]
     = None,
@@ -274,7 +274,8 @@ def features(
 # Command modules register their commands on the shared app when imported.
 import cttm.cli_data  # noqa: E402
 import cttm.cli_live  # noqa: E402
-import cttm.cli_model  # noqa: E402, F401
+import cttm.cli_model  # noqa: E402
+import cttm.cli_study  # noqa: E402, F401
 
 
 def main() -> None:  # the console-script entry point

@@ -25,7 +25,7 @@ from cttm.exceptions import ConfigError
 
 __all__ = ["METHODS", "DatasetInfo", "make_estimator", "resolve_dataset", "run_experiment"]
 
-METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr")
+METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr", "cttm-plus")
 
 
 @dataclass(frozen=True)
@@ -81,6 +81,11 @@ def make_estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jo
 
         return CTTMClassifier(config, channel_names=names, sample_rate_hz=sample_rate_hz,
                               random_state=seed, n_jobs=n_jobs)
+    if method == "cttm-plus":
+        from cttm.models.cttm_plus import CTTMPlusClassifier
+
+        return CTTMPlusClassifier(config, channel_names=names, random_state=seed,
+                                  n_jobs=n_jobs)
     if method == "dtw":
         from cttm.models.dtw import DTWClassifier
 

@@ -16,14 +16,15 @@ from sklearn.utils.estimator_checks import (
 
 from cttm.models import (
     CTTMClassifier,
+    CTTMPlusClassifier,
     DTWClassifier,
     IshiiClassifier,
     PrefixLogisticClassifier,
     SNNPNGClassifier,
 )
 
-ESTIMATORS = [CTTMClassifier(), DTWClassifier(), IshiiClassifier(), SNNPNGClassifier(),
-              PrefixLogisticClassifier()]
+ESTIMATORS = [CTTMClassifier(), CTTMPlusClassifier(), DTWClassifier(), IshiiClassifier(),
+              SNNPNGClassifier(), PrefixLogisticClassifier()]
 CHECKS = [check_no_attributes_set_in_init, check_parameters_default_constructible,
           check_get_params_invariance, check_set_params]
 

@@ -6,6 +6,7 @@ travel as `groups`. Nothing here imports `cttm.data` (docs/architecture.md).
 
 from cttm.models._contract import EarlyPredictionMixin
 from cttm.models.cttm import CTTMClassifier
+from cttm.models.cttm_plus import CTTMPlusClassifier
 from cttm.models.dtw import DTWClassifier, dtw_distance
 from cttm.models.ishii import IshiiClassifier, ishii_features
 from cttm.models.persist import load_model, save_model
@@ -16,6 +17,7 @@ from cttm.models.svm import RBFSVMState, fit_rbf_svm
 
 __all__ = [
     "CTTMClassifier",
+    "CTTMPlusClassifier",
     "DTWClassifier",
     "EarlyPredictionMixin",
     "IshiiClassifier",

@@ -182,6 +182,14 @@ def _f1_give(y_true: np.ndarray, give: np.ndarray) -> float:
     return 2.0 * tp / denom if denom > 0 else 0.0
 
 
+def _macro_f1(y_true: np.ndarray, give: np.ndarray) -> float:
+    """Mean of the F1 of both classes (sklearn's average='macro', zero_division=0)."""
+    return 0.5 * (_f1_give(y_true, give) + _f1_give(1 - y_true, ~give))
+
+
+SCORERS = {"f1_give": _f1_give, "macro_f1": _macro_f1}
+
+
 def _inner_splits(y: np.ndarray, groups: np.ndarray | None, n_folds: int,
                   random_state: int) -> tuple[list[tuple[np.ndarray, np.ndarray]], str]:
     n_groups = 0 if groups is None else np.unique(groups).size
@@ -196,7 +204,8 @@ def _inner_splits(y: np.ndarray, groups: np.ndarray | None, n_folds: int,
 def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.ndarray]],
                 points: list[tuple[int, int]], c_values: np.ndarray,
                 gamma_values: np.ndarray, class_weight: str | None,
-                n_jobs: int) -> dict[tuple[int, int], list[tuple[np.ndarray, float]]]:
+                n_jobs: int, score: Any = _f1_give,
+                ) -> dict[tuple[int, int], list[tuple[np.ndarray, float]]]:
     """Fit every (γ index, C index) point on every inner fold: its (decisions, F1) per fold.
 
     Each γ's kernel blocks are computed once and shared by every C. With all rows in play
@@ -227,7 +236,7 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
                 svc = SVC(kernel="precomputed", C=c_values[ci],
                           class_weight=class_weight).fit(k_train, y[train])
                 dec = svc.decision_function(k_test)
-            return dec, _f1_give(y[test], dec > 0)
+            return dec, score(y[test], dec > 0)
 
         tasks = [(ci, f) for ci in cis for f in range(len(folds))]
         out = thread_map(fit_one, tasks, n_jobs)
@@ -272,6 +281,7 @@ def fit_rbf_svm(
     random_state: int = 0,
     class_weight: str | None = "balanced",
     n_jobs: int = 1,
+    scoring: str = "f1_give",
 ) -> tuple[RBFSVMState, dict[str, Any]]:
     """Standardise, grid-search (C, γ) by grouped inner CV on F1(give), refit, calibrate.
 
@@ -300,6 +310,10 @@ def fit_rbf_svm(
         libsvm's unweighted default.
     n_jobs : int
         Threads for the fits (−1: all cores); the result does not depend on it.
+    scoring : {'f1_give', 'macro_f1'}
+        What the inner folds score: F1 of the turn-giving class (§V-C, default), or the
+        mean F1 of both classes, which an all-"give" model cannot win. The record's score
+        key is ``f1_give_cv`` or ``macro_f1_cv`` accordingly.
 
     Returns
     -------
@@ -330,6 +344,9 @@ def fit_rbf_svm(
         raise DataError("The SVM needs training events of both classes (give and keep).")
     if class_weight not in ("balanced", None):
         raise ConfigError(f"class_weight must be 'balanced' or None. Got {class_weight!r}.")
+    if scoring not in SCORERS:
+        raise ConfigError(f"The 'scoring' parameter must be one of {', '.join(SCORERS)}. "
+                          f"Got {scoring!r}.")
     if search not in SEARCHES:
         raise ConfigError(f"The 'search' parameter must be one of {', '.join(SEARCHES)}. "
                           f"Got {search!r}.")
@@ -364,7 +381,7 @@ def fit_rbf_svm(
         folds = usable if fraction == 1.0 else [
             (_subsample(tr, y, fraction, rng), te) for tr, te in usable]
         fold_results = _fold_tasks(D, y, folds, points, c_values, gamma_values,
-                                   class_weight, threads)
+                                   class_weight, threads, SCORERS[scoring])
         for p in points:
             scores[p] = float(np.mean([f1 for _, f1 in fold_results[p]])) if usable else 0.0
             rows_used[p] = min(tr.size for tr, _ in folds) if folds else 0
@@ -383,7 +400,8 @@ def fit_rbf_svm(
         platt_a=platt_a, platt_b=platt_b,
     )
     record = {
-        "C": float(C), "gamma": float(gamma), "cv": scheme, "f1_give_cv": float(scores[gi, ci]),
+        "C": float(C), "gamma": float(gamma), "cv": scheme,
+        f"{scoring}_cv": float(scores[gi, ci]),
         "search": search, "grid_f1": [[float(s) for s in row] for row in scores],
         "c_values": c_values.tolist(), "gamma_values": gamma_values.tolist(),
         # Out-of-fold decisions of the chosen (C, γ) on the training rows (0 where an

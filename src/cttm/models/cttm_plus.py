@@ -1,0 +1,598 @@
+"""CTTM+ : the paper's spiking pipeline with prefix-aware selection and inner-CV choices.
+
+The ablation (docs/ablation.md) changes one thing at a time in the paper's CTTM; this module
+holds those building blocks and the variant that combines what helps:
+
+- **selection** of the m encodings by χ² over whole events (paper), over the training
+  events' τ-prefixes pooled over the fitted τ (`"prefixes"`), or over each τ's prefixes
+  with one front end per τ (`"per-tau"`);
+- **descriptors** of each network's response to a prefix: the NHNF (paper), the NHNF
+  without the 50 ms silent tail, time-binned firing (the NHNF of each of W equal windows
+  of the response), or the NHNF of the stimulated input neurons themselves (no network);
+- **readouts**: the paper's RBF SVM scored by F1(give), the same SVM scored by macro-F1,
+  or a balanced logistic regression;
+- **m** and the descriptor/readout pair chosen per τ by grouped inner cross-validation
+  on the training subjects only.
+
+`CTTMPlusClassifier` with one candidate each reproduces a single ablation row; its defaults
+are the improved variant `cttm-plus`. Everything it fits (z-score, χ² ranking, quantiser
+fences, STDP weights, readouts, every choice) sees the events passed to `fit` only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.linear_model import LogisticRegression
+from sklearn.metrics import f1_score
+from sklearn.model_selection import GroupKFold, StratifiedKFold
+
+from cttm._validation import check_events, check_fitted, check_labels, check_taus
+from cttm.config import PAPER_TAUS, CTTMConfig
+from cttm.descriptors.nhnf import nhnf_from_counts
+from cttm.encoding.quantize import PercentileQuantizer
+from cttm.exceptions import ConfigError, DataError
+from cttm.features.extractor import FeatureExtractor
+from cttm.models._common import truncate_events
+from cttm.models.snn_bank import SNNBank, train_snn_bank
+from cttm.models.svm import RBFSVMState, fit_rbf_svm
+
+__all__ = [
+    "DESCRIPTORS",
+    "READOUTS",
+    "SELECTIONS",
+    "CTTMPlusClassifier",
+    "LogisticReadout",
+    "SpikingFrontEnd",
+    "choose_readout",
+    "descriptor_views",
+    "fit_front_end",
+    "fit_readout",
+    "readout_labels_proba",
+]
+
+DESCRIPTORS = ("nhnf", "nhnf-no-tail", "windowed", "input")
+READOUTS = ("svm", "svm-macro", "lr")
+SELECTIONS = ("events", "prefixes", "per-tau")
+LR_C_VALUES = (0.01, 0.1, 1.0)  # inverse L2 strengths the logistic readout's inner CV tries
+
+_FITTED = ("fronts_", "choices_", "readouts_", "taus_")
+
+
+# -- front end ---------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class SpikingFrontEnd:
+    """A fitted feature extractor, quantiser and STDP-trained bank (one network per encoding)."""
+
+    extractor: FeatureExtractor
+    quantizer: PercentileQuantizer
+    bank: SNNBank
+
+    @property
+    def n_features(self) -> int:
+        return self.bank.n_features
+
+    def prefix_levels(self, X: list[np.ndarray], taus: np.ndarray) -> list[list[np.ndarray]]:
+        """Quantised τ-prefixes, each encoded from its own samples only: [event][τ] (n_τ, m)."""
+        per_tau = [self.quantizer.transform(self.extractor.transform(truncate_events(X, t)))
+                   for t in taus]
+        return [[per_tau[t][e] for t in range(taus.size)] for e in range(len(X))]
+
+
+def fit_front_end(
+    events: list[np.ndarray],
+    labels: np.ndarray,
+    config: CTTMConfig,
+    *,
+    n_features: int,
+    selection_taus: np.ndarray | None = None,
+    channel_names: Sequence[str] | None = None,
+    random_state: int = 0,
+    n_jobs: int = 1,
+) -> SpikingFrontEnd:
+    """Fit the extractor, quantiser and bank on training events.
+
+    With `selection_taus` None this is exactly CTTM's front end (`fit_snn_front_end`) with
+    m = `n_features`: z-score and χ² on whole events. Otherwise the z-score and the χ²
+    ranking are fitted on the events' τ-prefixes pooled over `selection_taus`, so that an
+    encoding is chosen for what its first samples say, not for what the end of the event
+    says. Network i has the i-th child seed whatever m is, so the first k networks of a
+    bank of m > k equal the bank of k.
+    """
+    feat = dataclasses.replace(config.features, n_selected=int(n_features))
+    extractor = FeatureExtractor(config.preprocess, feat, channel_names)
+    if selection_taus is None:
+        extractor.fit(events, labels)
+    else:
+        pooled = [p for tau in selection_taus for p in truncate_events(events, float(tau))]
+        extractor.fit(pooled, np.tile(labels, len(selection_taus)))
+    features = extractor.transform(events)
+    quantizer = PercentileQuantizer.from_config(
+        config.quantize, feature_names=list(extractor.selected_names_))
+    quantizer.fit(features)
+    training = config.training
+    longest_ms = max(x.shape[0] for x in events) * config.quantize.sample_period_ms
+    if longest_ms > training.presentation_ms:
+        # A slower input clock needs longer presentations: input, then the silent tail.
+        training = dataclasses.replace(
+            training, presentation_ms=longest_ms + config.descriptor.tail_ms)
+    bank = train_snn_bank(
+        quantizer.transform(features), network=config.network, stdp=config.stdp,
+        training=training, quantize=config.quantize, descriptor=config.descriptor,
+        random_state=random_state, n_jobs=n_jobs,
+    )
+    return SpikingFrontEnd(extractor=extractor, quantizer=quantizer, bank=bank)
+
+
+# -- descriptors -------------------------------------------------------------------------
+def _windowed(spikes: np.ndarray, durations: np.ndarray, n_neurons: int, n_bins: int,
+              n_windows: int) -> np.ndarray:
+    """Per response: the NHNF of each of `n_windows` equal windows, (R, W·B)."""
+    R = durations.shape[0]
+    edges = (np.arange(n_bins + 1) * n_neurons) // n_bins
+    bin_of_neuron = np.searchsorted(edges, np.arange(n_neurons), side="right") - 1
+    r, t, neuron = spikes[:, 0], spikes[:, 1], spikes[:, 2]
+    w = np.minimum((t * n_windows) // durations[r], n_windows - 1)
+    flat = (r * n_windows + w) * n_bins + bin_of_neuron[neuron]
+    counts = np.bincount(flat, minlength=R * n_windows * n_bins).reshape(R, n_windows * n_bins)
+    return counts / (durations[:, None] / n_windows)
+
+
+def _input_counts(levels: Sequence[np.ndarray], level_neurons: np.ndarray,
+                  n_neurons: int) -> np.ndarray:
+    """Per input: how often each neuron is stimulated by its level sequence, (R, N)."""
+    out = np.zeros((len(levels), n_neurons))
+    for k, q in enumerate(levels):
+        stimulated = level_neurons[np.asarray(q, dtype=np.int64)].ravel()
+        out[k] = np.bincount(stimulated, minlength=n_neurons)
+    return out
+
+
+def descriptor_views(
+    front: SpikingFrontEnd,
+    X: list[np.ndarray],
+    taus: np.ndarray,
+    kinds: Sequence[str],
+    *,
+    n_windows: int = 4,
+    n_jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, np.ndarray]:
+    """Every requested descriptor of every τ-prefix of every event, from one simulation.
+
+    Returns
+    -------
+    dict kind → ndarray of shape (n_taus, n_events, m · D_kind)
+        Feature-major blocks, so the first k·D_kind columns are the descriptor of the
+        first k networks. D = B for the NHNF kinds, W·B for "windowed".
+    """
+    unknown = [k for k in kinds if k not in DESCRIPTORS]
+    if unknown:
+        raise ConfigError(f"Unknown descriptor(s) {unknown}; known: {', '.join(DESCRIPTORS)}.")
+    bank = front.bank
+    B = bank.descriptor.n_bins
+    tail = bank.descriptor.tail_ms
+    levels = front.prefix_levels(X, taus)
+    n_ev, n_tau = len(X), taus.size
+    width = {k: B * (n_windows if k == "windowed" else 1) for k in kinds}
+    out = {k: np.zeros((n_tau, n_ev, bank.n_features * width[k])) for k in kinds}
+    needs_network = any(k != "input" for k in kinds)
+    for i in range(bank.n_features):
+        if needs_network:
+            batch = bank.responses(levels, i, n_jobs=n_jobs)
+            n_neurons = batch.n_neurons
+            dur = batch.durations_ms
+            ev, pre = batch.event_index, batch.prefix_index
+            for k in kinds:
+                sl = slice(i * width[k], (i + 1) * width[k])
+                if k == "nhnf":
+                    out[k][pre, ev, sl] = nhnf_from_counts(batch.counts(), dur, B)
+                elif k == "nhnf-no-tail":
+                    keep = batch.spikes[:, 1] < (dur - tail)[batch.spikes[:, 0]]
+                    s = batch.spikes[keep]
+                    counts = np.bincount(s[:, 0] * n_neurons + s[:, 2],
+                                         minlength=len(batch) * n_neurons)
+                    counts = counts.reshape(len(batch), n_neurons)
+                    out[k][pre, ev, sl] = nhnf_from_counts(counts, np.maximum(dur - tail, 1), B)
+                elif k == "windowed":
+                    out[k][pre, ev, sl] = _windowed(batch.spikes, dur, n_neurons, B, n_windows)
+        if "input" in kinds:
+            n_neurons = bank.networks[i].n_neurons
+            flat = [np.asarray(levels[e][t])[:, i] for e in range(n_ev) for t in range(n_tau)]
+            counts = _input_counts(flat, bank.level_neurons[i], n_neurons)
+            dur = np.array([q.shape[0] * bank.sample_period_ms + tail for q in flat])
+            h = nhnf_from_counts(counts, dur, B).reshape(n_ev, n_tau, B)
+            out["input"][:, :, i * B:(i + 1) * B] = h.transpose(1, 0, 2)
+        if progress is not None:
+            progress(i + 1, bank.n_features)
+    return out
+
+
+# -- readouts ----------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class LogisticReadout:
+    """A standardised, class-balanced logistic regression as arrays."""
+
+    mean: np.ndarray
+    scale: np.ndarray
+    coef: np.ndarray
+    intercept: float
+    C: float
+
+    def decision_function(self, X: np.ndarray) -> np.ndarray:
+        return ((np.asarray(X, dtype=np.float64) - self.mean) / self.scale) @ self.coef + \
+            self.intercept
+
+    def predict_proba(self, X: np.ndarray) -> np.ndarray:
+        give = 1.0 / (1.0 + np.exp(-np.clip(self.decision_function(X), -500, 500)))
+        return np.column_stack([1.0 - give, give])
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        return (self.decision_function(X) > 0).astype(np.int64)
+
+
+def _inner_splits(y: np.ndarray, groups: np.ndarray | None, n_folds: int,
+                  random_state: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    if groups is not None and np.unique(groups).size >= 2:
+        k = min(n_folds, np.unique(groups).size)
+        return list(GroupKFold(n_splits=k).split(y, y, groups))
+    k = max(2, min(n_folds, int(np.bincount(y).min())))
+    return list(StratifiedKFold(n_splits=k, shuffle=True, random_state=random_state)
+                .split(y, y))
+
+
+def _fit_logistic(Z: np.ndarray, y: np.ndarray, C: float) -> LogisticRegression:
+    return LogisticRegression(C=C, class_weight="balanced", max_iter=2000).fit(Z, y)
+
+
+def _logistic_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None,
+                      inner_folds: int, random_state: int) -> tuple[LogisticReadout,
+                                                                    dict[str, Any]]:
+    mean = H.mean(axis=0)
+    scale = H.std(axis=0)
+    scale[scale == 0] = 1.0
+    Z = (H - mean) / scale
+    splits = [(tr, te) for tr, te in _inner_splits(y, groups, inner_folds, random_state)
+              if np.unique(y[tr]).size == 2]
+    scores = []
+    for C in LR_C_VALUES:
+        fold = [f1_score(y[te], _fit_logistic(Z[tr], y[tr], C).predict(Z[te]),
+                         average="macro", labels=[0, 1], zero_division=0) for tr, te in splits]
+        scores.append(float(np.mean(fold)) if fold else 0.0)
+    best = int(np.argmax(scores))  # ties: the first, i.e. the strongest regularisation
+    model = _fit_logistic(Z, y, LR_C_VALUES[best])
+    state = LogisticReadout(mean=mean, scale=scale, coef=model.coef_[0].copy(),
+                            intercept=float(model.intercept_[0]), C=LR_C_VALUES[best])
+    return state, {"C": LR_C_VALUES[best], "macro_f1_cv": scores[best]}
+
+
+def fit_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None, readout: str, *,
+                grid: Any = "small", inner_folds: int = 5,
+                random_state: int = 0) -> tuple[Any, dict[str, Any]]:
+    """Fit one readout on descriptors H; the record holds its inner-CV choice and score.
+
+    ``score_cv`` is the inner-CV macro-F1 of the readouts scored by it ("svm-macro",
+    "lr") and the inner-CV F1(give) of the paper's "svm".
+    """
+    if readout in ("svm", "svm-macro"):
+        scoring = "f1_give" if readout == "svm" else "macro_f1"
+        state, record = fit_rbf_svm(H, y, groups, grid=grid, inner_folds=inner_folds,
+                                    random_state=random_state, scoring=scoring)
+        keep = {k: record[k] for k in ("C", "gamma", f"{scoring}_cv")}
+        return state, {**keep, "score_cv": record[f"{scoring}_cv"]}
+    if readout == "lr":
+        state, record = _logistic_readout(H, y, groups, inner_folds, random_state)
+        return state, {**record, "score_cv": record["macro_f1_cv"]}
+    raise ConfigError(f"Unknown readout {readout!r}; known: {', '.join(READOUTS)}.")
+
+
+def readout_labels_proba(state: Any, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Labels from the readout's own rule (the SVM's sign) and (P(keep), P(give))."""
+    if isinstance(state, RBFSVMState):
+        decision = state.decision_function(H)
+        return (decision > 0).astype(np.int64), state.proba_from_decision(decision)
+    return state.predict(H), state.predict_proba(H)
+
+
+def choose_readout(
+    views: dict[str, np.ndarray],
+    labels: np.ndarray,
+    groups: np.ndarray | None,
+    *,
+    ms: Sequence[int],
+    readouts: Sequence[str],
+    n_bank: int,
+    grid: Any = "small",
+    inner_folds: int = 5,
+    random_state: int = 0,
+) -> tuple[dict[str, Any], Any]:
+    """The best (descriptor, m, readout) by inner-CV score, refitted on all given events.
+
+    Parameters
+    ----------
+    views : dict kind → ndarray of shape (n, n_bank · D_kind)
+        Descriptors of the training events at one τ.
+    ms : candidates for m (≤ n_bank); the first m networks' blocks are used.
+
+    Candidates are tried descriptor by descriptor, m ascending, readouts in the given
+    order; a later candidate must score strictly higher to win, so ties go to the
+    first (simpler) one.
+    """
+    best: tuple[dict[str, Any], Any] | None = None
+    tried = []
+    for kind, V in views.items():
+        D = V.shape[1] // n_bank
+        for m in ms:
+            for readout in readouts:
+                state, record = fit_readout(V[:, : m * D], labels, groups, readout, grid=grid,
+                                            inner_folds=inner_folds, random_state=random_state)
+                tried.append({"descriptor": kind, "m": int(m), "readout": readout,
+                              "score_cv": record["score_cv"]})
+                if best is None or record["score_cv"] > best[0]["score_cv"]:
+                    best = ({"descriptor": kind, "m": int(m), "readout": readout, **record},
+                            state)
+    if best is None:
+        raise ConfigError("No readout candidate to choose from.")
+    return {**best[0], "tried": tried}, best[1]
+
+
+# -- the estimator -----------------------------------------------------------------------
+def _as_tuple(value: Any, name: str, allowed: Sequence[Any] | None = None) -> tuple[Any, ...]:
+    items = tuple(value) if isinstance(value, list | tuple) else (value,)
+    if not items:
+        raise ConfigError(f"The '{name}' parameter needs at least one candidate.")
+    if allowed is not None:
+        bad = [v for v in items if v not in allowed]
+        if bad:
+            raise ConfigError(f"The '{name}' parameter has unknown value(s) {bad}; known: "
+                              f"{', '.join(map(str, allowed))}.")
+    return items
+
+
+class CTTMPlusClassifier(ClassifierMixin, BaseEstimator):
+    """CTTM+ : prefix-aware χ² selection, spiking descriptors, readout chosen by inner CV.
+
+    Parameters
+    ----------
+    config : CTTMConfig, optional
+        Stage settings (the paper's by default: V = 40, 250 neurons, STDP, B = 50, …).
+    taus : sequence of float
+        Observation fractions τ with their own readout.
+    selection : {'prefixes', 'events', 'per-tau'}
+        χ² over the τ-prefixes of the training events pooled over `taus` (default), over
+        whole events (paper), or over each τ's prefixes (one front end per τ).
+    n_features : int or sequence of int
+        m, or candidates for m chosen per τ by inner CV (the bank holds max(m) networks;
+        a smaller m uses the first networks).
+    descriptor : str or sequence of str
+        One of, or candidates among, 'nhnf' (paper), 'nhnf-no-tail', 'windowed', 'input'.
+    readout : str or sequence of str
+        One of, or candidates among, 'svm' (paper: RBF SVM scored by F1(give)),
+        'svm-macro' (the same scored by macro-F1), 'lr' (balanced logistic regression).
+    n_windows : int
+        W for the 'windowed' descriptor.
+    sample_period_ms : int, optional
+        Input clock (ms per sample; paper 5). Presentations lengthen to fit.
+    grid : SVM grid (see `cttm.models.svm.grid_values`).
+    channel_names : sequence of str, optional
+    random_state : int
+    n_jobs : int
+        Threads for STDP and response simulation.
+
+    Every candidate is scored on the same grouped inner folds of the training subjects
+    (macro-F1; the paper's 'svm' is scored by its own F1(give)); per τ the best is refitted
+    on all training events. Nothing is chosen on held-out events (docs/ablation.md).
+    """
+
+    def __init__(
+        self,
+        config: CTTMConfig | None = None,
+        *,
+        taus: Sequence[float] = PAPER_TAUS,
+        selection: str = "prefixes",
+        n_features: Any = (5, 10),
+        descriptor: Any = ("nhnf", "windowed"),
+        readout: Any = ("svm-macro", "lr"),
+        n_windows: int = 4,
+        sample_period_ms: int | None = None,
+        grid: Any = "small",
+        channel_names: Sequence[str] | None = None,
+        random_state: int = 0,
+        n_jobs: int = 1,
+    ) -> None:
+        self.config = config
+        self.taus = taus
+        self.selection = selection
+        self.n_features = n_features
+        self.descriptor = descriptor
+        self.readout = readout
+        self.n_windows = n_windows
+        self.sample_period_ms = sample_period_ms
+        self.grid = grid
+        self.channel_names = channel_names
+        self.random_state = random_state
+        self.n_jobs = n_jobs
+
+    def set_progress_hook(self, hook: Callable[[str, int, int], None] | None) -> None:
+        """Report stages as hook(stage, done, total)."""
+        self._hook = hook
+
+    def _report(self, stage: str, done: int, total: int) -> None:
+        hook = getattr(self, "_hook", None)
+        if hook is not None:
+            hook(stage, done, total)
+
+    def _config(self) -> CTTMConfig:
+        cfg = self.config if self.config is not None else CTTMConfig()
+        if not isinstance(cfg, CTTMConfig):
+            raise ConfigError(f"The 'config' parameter must be a CTTMConfig. Got {cfg!r}.")
+        if self.sample_period_ms is not None:
+            period = int(self.sample_period_ms)
+            if period < cfg.quantize.neurons_per_level:
+                raise ConfigError(
+                    f"The 'sample_period_ms' parameter must be >= neurons_per_level "
+                    f"({cfg.quantize.neurons_per_level}). Got {self.sample_period_ms!r}.")
+            cfg = dataclasses.replace(
+                cfg, quantize=dataclasses.replace(cfg.quantize, sample_period_ms=period))
+        return cfg
+
+    def _candidates(self) -> tuple[tuple[int, ...], tuple[str, ...], tuple[str, ...]]:
+        ms = _as_tuple(self.n_features, "n_features")
+        if any(isinstance(m, bool) or not isinstance(m, int | np.integer) or m < 1 for m in ms):
+            raise ConfigError(f"The 'n_features' parameter must hold ints >= 1. Got {ms!r}.")
+        return (tuple(sorted(int(m) for m in ms)),
+                _as_tuple(self.descriptor, "descriptor", DESCRIPTORS),
+                _as_tuple(self.readout, "readout", READOUTS))
+
+    def fit(self, X: Sequence[Any], y: Any, groups: Any = None) -> CTTMPlusClassifier:
+        """Fit front end(s), descriptors and the per-τ readout chosen by inner CV.
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Full training events X_k.
+        y : ndarray of shape (K,)
+            1 = give, 0 = keep.
+        groups : ndarray of shape (K,), optional
+            Subjects: inner folds never split one.
+        """
+        cfg = self._config()
+        events = check_events(X)
+        labels = check_labels(y, len(events))
+        if np.unique(labels).size < 2:
+            raise DataError("CTTM+ needs training events of both classes (give and keep).")
+        groups_arr = None if groups is None else np.asarray(groups)
+        if groups_arr is not None and groups_arr.shape != (len(events),):
+            raise DataError(f"groups must have one entry per event ({len(events)}).")
+        selection = self.selection
+        if selection not in SELECTIONS:
+            raise ConfigError(f"The 'selection' parameter must be one of {', '.join(SELECTIONS)}."
+                              f" Got {selection!r}.")
+        taus = check_taus(self.taus)
+        ms, kinds, readouts = self._candidates()
+        n_windows = int(self.n_windows)
+        if n_windows < 1:
+            raise ConfigError(f"The 'n_windows' parameter must be >= 1. Got {self.n_windows!r}.")
+        names = None if self.channel_names is None else list(self.channel_names)
+        self._report("features + STDP", 0, 1)
+
+        def front(selection_taus: np.ndarray | None) -> SpikingFrontEnd:
+            return fit_front_end(events, labels, cfg, n_features=ms[-1],
+                                 selection_taus=selection_taus, channel_names=names,
+                                 random_state=self.random_state, n_jobs=self.n_jobs)
+
+        if selection == "per-tau":
+            fronts = [front(np.array([t])) for t in taus]
+        else:
+            fronts = [front(None if selection == "events" else taus)]
+        self._report("features + STDP", 1, 1)
+        views = self._views(fronts, events, taus, kinds, n_windows)
+        choices, readout_states = [], []
+        for t, tau in enumerate(taus):
+            choice, state = choose_readout(
+                {k: views[k][t] for k in kinds}, labels, groups_arr, ms=ms, readouts=readouts,
+                n_bank=ms[-1], grid=self.grid, inner_folds=cfg.evaluation.inner_folds,
+                random_state=self.random_state)
+            choices.append({"tau": float(tau), **choice})
+            readout_states.append(state)
+            self._report("readout choice", t + 1, taus.size)
+        self.fronts_ = fronts
+        self.choices_ = choices
+        self.readouts_ = readout_states
+        self.taus_ = taus
+        self.n_windows_ = n_windows
+        self.classes_ = np.array([0, 1])
+        self.n_channels_in_ = events[0].shape[1]
+        self.channel_names_in_ = np.asarray(
+            names if names is not None else [f"ch{i}" for i in range(self.n_channels_in_)],
+            dtype=str)
+        self.sample_rate_hz_ = float(cfg.preprocess.sample_rate_hz)
+        return self
+
+    def _views(self, fronts: list[SpikingFrontEnd], events: list[np.ndarray], taus: np.ndarray,
+               kinds: Sequence[str], n_windows: int) -> dict[str, np.ndarray]:
+        if len(fronts) == 1:
+            return descriptor_views(fronts[0], events, taus, kinds, n_windows=n_windows,
+                                    n_jobs=self.n_jobs,
+                                    progress=lambda d, t: self._report("responses", d, t))
+        parts = [descriptor_views(f, events, np.array([tau]), kinds, n_windows=n_windows,
+                                  n_jobs=self.n_jobs) for f, tau in zip(fronts, taus,
+                                                                       strict=True)]
+        return {k: np.concatenate([p[k] for p in parts], axis=0) for k in kinds}
+
+    # -- prediction ----------------------------------------------------------------------
+    def _tau_positions(self, taus: np.ndarray) -> list[int]:
+        out = []
+        for tau in taus:
+            hits = np.flatnonzero(np.abs(self.taus_ - tau) <= 1e-9)
+            if hits.size == 0:
+                raise ConfigError(
+                    f"This CTTMPlusClassifier has no readout for τ = {tau:g}; it was fitted "
+                    f"for τ in [{', '.join(f'{v:g}' for v in self.taus_)}]. Add {tau:g} to "
+                    "the 'taus' parameter before calling fit.")
+            out.append(int(hits[0]))
+        return out
+
+    def _checked(self, X: Sequence[Any]) -> list[np.ndarray]:
+        check_fitted(self, _FITTED)
+        return check_events(X, n_channels=self.n_channels_in_,
+                            fitted_hint="Pass the same raw channels as in fit.")
+
+    def _predict_positions(self, events: list[np.ndarray], taus: np.ndarray,
+                           positions: list[int], cut: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Labels (n_τ, n) and proba (n_τ, n, 2); `cut`: cut each τ-prefix from full events."""
+        kinds = sorted({self.choices_[p]["descriptor"] for p in positions})
+        labels = np.zeros((len(positions), len(events)), dtype=np.int64)
+        proba = np.zeros((len(positions), len(events), 2))
+        by_front: dict[int, list[int]] = {}
+        for j, p in enumerate(positions):
+            by_front.setdefault(p if len(self.fronts_) > 1 else 0, []).append(j)
+        for f, rows in by_front.items():
+            cut_taus = taus[rows] if cut else np.array([1.0])
+            views = descriptor_views(self.fronts_[f], events, cut_taus, kinds,
+                                     n_windows=self.n_windows_, n_jobs=self.n_jobs)
+            for r, j in enumerate(rows):
+                choice = self.choices_[positions[j]]
+                H = views[choice["descriptor"]][r if cut else 0]
+                D = H.shape[1] // self.fronts_[f].n_features
+                labels[j], proba[j] = readout_labels_proba(
+                    self.readouts_[positions[j]], H[:, : choice["m"] * D])
+        return labels, proba
+
+    def predict_with_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> tuple[
+            np.ndarray, np.ndarray]:
+        """Labels (n_taus, n_events) and P(keep), P(give) (n_taus, n_events, 2) of every
+        event's τ-prefix, each cut and encoded from its own samples; one simulation pass
+        per event and network."""
+        events = self._checked(X)
+        taus_arr = check_taus(taus)
+        return self._predict_positions(events, taus_arr, self._tau_positions(taus_arr), True)
+
+    def _predict_tau(self, X_prefix: Sequence[Any], tau: float) -> tuple[np.ndarray,
+                                                                       np.ndarray]:
+        """(labels, proba) of already-cut prefixes with the readout of τ."""
+        events = self._checked(X_prefix)
+        labels, proba = self._predict_positions(
+            events, np.array([float(tau)]), self._tau_positions(np.array([float(tau)])), False)
+        return labels[0], proba[0]
+
+    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
+        """P(keep), P(give) of the events as observed, with the readout of `tau` (1.0)."""
+        return self._predict_tau(X, 1.0 if tau is None else tau)[1]
+
+    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
+        """Labels (1 = give) of the events as observed, by the chosen readout's own rule."""
+        return self._predict_tau(X, 1.0 if tau is None else tau)[0]
+
+    def fold_info(self) -> dict[str, Any]:
+        """Per τ: the selected encodings and the inner-CV choice (descriptor, m, readout)."""
+        check_fitted(self, _FITTED)
+        return {
+            "selected_features": [list(f.extractor.selected_names_) for f in self.fronts_],
+            "choices": [{k: v for k, v in c.items() if k != "tried"} for c in self.choices_],
+        }
