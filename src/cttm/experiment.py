@@ -42,11 +42,22 @@ class DatasetInfo:
 
 
 def resolve_dataset(spec: str, *, seed: int = 0) -> DatasetInfo:
-    """`synthetic` (the built-in simulator), a dataset folder, `hri:PATH`, `watch`, `blink`."""
-    if spec == "synthetic":
-        from cttm.data.synthetic import simulate
+    """`synthetic` (the built-in simulator; `synthetic:SxT` for S subjects × T trials), a
+    dataset folder, `hri:PATH`, `watch`, `blink`."""
+    if spec == "synthetic" or spec.startswith("synthetic:"):
+        from cttm.data.synthetic import SimulatorConfig, simulate
 
-        ds = simulate(seed=seed)
+        size = spec.partition(":")[2]
+        if size:
+            # synthetic:SxT — S subjects with T trials each (default 12 x 5, §V-A).
+            try:
+                n_subjects, n_trials = (int(v) for v in size.lower().split("x"))
+            except ValueError:
+                raise ConfigError(f"Dataset {spec!r}: write 'synthetic:SUBJECTSxTRIALS', e.g. "
+                                  "'synthetic:6x3'.") from None
+            ds = simulate(SimulatorConfig(n_subjects=n_subjects, n_trials=n_trials), seed=seed)
+        else:
+            ds = simulate(seed=seed)
         return DatasetInfo(name=f"{ds.name} (seed {seed})", events=ds.events,
                            source="cttm.data.synthetic (built-in simulator)",
                            notes="simulated data: not the paper's recordings",

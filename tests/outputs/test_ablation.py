@@ -88,3 +88,12 @@ def test_cli_renders_from_existing_results(ablation, tmp_path):
     result = runner.invoke(app, ["ablation", "--out-dir", str(out), "--doc", str(doc)])
     assert result.exit_code == 0, result.output
     assert doc.read_text().startswith("# Ablation: why CTTM loses early")
+
+
+def test_smaller_simulator_spec():
+    from cttm.experiment import resolve_dataset
+
+    info = resolve_dataset("synthetic:3x1", seed=2)
+    assert len(set(info.events.groups)) == 3
+    with pytest.raises(ConfigError, match="SUBJECTSxTRIALS"):
+        resolve_dataset("synthetic:three")
