@@ -96,7 +96,7 @@ def make_estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jo
         from cttm.models.cttm_plus import CTTMPlusClassifier
 
         return CTTMPlusClassifier(config, channel_names=names, random_state=seed,
-                                  n_jobs=n_jobs)
+                                  n_jobs=n_jobs, sample_rate_hz=sample_rate_hz)
     if method == "dtw":
         from cttm.models.dtw import DTWClassifier
 

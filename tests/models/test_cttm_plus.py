@@ -73,7 +73,7 @@ def test_inner_cv_choice_and_contract(data):
     names = [f"c{i}" for i in range(X[0].shape[1])]
     model = CTTMPlusClassifier(FAST, taus=TAUS, n_features=(2, 3), descriptor=("nhnf", "input"),
                                readout=("lr", "svm-macro"), channel_names=names,
-                               random_state=0).fit(X, y, groups=g)
+                               sample_rate_hz=20.0, random_state=0).fit(X, y, groups=g)
     assert len(model.choices_) == 2
     for c in model.choices_:
         assert len(c["tried"]) == 2 * 2 * 2
@@ -85,6 +85,7 @@ def test_inner_cv_choice_and_contract(data):
     np.testing.assert_array_equal(model.predict(cut, tau=0.3), labels[0])
     np.testing.assert_allclose(model.predict_proba(Xt), proba[1], atol=1e-12)
     assert list(model.channel_names_in_) == names and model.sample_rate_hz_ == 20.0
+    np.testing.assert_array_equal(model.column_order(names[::-1]), np.arange(len(names))[::-1])
 
 
 def test_same_seed_same_model_and_bad_options(data):
@@ -98,5 +99,5 @@ def test_same_seed_same_model_and_bad_options(data):
     with pytest.raises(ConfigError, match="selection"):
         CTTMPlusClassifier(FAST, selection="late").fit(X, y)
     model = CTTMPlusClassifier(FAST, **kw).fit(X, y)
-    with pytest.raises(ConfigError, match="no readout for τ = 0.5"):
+    with pytest.raises(ConfigError, match="no model for τ = 0.5"):
         model.predict(Xt, tau=0.5)

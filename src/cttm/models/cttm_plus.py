@@ -32,13 +32,14 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import f1_score
 from sklearn.model_selection import GroupKFold, StratifiedKFold
 
+from cttm._prefix import truncate_events
 from cttm._validation import check_events, check_fitted, check_labels, check_taus
 from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.descriptors.nhnf import nhnf_from_counts
 from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import ConfigError, DataError
 from cttm.features.extractor import FeatureExtractor
-from cttm.models._common import truncate_events
+from cttm.models._contract import EarlyPredictionMixin, resolve_seed
 from cttm.models.snn_bank import SNNBank, train_snn_bank
 from cttm.models.svm import RBFSVMState, fit_rbf_svm
 
@@ -354,7 +355,7 @@ def _as_tuple(value: Any, name: str, allowed: Sequence[Any] | None = None) -> tu
     return items
 
 
-class CTTMPlusClassifier(ClassifierMixin, BaseEstimator):
+class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     """CTTM+ : prefix-aware χ² selection, spiking descriptors, readout chosen by inner CV.
 
     Parameters
@@ -367,8 +368,8 @@ class CTTMPlusClassifier(ClassifierMixin, BaseEstimator):
         χ² over the τ-prefixes of the training events pooled over `taus` (default), over
         whole events (paper), or over each τ's prefixes (one front end per τ).
     n_features : int or sequence of int
-        m, or candidates for m chosen per τ by inner CV (the bank holds max(m) networks;
-        a smaller m uses the first networks).
+        m (default 10, as the paper), or candidates for m chosen per τ by inner CV (the
+        bank holds max(m) networks; a smaller m uses the first networks).
     descriptor : str or sequence of str
         One of, or candidates among, 'nhnf' (paper), 'nhnf-no-tail', 'windowed', 'input'.
     readout : str or sequence of str
@@ -380,7 +381,11 @@ class CTTMPlusClassifier(ClassifierMixin, BaseEstimator):
         Input clock (ms per sample; paper 5). Presentations lengthen to fit.
     grid : SVM grid (see `cttm.models.svm.grid_values`).
     channel_names : sequence of str, optional
-    random_state : int
+    sample_rate_hz : float, optional
+        Rate of the training data, recorded as `sample_rate_hz_` (checked by
+        `column_order`).
+    random_state : int or None
+        Seed of every random choice (None: fresh entropy).
     n_jobs : int
         Threads for STDP and response simulation.
 
@@ -395,14 +400,15 @@ class CTTMPlusClassifier(ClassifierMixin, BaseEstimator):
         *,
         taus: Sequence[float] = PAPER_TAUS,
         selection: str = "prefixes",
-        n_features: Any = (5, 10),
+        n_features: Any = 10,
         descriptor: Any = ("nhnf", "windowed"),
         readout: Any = ("svm-macro", "lr"),
         n_windows: int = 4,
         sample_period_ms: int | None = None,
         grid: Any = "small",
         channel_names: Sequence[str] | None = None,
-        random_state: int = 0,
+        sample_rate_hz: float | None = None,
+        random_state: int | None = 0,
         n_jobs: int = 1,
     ) -> None:
         self.config = config
@@ -415,17 +421,11 @@ class CTTMPlusClassifier(ClassifierMixin, BaseEstimator):
         self.sample_period_ms = sample_period_ms
         self.grid = grid
         self.channel_names = channel_names
+        self.sample_rate_hz = sample_rate_hz
         self.random_state = random_state
         self.n_jobs = n_jobs
 
-    def set_progress_hook(self, hook: Callable[[str, int, int], None] | None) -> None:
-        """Report stages as hook(stage, done, total)."""
-        self._hook = hook
-
-    def _report(self, stage: str, done: int, total: int) -> None:
-        hook = getattr(self, "_hook", None)
-        if hook is not None:
-            hook(stage, done, total)
+    _fitted_attributes = _FITTED
 
     def _config(self) -> CTTMConfig:
         cfg = self.config if self.config is not None else CTTMConfig()
@@ -479,12 +479,13 @@ class CTTMPlusClassifier(ClassifierMixin, BaseEstimator):
         if n_windows < 1:
             raise ConfigError(f"The 'n_windows' parameter must be >= 1. Got {self.n_windows!r}.")
         names = None if self.channel_names is None else list(self.channel_names)
+        seed = resolve_seed(self.random_state)
         self._report("features + STDP", 0, 1)
 
         def front(selection_taus: np.ndarray | None) -> SpikingFrontEnd:
             return fit_front_end(events, labels, cfg, n_features=ms[-1],
                                  selection_taus=selection_taus, channel_names=names,
-                                 random_state=self.random_state, n_jobs=self.n_jobs)
+                                 random_state=seed, n_jobs=self.n_jobs)
 
         if selection == "per-tau":
             fronts = [front(np.array([t])) for t in taus]
@@ -497,7 +498,7 @@ class CTTMPlusClassifier(ClassifierMixin, BaseEstimator):
             choice, state = choose_readout(
                 {k: views[k][t] for k in kinds}, labels, groups_arr, ms=ms, readouts=readouts,
                 n_bank=ms[-1], grid=self.grid, inner_folds=cfg.evaluation.inner_folds,
-                random_state=self.random_state)
+                random_state=seed)
             choices.append({"tau": float(tau), **choice})
             readout_states.append(state)
             self._report("readout choice", t + 1, taus.size)
@@ -506,12 +507,7 @@ class CTTMPlusClassifier(ClassifierMixin, BaseEstimator):
         self.readouts_ = readout_states
         self.taus_ = taus
         self.n_windows_ = n_windows
-        self.classes_ = np.array([0, 1])
-        self.n_channels_in_ = events[0].shape[1]
-        self.channel_names_in_ = np.asarray(
-            names if names is not None else [f"ch{i}" for i in range(self.n_channels_in_)],
-            dtype=str)
-        self.sample_rate_hz_ = float(cfg.preprocess.sample_rate_hz)
+        self._record_input(events, names, self.sample_rate_hz)
         return self
 
     def _views(self, fronts: list[SpikingFrontEnd], events: list[np.ndarray], taus: np.ndarray,
@@ -526,22 +522,13 @@ class CTTMPlusClassifier(ClassifierMixin, BaseEstimator):
         return {k: np.concatenate([p[k] for p in parts], axis=0) for k in kinds}
 
     # -- prediction ----------------------------------------------------------------------
-    def _tau_positions(self, taus: np.ndarray) -> list[int]:
-        out = []
-        for tau in taus:
-            hits = np.flatnonzero(np.abs(self.taus_ - tau) <= 1e-9)
-            if hits.size == 0:
-                raise ConfigError(
-                    f"This CTTMPlusClassifier has no readout for τ = {tau:g}; it was fitted "
-                    f"for τ in [{', '.join(f'{v:g}' for v in self.taus_)}]. Add {tau:g} to "
-                    "the 'taus' parameter before calling fit.")
-            out.append(int(hits[0]))
-        return out
-
-    def _checked(self, X: Sequence[Any]) -> list[np.ndarray]:
+    def _fitted_taus(self) -> np.ndarray | None:
         check_fitted(self, _FITTED)
-        return check_events(X, n_channels=self.n_channels_in_,
-                            fitted_hint="Pass the same raw channels as in fit.")
+        return self.taus_
+
+    def _positions(self, taus: np.ndarray) -> list[int]:
+        """Readout index of each τ, already resolved against the fitted τ."""
+        return [int(np.flatnonzero(self.taus_ == tau)[0]) for tau in taus]
 
     def _predict_positions(self, events: list[np.ndarray], taus: np.ndarray,
                            positions: list[int], cut: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -567,27 +554,22 @@ class CTTMPlusClassifier(ClassifierMixin, BaseEstimator):
     def predict_with_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> tuple[
             np.ndarray, np.ndarray]:
         """Labels (n_taus, n_events) and P(keep), P(give) (n_taus, n_events, 2) of every
-        event's τ-prefix, each cut and encoded from its own samples; one simulation pass
-        per event and network."""
-        events = self._checked(X)
-        taus_arr = check_taus(taus)
-        return self._predict_positions(events, taus_arr, self._tau_positions(taus_arr), True)
+        event's τ-prefix.
 
-    def _predict_tau(self, X_prefix: Sequence[Any], tau: float) -> tuple[np.ndarray,
-                                                                       np.ndarray]:
-        """(labels, proba) of already-cut prefixes with the readout of τ."""
-        events = self._checked(X_prefix)
+        The contract's method (`EarlyPredictionMixin`), overridden only to simulate all τ
+        of an event in one pass sharing the common prefix; each prefix is still cut and
+        encoded from its own samples, so the result equals `_predict_tau` on the cut
+        prefixes.
+        """
+        events = self._checked_events(X)
+        taus_arr = self._checked_taus(taus)
+        return self._predict_positions(events, taus_arr, self._positions(taus_arr), True)
+
+    def _predict_tau(self, X: list[np.ndarray], tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """(labels, proba) of already-cut, validated prefixes with the readout of τ."""
         labels, proba = self._predict_positions(
-            events, np.array([float(tau)]), self._tau_positions(np.array([float(tau)])), False)
+            X, np.array([tau]), self._positions(np.array([tau])), False)
         return labels[0], proba[0]
-
-    def predict_proba(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
-        """P(keep), P(give) of the events as observed, with the readout of `tau` (1.0)."""
-        return self._predict_tau(X, 1.0 if tau is None else tau)[1]
-
-    def predict(self, X: Sequence[Any], tau: float | None = None) -> np.ndarray:
-        """Labels (1 = give) of the events as observed, by the chosen readout's own rule."""
-        return self._predict_tau(X, 1.0 if tau is None else tau)[0]
 
     def fold_info(self) -> dict[str, Any]:
         """Per τ: the selected encodings and the inner-CV choice (descriptor, m, readout)."""
