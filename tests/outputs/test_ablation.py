@@ -68,13 +68,13 @@ def test_table_names_missing_cells_and_merges_later_rows(info, ablation, tmp_pat
 def test_rendering_keeps_the_text_around_the_table(ablation, tmp_path):
     _, out = ablation
     path = tmp_path / "ablation.md"
-    render_ablation(out, path)
+    once = render_ablation(out, path).read_text().count("| no-network |")
     path.write_text("# Title\n\nFindings before.\n\n" + path.read_text().split("\n", 2)[2]
                     + "\nFindings after.\n")
     render_ablation(out, path)
     text = path.read_text()
     assert text.startswith("# Title\n\nFindings before.") and "Findings after." in text
-    assert text.count("| no-network |") == 1
+    assert text.count("| no-network |") == once
 
 
 def test_unknown_row_is_a_config_error(info):
