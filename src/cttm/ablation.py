@@ -138,7 +138,7 @@ def _group_fold(rows: list[AblationRow], X: list[np.ndarray], y: np.ndarray,
         proba = np.zeros((taus.size, test.size, 2))
         choices = []
         for t in range(taus.size):
-            choice, state = choose_readout(
+            choice, state, _ = choose_readout(
                 {row.descriptor: train_views[row.descriptor][t]}, y_train, g_train,
                 ms=row.ms, readouts=(row.readout,), n_bank=n_bank,
                 inner_folds=cfg.evaluation.inner_folds, random_state=seed)

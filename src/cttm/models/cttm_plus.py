@@ -54,6 +54,7 @@ __all__ = [
     "descriptor_views",
     "fit_front_end",
     "fit_readout",
+    "labels_proba_from_decision",
     "readout_labels_proba",
 ]
 
@@ -261,15 +262,22 @@ def _logistic_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None,
     splits = [(tr, te) for tr, te in _inner_splits(y, groups, inner_folds, random_state)
               if np.unique(y[tr]).size == 2]
     scores = []
-    for C in LR_C_VALUES:
-        fold = [f1_score(y[te], _fit_logistic(Z[tr], y[tr], C).predict(Z[te]),
-                         average="macro", labels=[0, 1], zero_division=0) for tr, te in splits]
+    oof = np.zeros((len(LR_C_VALUES), y.size))
+    tested = np.zeros(y.size, dtype=bool)
+    for c, C in enumerate(LR_C_VALUES):
+        fold = []
+        for tr, te in splits:
+            oof[c, te] = _fit_logistic(Z[tr], y[tr], C).decision_function(Z[te])
+            tested[te] = True
+            fold.append(f1_score(y[te], (oof[c, te] > 0).astype(int), average="macro",
+                                 labels=[0, 1], zero_division=0))
         scores.append(float(np.mean(fold)) if fold else 0.0)
     best = int(np.argmax(scores))  # ties: the first, i.e. the strongest regularisation
     model = _fit_logistic(Z, y, LR_C_VALUES[best])
     state = LogisticReadout(mean=mean, scale=scale, coef=model.coef_[0].copy(),
                             intercept=float(model.intercept_[0]), C=LR_C_VALUES[best])
-    return state, {"C": LR_C_VALUES[best], "macro_f1_cv": scores[best]}
+    return state, {"C": LR_C_VALUES[best], "macro_f1_cv": scores[best],
+                   "oof_decision": oof[best], "oof_tested": tested}
 
 
 def fit_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None, readout: str, *,
@@ -278,13 +286,16 @@ def fit_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None, readout
     """Fit one readout on descriptors H; the record holds its inner-CV choice and score.
 
     ``score_cv`` is the inner-CV macro-F1 of the readouts scored by it ("svm-macro",
-    "lr") and the inner-CV F1(give) of the paper's "svm".
+    "lr") and the inner-CV F1(give) of the paper's "svm"; ``oof_decision`` and
+    ``oof_tested`` are the chosen setting's out-of-fold decision values on the given
+    events (arrays, not JSON).
     """
     if readout in ("svm", "svm-macro"):
         scoring = "f1_give" if readout == "svm" else "macro_f1"
         state, record = fit_rbf_svm(H, y, groups, grid=grid, inner_folds=inner_folds,
                                     random_state=random_state, scoring=scoring)
-        keep = {k: record[k] for k in ("C", "gamma", f"{scoring}_cv")}
+        keep = {k: record[k] for k in ("C", "gamma", f"{scoring}_cv", "oof_decision",
+                                       "oof_tested")}
         return state, {**keep, "score_cv": record[f"{scoring}_cv"]}
     if readout == "lr":
         state, record = _logistic_readout(H, y, groups, inner_folds, random_state)
@@ -294,10 +305,18 @@ def fit_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None, readout
 
 def readout_labels_proba(state: Any, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Labels from the readout's own rule (the SVM's sign) and (P(keep), P(give))."""
+    return labels_proba_from_decision(state, state.decision_function(H))
+
+
+def labels_proba_from_decision(state: Any, decision: np.ndarray) -> tuple[np.ndarray,
+                                                                          np.ndarray]:
+    """(labels, proba) of decision values: the sign, and the SVM's Platt sigmoid or the
+    logistic regression's own sigmoid."""
+    decision = np.asarray(decision, dtype=np.float64)
     if isinstance(state, RBFSVMState):
-        decision = state.decision_function(H)
         return (decision > 0).astype(np.int64), state.proba_from_decision(decision)
-    return state.predict(H), state.predict_proba(H)
+    give = 1.0 / (1.0 + np.exp(-np.clip(decision, -500, 500)))
+    return (decision > 0).astype(np.int64), np.column_stack([1.0 - give, give])
 
 
 def choose_readout(
@@ -323,6 +342,14 @@ def choose_readout(
     Candidates are tried descriptor by descriptor, m ascending, readouts in the given
     order; a later candidate must score strictly higher to win, so ties go to the
     first (simpler) one.
+
+    Returns
+    -------
+    choice : dict
+        descriptor, m, readout, the inner-CV record and every candidate tried.
+    state : the refitted readout
+    oof : (decision values (n,), tested (n,) bool)
+        The chosen candidate's out-of-fold decisions on the given events.
     """
     best: tuple[dict[str, Any], Any] | None = None
     tried = []
@@ -335,11 +362,12 @@ def choose_readout(
                 tried.append({"descriptor": kind, "m": int(m), "readout": readout,
                               "score_cv": record["score_cv"]})
                 if best is None or record["score_cv"] > best[0]["score_cv"]:
+                    arrays = (record.pop("oof_decision"), record.pop("oof_tested"))
                     best = ({"descriptor": kind, "m": int(m), "readout": readout, **record},
-                            state)
+                            state, arrays)
     if best is None:
         raise ConfigError("No readout candidate to choose from.")
-    return {**best[0], "tried": tried}, best[1]
+    return {**best[0], "tried": tried}, best[1], best[2]
 
 
 # -- the estimator -----------------------------------------------------------------------
@@ -493,20 +521,28 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
             fronts = [front(None if selection == "events" else taus)]
         self._report("features + STDP", 1, 1)
         views = self._views(fronts, events, taus, kinds, n_windows)
-        choices, readout_states = [], []
+        choices, readout_states, inner_labels, inner_proba = [], [], [], []
+        inner_tested = np.ones(len(events), dtype=bool)
         for t, tau in enumerate(taus):
-            choice, state = choose_readout(
+            choice, state, (oof, tested) = choose_readout(
                 {k: views[k][t] for k in kinds}, labels, groups_arr, ms=ms, readouts=readouts,
                 n_bank=ms[-1], grid=self.grid, inner_folds=cfg.evaluation.inner_folds,
                 random_state=seed)
             choices.append({"tau": float(tau), **choice})
             readout_states.append(state)
+            lab, prob = labels_proba_from_decision(state, oof)
+            inner_labels.append(lab)
+            inner_proba.append(prob)
+            inner_tested &= tested
             self._report("readout choice", t + 1, taus.size)
         self.fronts_ = fronts
         self.choices_ = choices
         self.readouts_ = readout_states
         self.taus_ = taus
         self.n_windows_ = n_windows
+        # The chosen readouts' out-of-fold predictions: this model's own inner validation.
+        self._store_inner_predictions(taus, np.array(inner_labels), np.array(inner_proba),
+                                      inner_tested)
         self._record_input(events, names, self.sample_rate_hz)
         return self
 
