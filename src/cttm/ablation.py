@@ -268,10 +268,13 @@ def _fmt(v: float) -> str:
     return f"{v:.2f}"
 
 
-def render_ablation(out_dir: str | Path, path: str | Path) -> Path:
+def render_ablation(out_dir: str | Path, path: str | Path, *,
+                    expected: Sequence[str] = ("synthetic", "hri", "watch", "blink")) -> Path:
     """docs/ablation.md from every ``*.json`` in `out_dir`; missing cells are named.
 
     Only the part between the table markers is rewritten: text around it is kept.
+    `expected` names the datasets (by the start of their result file's name) the study
+    covers; those without results are listed as missing.
     """
     runs = [json.loads(p.read_text()) for p in sorted(Path(out_dir).glob("*.json"))]
     lines = ["# Ablation: why CTTM loses early", "",
@@ -316,8 +319,14 @@ def render_ablation(out_dir: str | Path, path: str | Path) -> Path:
         if secs:
             lines += ["", "Time (s, this shared 2-core machine): " + ", ".join(
                 f"{k} {v:.0f}" for k, v in secs.items()) + "."]
-    if missing:
-        lines += ["", "## Missing cells", "", "Not run (yet): " + "; ".join(missing) + "."]
+    have = {run["slug"] for run in runs}
+    absent = [name for name in expected if not any(h.startswith(name) for h in have)]
+    if missing or absent:
+        lines += ["", "## Missing cells", ""]
+        if absent:
+            lines.append("Datasets not run (yet): " + ", ".join(absent) + ".")
+        if missing:
+            lines.append("Rows not run (yet): " + "; ".join(missing) + ".")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     table = "\n".join(lines[2:]).strip("\n")

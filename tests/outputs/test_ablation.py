@@ -61,7 +61,8 @@ def test_table_names_missing_cells_and_merges_later_rows(info, ablation, tmp_pat
     _, out = ablation
     doc = render_ablation(out, tmp_path / "ablation.md").read_text()
     assert "| no-network |" in doc and "`cttm ablation x`" in doc
-    assert "Not run (yet):" in doc and "tiny: windowed" in doc
+    assert "Rows not run (yet):" in doc and "tiny: windowed" in doc
+    assert "Datasets not run (yet): synthetic, hri, watch, blink." in doc
     assert "| windowed | not run |" in doc
 
 
