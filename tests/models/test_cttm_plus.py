@@ -101,3 +101,20 @@ def test_same_seed_same_model_and_bad_options(data):
     model = CTTMPlusClassifier(FAST, **kw).fit(X, y)
     with pytest.raises(ConfigError, match="no model for τ = 0.5"):
         model.predict(Xt, tau=0.5)
+
+
+def test_svm_search_scored_by_macro_f1():
+    from sklearn.metrics import f1_score
+
+    from cttm.models.svm import _macro_f1, fit_rbf_svm
+
+    rng = np.random.default_rng(0)
+    y = (rng.random(60) < 0.7).astype(int)
+    give = rng.random(60) < 0.5
+    assert _macro_f1(y, give) == pytest.approx(
+        f1_score(y, give.astype(int), average="macro", labels=[0, 1], zero_division=0))
+    X = rng.normal(size=(60, 4)) + y[:, None]
+    _, record = fit_rbf_svm(X, y, scoring="macro_f1")
+    assert 0 <= record["macro_f1_cv"] <= 1 and "f1_give_cv" not in record
+    with pytest.raises(ConfigError, match="scoring"):
+        fit_rbf_svm(X, y, scoring="auc")
