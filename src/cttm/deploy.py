@@ -126,11 +126,21 @@ def train_model(
     """
     from sklearn.base import clone
 
-    from cttm.experiment import METHODS, DatasetInfo, make_estimator, resolve_dataset
+    from cttm.experiment import (
+        METHODS,
+        SAVABLE_METHODS,
+        DatasetInfo,
+        make_estimator,
+        resolve_dataset,
+    )
     from cttm.models.persist import load_model_file, save_model
 
     if method not in METHODS:
         raise ConfigError(f"Unknown method {method!r}; known methods are {', '.join(METHODS)}.")
+    if method not in SAVABLE_METHODS:
+        raise ConfigError(f"Method {method!r} has no model-file format yet; evaluate it with "
+                          f"'cttm evaluate --methods {method}'. Methods that can be saved: "
+                          f"{', '.join(SAVABLE_METHODS)}.")
     out = Path(out)
     if out.is_dir():
         raise ConfigError(f"--out {out} is a folder; give a model file name such as "

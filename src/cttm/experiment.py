@@ -23,9 +23,12 @@ from cttm.evaluation.loso import EarlyEvaluation, evaluate_early
 from cttm.evaluation.results import DEFAULT_REFERENCE, build_results, write_results
 from cttm.exceptions import ConfigError
 
-__all__ = ["METHODS", "DatasetInfo", "make_estimator", "resolve_dataset", "run_experiment"]
+__all__ = ["METHODS", "SAVABLE_METHODS", "DatasetInfo", "make_estimator", "resolve_dataset",
+           "run_experiment"]
 
 METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr", "cttm-plus")
+# Methods a model file can hold (cttm.models.persist); cttm-plus is evaluated, not saved yet.
+SAVABLE_METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr")
 
 
 @dataclass(frozen=True)

@@ -118,3 +118,10 @@ def test_svm_search_scored_by_macro_f1():
     assert 0 <= record["macro_f1_cv"] <= 1 and "f1_give_cv" not in record
     with pytest.raises(ConfigError, match="scoring"):
         fit_rbf_svm(X, y, scoring="auc")
+
+
+def test_cttm_plus_is_refused_by_train_with_a_clear_error(tmp_path):
+    from cttm.deploy import train_model
+
+    with pytest.raises(ConfigError, match="no model-file format yet"):
+        train_model("synthetic:3x1", method="cttm-plus", out=tmp_path / "m.cttm.npz")

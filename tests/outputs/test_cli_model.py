@@ -19,7 +19,8 @@ from typer.testing import CliRunner
 
 from cttm.cli import app
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig, to_toml
-from cttm.experiment import METHODS, resolve_dataset
+from cttm.experiment import SAVABLE_METHODS as METHODS
+from cttm.experiment import resolve_dataset
 from cttm.models.persist import load_model, load_model_file
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
