@@ -22,7 +22,7 @@ $(VENV)/.installed-dev: $(BIN)/python pyproject.toml
 	touch $(VENV)/.installed $@
 
 demo: $(VENV)/.installed
-	$(BIN)/cttm demo
+	$(BIN)/cttm demo --force
 
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check .

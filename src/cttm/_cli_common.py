@@ -7,18 +7,22 @@ each other, so the command modules form no import circle.
 from __future__ import annotations
 
 import functools
+import re
 import sys
+import typing
 from collections.abc import Callable
+from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from cttm._version import __version__
-from cttm.exceptions import CTTMError
+from cttm.exceptions import ConfigError, CTTMError
 
-__all__ = ["app", "clean_errors", "console", "err_console", "progress_bar"]
+__all__ = ["app", "clean_errors", "console", "err_console", "output_path", "progress_bar"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -35,6 +39,16 @@ console = Console(width=None if sys.stdout.isatty() else 140)
 err_console = Console(stderr=True)
 
 
+# Where an unexpected error (a bug) should be reported; named in the CLI's last guard.
+REPORT_BUGS_TO = "the cttm issue tracker (with the command you ran and this line)"
+
+
+class _Options:
+    """Root options of the current invocation (one process runs one command)."""
+
+    debug = False
+
+
 def _version_callback(value: bool) -> None:
     if value:
         console.print(f"cttm {__version__}")
@@ -47,26 +61,142 @@ def _root(
         bool, typer.Option("--version", callback=_version_callback, is_eager=True,
                            help="Print the version and exit.")
     ] = False,
+    debug: Annotated[
+        bool, typer.Option("--debug", help="Show the full traceback of an unexpected error.")
+    ] = False,
 ) -> None:
     """Early turn-taking prediction with the Cognitive Turn-taking Model (CTTM)."""
+    _Options.debug = debug
+
+
+# Library messages name Python parameters; a parameter whose name differs from its flag.
+_FLAG_ALIASES = {"label_map": "label"}
+
+
+def _flags_of(fn: Callable[..., Any]) -> dict[str, str]:
+    """Python parameter name -> the command's flag (``n_jobs`` -> ``--n-jobs``)."""
+    try:
+        hints = typing.get_type_hints(fn, include_extras=True)
+    except Exception:  # an unresolvable annotation only costs the hint translation
+        return {}
+    flags = {}
+    for name, hint in hints.items():
+        for info in getattr(hint, "__metadata__", ()):
+            if isinstance(info, typer.models.OptionInfo):
+                decls = [d for d in (info.param_decls or ()) if d.startswith("--")]
+                flags[name] = decls[0].split("/")[0] if decls else \
+                    "--" + name.replace("_", "-")
+    for python_name, option in _FLAG_ALIASES.items():
+        if option in flags:
+            flags.setdefault(python_name, flags[option])
+    return flags
+
+
+def cli_message(text: str, flags: dict[str, str]) -> str:
+    """Rewrite a library message for a command line: Python parameters become its flags.
+
+    ``The 'n_jobs' parameter`` -> ``The option --n-jobs``; ``nan_policy='interpolate'`` ->
+    ``--nan-policy interpolate``; ``ignore_unknown=True`` -> ``--ignore-unknown``.
+    Parameters the command has no flag for are left as they are.
+    """
+    for name, flag in flags.items():
+        text = text.replace(f"The '{name}' parameter", f"The option {flag}")
+        text = re.sub(rf"(?<![\w.]){name}=True\b", flag, text)
+        text = re.sub(rf"(?<![\w.]){name}='([^']*)'", rf"{flag} \1", text)
+        if "_" in name:  # a bare Python identifier; plain words ("out", "tau") stay
+            text = re.sub(rf"(?<![\w.'-]){name}(?![\w=])", flag, text)
+    return text
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
 
 
 def clean_errors(fn: F) -> F:
-    """Turn library errors (and unreadable paths) into one line and exit status 1."""
+    """The CLI's guard: every error becomes one line on stderr and exit status 1.
+
+    Library errors (CTTMError) and unreadable paths are the user's to fix and print as
+    they are (Python parameters renamed to the command's flags). Anything else is a bug
+    in cttm: one line says so and where to report it; ``cttm --debug ...`` re-raises it
+    with its traceback. Messages are escaped, so ``[nan]`` or a bracketed path is printed
+    literally, never read as rich markup.
+    """
+
+    def fail(text: str) -> typer.Exit:
+        err_console.print("[bold red]error:[/] " + escape(_one_line(text)), highlight=False,
+                          soft_wrap=True)
+        return typer.Exit(code=1)
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return fn(*args, **kwargs)
-        except (CTTMError, FileNotFoundError, PermissionError) as exc:
-            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-            raise typer.Exit(code=1) from None
+        except typer.Exit:
+            raise
+        except CTTMError as exc:
+            raise fail(cli_message(str(exc), _flags_of(fn))) from None
+        except OSError as exc:
+            if _Options.debug:
+                raise
+            where = f"{exc.filename}: " if exc.filename is not None else ""
+            raise fail(f"{where}{exc.strerror or exc}.") from None
+        except Exception as exc:
+            if _Options.debug:
+                raise
+            raise fail(
+                f"internal error, this is a bug in cttm: {type(exc).__name__}: {exc}. Please "
+                f"report it to {REPORT_BUGS_TO}; run the command again as 'cttm --debug "
+                "COMMAND ...' to see the traceback."
+            ) from None
 
     return wrapper  # type: ignore[return-value]
 
 
+def output_path(path: Path, *, force: bool, kind: str = "folder", option: str = "--out") -> Path:
+    """Check an output path before any work is done; every command calls this.
+
+    `kind` is ``"folder"`` (a folder that the command fills) or ``"file"``. An existing
+    non-empty folder is refused unless `force` (its old files would mix with the new
+    ones); an existing file is replaced, with a note saying so unless `force`. A file where
+    a folder is wanted (or the reverse) is refused always, naming the option.
+    """
+    path = Path(path)
+    parents = [p for p in [path, *path.parents] if p.exists()]
+    blocker = parents[0] if parents else None
+    if kind == "folder":
+        if path.exists() and not path.is_dir():
+            raise ConfigError(f"{option} {path} is a file, not a folder; choose a folder.")
+        if path.is_dir() and any(path.iterdir()) and not force:
+            raise ConfigError(f"{option} {path} already exists and is not empty; pass --force "
+                              "to write into it (files of the same name are replaced), or "
+                              "choose another folder.")
+    elif kind == "file":
+        if path.is_dir():
+            raise ConfigError(f"{option} {path} is a folder; give a file name inside it.")
+        if path.is_file() and not force:
+            err_console.print(f"note: {escape(str(path))} exists and will be replaced.",
+                              highlight=False, soft_wrap=True)
+    else:  # pragma: no cover - a programming error in a command module
+        raise ValueError(f"kind must be 'folder' or 'file', not {kind!r}")
+    if blocker is not None and blocker != path and not blocker.is_dir():
+        raise ConfigError(f"{option} {path}: {blocker} is a file, so nothing can be written "
+                          "under it.")
+    return path
+
+
+class _Progress(Progress):
+    """Progress bars that vanish when the command fails, so an error stays one line."""
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if exc_type is not None:
+            self.live.transient = True
+            for task_id in list(self.task_ids):
+                self.remove_task(task_id)
+        super().__exit__(exc_type, exc, tb)
+
+
 def progress_bar() -> Progress:
-    return Progress(
+    return _Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TimeElapsedColumn(), console=err_console, transient=False,
     )

@@ -21,6 +21,7 @@ __all__ = [
     "check_taus",
     "check_fitted",
     "check_positive_int",
+    "check_n_jobs",
     "check_fraction",
     "check_choice",
     "describe_event_default",
@@ -38,6 +39,14 @@ def check_positive_int(value: Any, name: str, *, minimum: int = 1) -> int:
         raise ConfigError(f"The '{name}' parameter must be an int >= {minimum}. Got {value!r}.")
     if value < minimum:
         raise ConfigError(f"The '{name}' parameter must be an int >= {minimum}. Got {value!r}.")
+    return int(value)
+
+
+def check_n_jobs(value: Any, name: str = "n_jobs") -> int:
+    """joblib's n_jobs: a non-zero int; -1 means every core, -2 all but one, ..."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value == 0:
+        raise ConfigError(f"The '{name}' parameter must be a non-zero int (1: one job, -1: "
+                          f"every core). Got {value!r}.")
     return int(value)
 
 

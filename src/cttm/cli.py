@@ -13,7 +13,9 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
-from cttm._cli_common import app, clean_errors, console, progress_bar
+from cttm._cli_common import app, clean_errors, console, output_path, progress_bar
+
+FORCE_HELP = "Write even if the output exists (files of the same name are replaced)."
 
 
 def _summary_table(summary, title: str) -> Table:
@@ -34,8 +36,10 @@ def simulate(
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     difficulty: Annotated[float, typer.Option(help="Noise/confounder scale (1 = default).")] = 1.0,
     csv: Annotated[bool, typer.Option("--csv", help="Write signals as CSV, not Parquet.")] = False,
+    force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
 ) -> None:
     """Simulate the surgical turn-taking dataset and write it in the dataset layout."""
+    output_path(out, force=force)
     from cttm.data.synthetic import SimulatorConfig
     from cttm.data.synthetic import simulate as run_simulation
     from cttm.data.tables import save_dataset
@@ -58,11 +62,13 @@ def simulate(
 @clean_errors
 def info(
     dataset: Annotated[Path, typer.Argument(help="Dataset folder (with dataset.toml).")],
+    nan_policy: Annotated[str, typer.Option(
+        "--nan-policy", help="'raise' on a non-finite sample, or 'interpolate' it.")] = "raise",
 ) -> None:
     """Print a dataset's summary: events per subject and class, and event lengths."""
     from cttm.data.tables import load_dataset
 
-    ds = load_dataset(dataset)
+    ds = load_dataset(dataset, nan_policy=nan_policy)
     events, report = ds.segment()
     console.print(_summary_table(
         events.summary(),
@@ -86,9 +92,12 @@ def plot_trial_command(
     seed: Annotated[int, typer.Option(help="Seed when DATASET is 'synthetic'.")] = 0,
     channels: Annotated[str | None, typer.Option(
         help="Comma-separated channels (default: the cue channels, else the first 8).")] = None,
+    force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
 ) -> None:
     """Plot one trial's key channels with its give/keep events shaded."""
     from cttm.exceptions import ConfigError, DataError
+
+    output_path(out, force=force, kind="file")
     from cttm.plots import plot_trial
 
     if not start_s < stop_s:
@@ -162,7 +171,12 @@ def _results_table(results: dict[str, Any]) -> Table:
 
 def _evaluate(dataset: str, methods: list[str], out: Path, taus: tuple[float, ...], seed: int,
               n_jobs: int, figures: bool = True, **options: Any) -> dict[str, Any]:
-    from cttm.experiment import run_experiment
+    from cttm._validation import check_taus
+    from cttm.experiment import check_experiment_options, run_experiment
+
+    check_taus(taus)
+    check_experiment_options(methods=methods, n_jobs=n_jobs, **{
+        k: v for k, v in options.items() if k in ("n_boot", "repeats", "nan_policy")})
 
     with progress_bar() as bar:
         tasks: dict[str, Any] = {}
@@ -219,11 +233,23 @@ def evaluate(
     scheduler: Annotated[str | None, typer.Option(
         help="Run the folds on a dask cluster: a scheduler address, or 'local' for a "
              "LocalCluster on this machine.")] = None,
+    nan_policy: Annotated[str, typer.Option(
+        "--nan-policy", help="'raise' on a non-finite sample, or 'interpolate' it.")] = "raise",
+    force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
 ) -> None:
     """Leave-one-subject-out early evaluation: results.json, report.md and figures."""
-    _evaluate(dataset, [m.strip() for m in methods.split(",") if m.strip()], out,
-              _parse_taus(taus), seed, n_jobs, figures, n_boot=n_boot, reference=reference,
-              repeats=repeats, data_seed=data_seed, scheduler=scheduler)
+    from cttm.exceptions import ConfigError
+    from cttm.experiment import METHODS
+
+    names = [m.strip() for m in methods.split(",") if m.strip()]
+    if not names:
+        raise ConfigError(f"--methods names no method. Got {methods!r}; give one or more of "
+                          f"{','.join(METHODS)}.")
+    parsed_taus = _parse_taus(taus)
+    output_path(out, force=force)
+    _evaluate(dataset, names, out, parsed_taus, seed, n_jobs, figures, n_boot=n_boot,
+              reference=reference, repeats=repeats, data_seed=data_seed,
+              scheduler=scheduler, nan_policy=nan_policy)
 
 
 @app.command()
@@ -234,8 +260,10 @@ def demo(
     data_seed: Annotated[int, typer.Option("--data-seed", help="Seed of the simulated data.")]
     = 0,
     n_jobs: Annotated[int, typer.Option("--n-jobs", help="Folds in parallel.")] = -1,
+    force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
 ) -> None:
     """The main job: every method, leave-one-subject-out, on the built-in simulated dataset."""
+    output_path(out, force=force)
     _evaluate("synthetic", _available_methods(), out, _parse_taus(None), seed, n_jobs,
               data_seed=data_seed)
 
@@ -250,11 +278,15 @@ def features(
     = None,
     top: Annotated[int, typer.Option(help="Rows to print.")] = 10,
     seed: Annotated[int, typer.Option(help="Seed when DATASET is 'synthetic'.")] = 0,
+    force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
 ) -> None:
     """Rank every <channel>_<filter> encoding by χ² on all events (like the paper's Table I)."""
     from cttm.experiment import resolve_dataset
     from cttm.features.extractor import FeatureExtractor
 
+    target = out if out is not None else (
+        Path(dataset) / "features.tsv" if Path(dataset).is_dir() else Path("features.tsv"))
+    output_path(target, force=force, kind="file")
     info = resolve_dataset(dataset, seed=seed)
     ev = info.events
     ranking = FeatureExtractor(channel_names=ev.channel_names).fit(list(ev.X), ev.y).ranking_
@@ -264,8 +296,6 @@ def features(
     for row in ranking.head(top).itertuples(index=False):
         table.add_row(str(row.rank), row.channel, row.filter, f"{row.chi2:.1f}")
     console.print(table)
-    target = out if out is not None else (
-        Path(dataset) / "features.tsv" if Path(dataset).is_dir() else Path("features.tsv"))
     target.parent.mkdir(parents=True, exist_ok=True)
     ranking.to_csv(target, sep="\t", index=False)
     console.print(f"wrote {target}")

@@ -12,7 +12,7 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from cttm._cli_common import app, clean_errors
+from cttm._cli_common import app, clean_errors, output_path
 from cttm.exceptions import DataError
 
 __all__ = ["agreement_command", "import_command"]
@@ -36,16 +36,26 @@ def import_command(
     manifest: Annotated[Path, typer.Argument(help="Manifest of sessions (.toml or .csv).")],
     out: Annotated[Path, typer.Option("--out", help="Dataset folder to write.")],
     csv: Annotated[bool, typer.Option("--csv", help="Write signals as CSV, not Parquet.")] = False,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Write even if the folder exists (files of the same name are replaced).")
+    ] = False,
+    on_truncated: Annotated[str, typer.Option(
+        "--on-truncated", help="A truncated XDF file: 'raise', or 'warn' and import what is "
+                               "there.")] = "raise",
 ) -> None:
     """Convert recorded sessions (XDF + annotations) into a dataset folder."""
     from cttm._cli_common import console, progress_bar
+    from cttm._validation import check_choice
     from cttm.data.importer import import_manifest, read_manifest
 
+    check_choice(on_truncated, "on_truncated", ("raise", "warn"))
     man = read_manifest(manifest)
+    output_path(out, force=force)
     with progress_bar() as bar:
         task = bar.add_task("importing sessions", total=len(man.sessions))
         summary = import_manifest(man, out, signal_format="csv" if csv else "parquet",
-                                  progress=lambda d, t: bar.update(task, completed=d))
+                                  progress=lambda d, t: bar.update(task, completed=d),
+                                  on_truncated=on_truncated)
     table = Table(title=f"{summary.name} → {summary.path}: {len(summary.channel_names)} "
                         f"channels at {summary.sample_rate_hz:g} Hz")
     for col in summary.sessions.columns:

@@ -14,7 +14,7 @@ from typing import Annotated, Any
 
 import typer
 
-from cttm._cli_common import app, clean_errors, console, progress_bar
+from cttm._cli_common import app, clean_errors, console, output_path, progress_bar
 from cttm.exceptions import ConfigError
 
 __all__ = ["inspect_command", "predict_command", "raster_command", "train_command"]
@@ -71,6 +71,7 @@ def train_command(
 
     if n_jobs == 0 or n_jobs < -1:
         raise ConfigError(f"--n-jobs must be -1 (all cores) or a positive number. Got {n_jobs}.")
+    output_path(out, force=False, kind="file")
     with progress_bar() as bar:
         tasks: dict[str, Any] = {}
 
@@ -137,6 +138,8 @@ def predict_command(
     if out is not None and out.is_dir():
         raise ConfigError(f"--out {out} is a folder; give a file name such as "
                           f"{out / 'predictions.tsv'}.")
+    if out is not None:
+        output_path(out, force=False, kind="file")
     if max_samples < 1:
         raise ConfigError(f"--max-samples must be >= 1. Got {max_samples}.")
     taus = _taus(tau, (1.0,))
@@ -179,6 +182,7 @@ def raster_command(
 
     if not (math.isfinite(tau) and 0 < tau <= 1):
         raise ConfigError(f"--tau must be a number in (0, 1]. Got {tau}.")
+    output_path(out, force=False, kind="file")
     model = load_model(model_path)
     bank = getattr(model, "bank_", None)
     if bank is None:

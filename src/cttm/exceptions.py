@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 __all__ = [
     "CTTMError",
     "ConfigError",
@@ -13,8 +15,20 @@ __all__ = [
 ]
 
 
+# NumPy 2 scalars repr as "np.float64(1.5)"; a message shows the number a user typed.
+_NUMPY_REPR = re.compile(r"\bnp\.(?:float|int|uint|bool|complex|str)_?\d*\(([^()]*)\)")
+
+
 class CTTMError(Exception):
-    """Base class of all errors raised deliberately by cttm."""
+    """Base class of all errors raised deliberately by cttm.
+
+    A message never shows NumPy's scalar repr: ``np.float64(-1.0)`` reads as ``-1.0``.
+    """
+
+    def __init__(self, *args: object) -> None:
+        if args and isinstance(args[0], str):
+            args = (_NUMPY_REPR.sub(r"\1", args[0]), *args[1:])
+        super().__init__(*args)
 
 
 class ConfigError(CTTMError, ValueError):

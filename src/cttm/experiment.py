@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from cttm._validation import check_n_jobs
 from cttm.config import PAPER_TAUS, CTTMConfig, config_to_dict
 from cttm.data.events import EventSet
 from cttm.evaluation.cluster import scheduler_context
@@ -23,8 +24,8 @@ from cttm.evaluation.loso import EarlyEvaluation, evaluate_early
 from cttm.evaluation.results import DEFAULT_REFERENCE, build_results, write_results
 from cttm.exceptions import ConfigError
 
-__all__ = ["METHODS", "SAVABLE_METHODS", "DatasetInfo", "make_estimator", "resolve_dataset",
-           "run_experiment"]
+__all__ = ["METHODS", "SAVABLE_METHODS", "DatasetInfo", "check_experiment_options",
+           "make_estimator", "resolve_dataset", "run_experiment"]
 
 METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr", "cttm-plus")
 # Methods a model file can hold (cttm.models.persist); cttm-plus is evaluated, not saved yet.
@@ -44,9 +45,12 @@ class DatasetInfo:
     units: tuple[str, ...] = ()  # one per channel where the source gives them
 
 
-def resolve_dataset(spec: str, *, seed: int = 0) -> DatasetInfo:
+def resolve_dataset(spec: str, *, seed: int = 0, nan_policy: str = "raise") -> DatasetInfo:
     """`synthetic` (the built-in simulator; `synthetic:SxT` for S subjects × T trials), a
-    dataset folder, `hri:PATH`, `watch`, `blink`."""
+    dataset folder, `hri:PATH`, `watch`, `blink`.
+
+    `nan_policy` ("raise" or "interpolate") applies to a dataset folder's recordings.
+    """
     if spec == "synthetic" or spec.startswith("synthetic:"):
         from cttm.data.synthetic import SimulatorConfig, simulate
 
@@ -81,7 +85,7 @@ def resolve_dataset(spec: str, *, seed: int = 0) -> DatasetInfo:
         )
     from cttm.data.tables import load_dataset
 
-    loaded = load_dataset(path)
+    loaded = load_dataset(path, nan_policy=nan_policy)
     return DatasetInfo(name=loaded.name, events=loaded.events, source=str(path),
                        units=tuple(str(u) for u in loaded.units))
 
@@ -173,6 +177,26 @@ def svm_search_record(estimator_params: dict[str, dict[str, Any]]) -> dict[str, 
     return out
 
 
+def check_experiment_options(*, methods: Sequence[str], n_jobs: int = -1, n_boot: int = 2000,
+                             repeats: int = 1, nan_policy: str = "raise") -> None:
+    """The checks `run_experiment` makes before any work; the CLI calls it up front too."""
+    if isinstance(methods, str) or not methods:
+        raise ConfigError(f"The 'methods' parameter must name at least one method of "
+                          f"{', '.join(METHODS)}. Got {methods!r}.")
+    check_n_jobs(n_jobs)
+    unknown = [m for m in methods if m not in METHODS]
+    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
+        raise ConfigError(f"The 'repeats' parameter must be an int >= 1. Got {repeats!r}.")
+    if n_boot and (isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 1000):
+        raise ConfigError(f"The 'n_boot' parameter must be 0 (no intervals) or an int >= 1000. "
+                          f"Got {n_boot!r}.")
+    if unknown:
+        raise ConfigError(f"Unknown method(s) {unknown}; known methods are {', '.join(METHODS)}.")
+    if nan_policy not in ("raise", "interpolate"):
+        raise ConfigError("The 'nan_policy' parameter must be 'raise' or 'interpolate'. "
+                          f"Got {nan_policy!r}.")
+
+
 def run_experiment(
     dataset: str | DatasetInfo,
     *,
@@ -190,6 +214,7 @@ def run_experiment(
     reference: str | None = DEFAULT_REFERENCE,
     repeats: int = 1,
     scheduler: str | None = None,
+    nan_policy: str = "raise",
 ) -> dict[str, Any]:
     """Evaluate `methods` on `dataset` and write results.json, report.md and figures.
 
@@ -226,16 +251,11 @@ def run_experiment(
     dict
         The results object written to results.json.
     """
-    unknown = [m for m in methods if m not in METHODS]
-    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
-        raise ConfigError(f"The 'repeats' parameter must be an int >= 1. Got {repeats!r}.")
-    if n_boot and (isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 1000):
-        raise ConfigError(f"The 'n_boot' parameter must be 0 (no intervals) or an int >= 1000. "
-                          f"Got {n_boot!r}.")
-    if unknown:
-        raise ConfigError(f"Unknown method(s) {unknown}; known methods are {', '.join(METHODS)}.")
+    check_experiment_options(methods=methods, n_jobs=n_jobs, n_boot=n_boot, repeats=repeats,
+                             nan_policy=nan_policy)
     t_start = time.perf_counter()
-    info = dataset if isinstance(dataset, DatasetInfo) else resolve_dataset(dataset, seed=data_seed)
+    info = dataset if isinstance(dataset, DatasetInfo) else resolve_dataset(
+        dataset, seed=data_seed, nan_policy=nan_policy)
     t_data = time.perf_counter()
     events = info.events
     out_dir = Path(out)

@@ -38,13 +38,14 @@ def test_long_events_keep_their_first_39_samples_and_are_reported():
 
 
 def test_zero_length_event_names_trial_and_time():
-    with pytest.raises(DataError, match=r"subject 'P01', trial 1\), give event at 2.000 s holds "
-                                        "no samples"):
+    with pytest.raises(DataError, match=r"row 1: give event at 2.000 s of Recording \(subject "
+                                        r"'P01', trial 1\) holds no samples"):
         segment(recording(), ann([(2.0, 0.0, "give")]))
 
 
 def test_overlapping_annotations_are_an_error():
-    with pytest.raises(DataError, match=r"keep event at 1.500 s overlaps the previous event"):
+    with pytest.raises(DataError, match=r"row 2: keep event at 1.500 s .* overlaps the previous "
+                                        r"event \(row 1, 1.000–2.000 s\)"):
         segment(recording(), ann([(1.0, 1.0, "give"), (1.5, 1.0, "keep")]))
 
 

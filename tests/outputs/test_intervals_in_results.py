@@ -93,4 +93,4 @@ def test_report_shows_intervals_and_differences(with_ci):
 def test_cli_rejects_too_few_replicates(tmp_path):
     result = runner.invoke(app, ["evaluate", "synthetic", "--methods", "prefix-lr",
                                  "--n-boot", "10", "--out", str(tmp_path), "--taus", "1.0"])
-    assert result.exit_code == 1 and "n_boot" in result.output
+    assert result.exit_code == 1 and "--n-boot" in result.output

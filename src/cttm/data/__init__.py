@@ -13,7 +13,7 @@ module                 what it offers
                        intervals), `segment` / `segment_many` → EventSet with a
                        `SegmentReport`, `interpolate_nans`, `concatenate_events`
 ``tables``             CSV / Parquet datasets on disk: `save_dataset`, `load_dataset`
-                       (→ `LoadedDataset`), `read_signals`, `read_events_tsv`
+                       (→ `LoadedDataset`), `read_signals`, `read_events_tsv`, `read_toml`
 ``xdf``                XDF recordings (pyxdf): `list_streams`, `read_xdf` (resampled onto
                        one grid, → `XdfReport` with `Gap` s), `markers_to_annotations`,
                        `sample_and_hold`
@@ -54,7 +54,7 @@ _MODULES = {
     "segment": ("Annotations", "Recording", "SegmentReport", "concatenate_events",
                 "interpolate_nans", "segment_many"),
     "tables": ("LoadedDataset", "load_dataset", "read_events_tsv", "read_signals",
-               "save_dataset"),
+               "read_toml", "save_dataset"),
     "xdf": ("Gap", "StreamInfo", "XdfReport", "list_streams", "markers_to_annotations",
             "read_xdf", "sample_and_hold"),
     "labels": ("DEFAULT_LABEL_MAP", "annotations_from_values", "import_pympi"),

@@ -53,7 +53,7 @@ def shift_annotations(annotations: Annotations, offset_s: float) -> Annotations:
         )
     return Annotations(onset_s=np.maximum(onset, 0.0), duration_s=annotations.duration_s,
                        label=annotations.label, extra=annotations.extra,
-                       source=annotations.source)
+                       source=annotations.source, first_row=annotations.first_row)
 
 
 def _load_textgrid(path: Path) -> Any:

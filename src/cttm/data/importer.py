@@ -31,7 +31,6 @@ outside it (mismatched clocks).
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,7 +41,7 @@ import pandas as pd
 
 from cttm.data.annotations import read_annotations, shift_annotations
 from cttm.data.segment import Annotations, Recording
-from cttm.data.tables import save_dataset
+from cttm.data.tables import read_toml, save_dataset
 from cttm.data.xdf import read_xdf
 from cttm.exceptions import CTTMError, DataError, DatasetFormatError
 
@@ -100,8 +99,10 @@ def _cell(value: Any) -> str | None:
     return text or None
 
 
-def _session(entry: Mapping[str, Any], root: Path, defaults: Mapping[str, Any],
-             where: str) -> Session:
+def _session(entry: Any, root: Path, defaults: Mapping[str, Any], where: str) -> Session:
+    if not isinstance(entry, Mapping):
+        raise DatasetFormatError(f"{where}: each session must be a table with xdf, subject, "
+                                 f"... ([[sessions]]). Got {entry!r}.")
     xdf = _cell(entry.get("xdf"))
     if xdf is None:
         raise DatasetFormatError(f"{where}: no 'xdf' file given.")
@@ -121,8 +122,11 @@ def _session(entry: Mapping[str, Any], root: Path, defaults: Mapping[str, Any],
     streams = entry.get("streams", defaults.get("streams"))
     if isinstance(streams, str):
         streams = [s.strip() for s in streams.split(";") if s.strip()] or None
-    elif streams is not None and not (isinstance(streams, float) and math.isnan(streams)):
+    elif isinstance(streams, list):
         streams = [str(s) for s in streams]
+    elif streams is not None and not (isinstance(streams, float) and math.isnan(streams)):
+        raise DatasetFormatError(f"{where}: streams must be a list of stream names or types. "
+                                 f"Got {streams!r}.")
     else:
         streams = defaults.get("streams")
     annotations = _cell(entry.get("annotations"))
@@ -145,10 +149,7 @@ def read_manifest(path: str | Path) -> Manifest:
         raise DatasetFormatError(f"{path}: manifest not found.")
     root = path.parent
     if path.suffix.lower() == ".toml":
-        try:
-            meta = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise DatasetFormatError(f"{path}: invalid TOML ({exc}).") from None
+        meta = read_toml(path)
         rows = meta.get("sessions")
         if not isinstance(rows, list) or not rows:
             raise DatasetFormatError(f"{path}: no [[sessions]] listed.")
@@ -171,14 +172,36 @@ def read_manifest(path: str | Path) -> Manifest:
     else:
         raise DatasetFormatError(f"{path}: a manifest is .toml or .csv.")
     sessions = tuple(_session(r, root, defaults, w) for r, w in zip(rows, wheres, strict=True))
-    rate = float(meta.get("sample_rate_hz", 20.0))
+    seen: dict[Path, str] = {}
+    for s in sessions:
+        # One recording under two sessions (say, two subjects) would put the same events in
+        # two leave-one-subject-out groups: a leak.
+        key = Path(s.xdf).resolve()
+        if key in seen:
+            raise DatasetFormatError(f"{s.where}: xdf {str(s.xdf)!r} is already listed by "
+                                     f"{seen[key]}; each recording may appear once.")
+        seen[key] = s.where
+    rate = _number(meta, "sample_rate_hz", 20.0, path)
+    if not rate > 0:
+        raise DatasetFormatError(f"{path}: sample_rate_hz must be positive. Got {rate}.")
     label_map = meta.get("label_map")
     if label_map is not None and not isinstance(label_map, dict):
         raise DatasetFormatError(f"{path}: label_map must be a table of value = label.")
-    duration = meta.get("marker_duration_s")
+    duration = _number(meta, "marker_duration_s", None, path)
+    if duration is not None and not duration > 0:
+        raise DatasetFormatError(f"{path}: marker_duration_s must be positive. Got {duration}.")
     return Manifest(path=path, name=str(meta.get("name", path.stem)), sessions=sessions,
-                    sample_rate_hz=rate, label_map=label_map,
-                    marker_duration_s=float(duration) if duration is not None else None)
+                    sample_rate_hz=rate, label_map=label_map, marker_duration_s=duration)
+
+
+def _number(meta: Mapping[str, Any], key: str, default: float | None, path: Path) -> Any:
+    value = meta.get(key, default)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or \
+            not math.isfinite(value):
+        raise DatasetFormatError(f"{path}: {key} must be a finite number. Got {value!r}.")
+    return float(value)
 
 
 def _check_events(session: Session, recording: Recording, ann: Annotations,
@@ -216,6 +239,7 @@ def import_manifest(
     *,
     signal_format: str = "parquet",
     progress: Callable[[int, int], None] | None = None,
+    on_truncated: str = "raise",
 ) -> ImportSummary:
     """Read every session of a manifest and write the dataset folder `out`.
 
@@ -226,6 +250,9 @@ def import_manifest(
         Dataset folder to write (`cttm.data.tables.save_dataset` layout).
     signal_format : {"parquet", "csv"}
     progress : callable(done, total), optional
+    on_truncated : {"raise", "warn"}
+        A truncated XDF file is an error, or is imported up to its cut (a message says so);
+        see `cttm.data.xdf.read_xdf`.
 
     Returns
     -------
@@ -238,7 +265,7 @@ def import_manifest(
             rec, markers, report = read_xdf(
                 session.xdf, session.streams, sample_rate_hz=man.sample_rate_hz,
                 subject=session.subject, trial=session.trial, label_map=man.label_map,
-                marker_duration_s=man.marker_duration_s,
+                marker_duration_s=man.marker_duration_s, on_truncated=on_truncated,
             )
             if session.annotations is not None:
                 ann = read_annotations(session.annotations, tier=session.tier,

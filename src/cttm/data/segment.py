@@ -68,14 +68,20 @@ class Recording:
         if len(set(names)) != len(names):
             dup = sorted({c for c in names if names.count(c) > 1})
             raise DataError(f"{self.name} has duplicate channel names {dup}.")
-        if not (math.isfinite(self.sample_rate_hz) and self.sample_rate_hz > 0):
-            raise DataError(f"{self.name} sample rate must be positive. Got {self.sample_rate_hz}.")
+        rate = self.sample_rate_hz
+        if isinstance(rate, bool) or not isinstance(rate, int | float | np.integer | np.floating) \
+                or not (math.isfinite(rate) and rate > 0):
+            raise DataError(f"{self.name} sample rate must be positive (a number of Hz). Got "
+                            f"{rate!r}.")
+        if sig.shape[1] == 0:
+            raise DataError(f"{self.name} has no channels; a recording needs at least one.")
         if not (math.isfinite(self.start_time_s) and self.start_time_s >= 0):
             raise DataError(
                 f"{self.name} start time must be a non-negative number. Got {self.start_time_s}."
             )
         sig.setflags(write=False)
         object.__setattr__(self, "signals", sig)
+        object.__setattr__(self, "sample_rate_hz", float(rate))
         object.__setattr__(self, "channel_names", names)
         object.__setattr__(self, "subject", str(self.subject))
 
@@ -106,7 +112,9 @@ class Annotations:
     """An annotation table: one row per turn event with onset (s), duration (s) and label.
 
     `label` holds "give" or "keep" (BIDS `trial_type`); `extra` holds any further
-    per-event columns, carried through to `EventSet.metadata`.
+    per-event columns, carried through to `EventSet.metadata`. `first_row` is the row
+    number of event 0 in messages: 1 for a table in memory, the line number (2, under a
+    header line) for a table read from a file, so every message names the file's own line.
     """
 
     onset_s: np.ndarray
@@ -114,6 +122,11 @@ class Annotations:
     label: np.ndarray
     extra: pd.DataFrame = field(default_factory=pd.DataFrame)
     source: str = "annotations"
+    first_row: int = 1
+
+    def row_name(self, i: int) -> str:
+        """Where event `i` is in its source: "row 5"."""
+        return f"row {i + self.first_row}"
 
     def __post_init__(self) -> None:
         onset = np.asarray(self.onset_s, dtype=np.float64)
@@ -123,19 +136,20 @@ class Annotations:
         if onset.ndim != 1 or duration.shape != (n,) or label.shape != (n,):
             raise DataError(f"{self.source}: onset, duration and label must be equal-length 1-D.")
         for i in range(n):
+            where = f"{self.source}: {self.row_name(i)}"
             if not math.isfinite(onset[i]) or onset[i] < 0:
                 raise DataError(
-                    f"{self.source}: row {i + 1} has an invalid onset {onset[i]!r}; "
-                    "onsets must be non-negative seconds."
+                    f"{where} has an invalid onset {float(onset[i])}; onsets must be "
+                    "non-negative seconds."
                 )
             if not math.isfinite(duration[i]) or duration[i] < 0:
                 raise DataError(
-                    f"{self.source}: row {i + 1} has an invalid duration {duration[i]!r}."
+                    f"{where} has an invalid duration {float(duration[i])}; durations must be "
+                    "non-negative seconds."
                 )
             if label[i] not in LABELS:
                 raise DataError(
-                    f"{self.source}: row {i + 1} has unknown label '{label[i]}'; "
-                    "expected 'give' or 'keep'."
+                    f"{where} has unknown label '{label[i]}'; expected 'give' or 'keep'."
                 )
         extra = self.extra if self.extra is not None else pd.DataFrame()
         if len(extra.columns) and len(extra) != n:
@@ -158,7 +172,8 @@ class Annotations:
         return frame
 
     @classmethod
-    def from_frame(cls, frame: pd.DataFrame, *, source: str = "annotations") -> Annotations:
+    def from_frame(cls, frame: pd.DataFrame, *, source: str = "annotations",
+                   first_row: int = 1) -> Annotations:
         missing = [c for c in ("onset", "duration", "trial_type") if c not in frame.columns]
         if missing:
             raise DataError(f"{source}: missing column(s) {missing}.")
@@ -169,6 +184,7 @@ class Annotations:
             label=frame["trial_type"].to_numpy(),
             extra=extra,
             source=source,
+            first_row=first_row,
         )
 
 
@@ -253,7 +269,7 @@ def segment(
     else:
         _check_finite(recording)
     if len(annotations) == 0:
-        raise DataError(f"{recording.name}: the annotation table holds no events.")
+        raise DataError(f"{annotations.source}: holds no events ({recording.name}).")
     order = np.argsort(annotations.onset_s, kind="stable")
     onsets = annotations.onset_s[order]
     ends = onsets + annotations.duration_s[order]
@@ -262,10 +278,12 @@ def segment(
     n_truncated = 0
     for j, i in enumerate(order):
         onset, end = onsets[j], ends[j]
-        where = f"{recording.name}, {annotations.label[i]} event at {onset:.3f} s"
+        where = (f"{annotations.source}, {annotations.row_name(i)}: {annotations.label[i]} "
+                 f"event at {onset:.3f} s of {recording.name}")
         if j > 0 and onset < ends[j - 1] - _TIME_TOLERANCE_S:
             raise DataError(
-                f"{where} overlaps the previous event ({onsets[j - 1]:.3f}–{ends[j - 1]:.3f} s)."
+                f"{where} overlaps the previous event ({annotations.row_name(order[j - 1])}, "
+                f"{onsets[j - 1]:.3f}–{ends[j - 1]:.3f} s)."
             )
         if onset < recording.start_time_s - _TIME_TOLERANCE_S or end > end_of_recording + \
                 _TIME_TOLERANCE_S:

@@ -19,10 +19,11 @@ file fails with its path and the row at fault.
 from __future__ import annotations
 
 import math
+import posixpath
 import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import Any
 
 import numpy as np
@@ -32,11 +33,16 @@ from cttm.data.events import EventSet
 from cttm.data.segment import Annotations, Recording, SegmentReport, segment_many
 from cttm.exceptions import ConfigError, DataError, DatasetFormatError
 
-__all__ = ["LoadedDataset", "load_dataset", "read_events_tsv", "read_signals", "save_dataset"]
+__all__ = ["LoadedDataset", "load_dataset", "read_events_tsv", "read_signals", "read_toml",
+           "save_dataset"]
 
 # Times in a signals file may differ from the nominal grid by this fraction of a period
 # (float text round-off); a larger deviation is a wrong sample rate or a gap.
 _GRID_TOLERANCE = 1e-3
+# A finite value this large squares past float64's range (≈1.8e308) in the z-score's
+# variance once a few thousand frames are summed, which would zero its channel in every
+# event; no physical signal in any unit comes near it, so it is refused as corrupt.
+MAX_ABS_SIGNAL = 1e150
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,7 +97,7 @@ def save_dataset(
     subjects = sorted({r.subject for r in recordings})
     lines = [
         f"name = {_toml_str(name)}",
-        f"sample_rate_hz = {first.sample_rate_hz!r}",
+        f"sample_rate_hz = {float(first.sample_rate_hz)!r}",
         "channels = [" + ", ".join(_toml_str(c) for c in first.channel_names) + "]",
         "units = [" + ", ".join(_toml_str(u) for u in units) + "]",
         "subjects = [" + ", ".join(_toml_str(s) for s in subjects) + "]",
@@ -168,6 +174,14 @@ def read_signals(path: Path, channels: Sequence[str], sample_rate_hz: float) -> 
         values[:, j] = numeric
     if len(frame) == 0:
         raise DatasetFormatError(f"{path}: holds no samples.")
+    huge = np.isfinite(values[:, 1:]) & (np.abs(values[:, 1:]) >= MAX_ABS_SIGNAL)
+    if huge.any():
+        row, j = (int(v) for v in np.argwhere(huge)[0])
+        raise DatasetFormatError(
+            f"{path}: row {row + 2}, column '{channels[j]}': value {values[row, j + 1]:.6g} is "
+            f"too large (|x| >= {MAX_ABS_SIGNAL:g} overflows the z-score's float64 statistics); "
+            "is the file corrupt or in the wrong unit?"
+        )
     times = values[:, 0]
     if not np.all(np.isfinite(times)):
         row = int(np.flatnonzero(~np.isfinite(times))[0])
@@ -232,18 +246,56 @@ def read_events_tsv(path: Path) -> Annotations:
                 frame[col].str.fullmatch(r"-?\d+").all() else numeric
             frame[col] = as_int
     try:
-        return Annotations.from_frame(frame, source=str(path))
+        return Annotations.from_frame(frame, source=str(path), first_row=2)
     except DataError as exc:
         raise DatasetFormatError(str(exc)) from None
+
+
+_TOML_TYPES = {bool: "true/false", int: "an integer", float: "a number", str: "a string",
+               list: "a list", dict: "a table"}
 
 
 def _field(meta: dict[str, Any], key: str, kind: type | tuple[type, ...], where: Path) -> Any:
     if key not in meta:
         raise DatasetFormatError(f"{where}: missing key '{key}'.")
     value = meta[key]
-    if not isinstance(value, kind):
-        raise DatasetFormatError(f"{where}: '{key}' has the wrong type ({type(value).__name__}).")
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    # TOML's true/false arrive as bool, a subclass of int: never a number here.
+    if not isinstance(value, kinds) or (isinstance(value, bool) and bool not in kinds):
+        wanted = " or ".join(_TOML_TYPES.get(k, k.__name__) for k in kinds)
+        raise DatasetFormatError(f"{where}: '{key}' must be {wanted}. Got {value!r} "
+                                 f"({type(value).__name__}).")
     return value
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """A TOML file as a dict; unreadable bytes and bad syntax are DatasetFormatErrors."""
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DatasetFormatError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} "
+                                 f"at offset {exc.start}); TOML files are UTF-8.") from None
+    except OSError as exc:
+        raise DatasetFormatError(f"{path}: cannot be read ({exc.strerror}).") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise DatasetFormatError(f"{path}: invalid TOML ({exc}).") from None
+
+
+def _trial_folder(text: str, where: Path) -> str:
+    """A trial's path, normalised; it must be relative and stay inside the dataset folder."""
+    if not text.strip():
+        raise DatasetFormatError(f"{where}: 'path' is empty.")
+    if PurePosixPath(text).is_absolute() or PureWindowsPath(text).is_absolute() or \
+            PureWindowsPath(text).drive:
+        raise DatasetFormatError(f"{where}: path {text!r} is absolute; trial paths are "
+                                 "relative to the dataset folder.")
+    normal = posixpath.normpath(text.replace("\\", "/"))
+    if normal == ".." or normal.startswith("../") or normal == ".":
+        raise DatasetFormatError(f"{where}: path {text!r} leaves the dataset folder; trial "
+                                 "paths must lie inside it.")
+    return normal
 
 
 def load_dataset(
@@ -260,16 +312,28 @@ def load_dataset(
         raise DatasetFormatError(
             f"{root}: no dataset.toml found; is this a cttm dataset folder?"
         )
-    try:
-        meta = tomllib.loads(meta_path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise DatasetFormatError(f"{meta_path}: invalid TOML ({exc}).") from None
+    meta = read_toml(meta_path)
     name = str(meta.get("name", root.name))
     rate = float(_field(meta, "sample_rate_hz", (int, float), meta_path))
     if not (math.isfinite(rate) and rate > 0):
         raise DatasetFormatError(f"{meta_path}: sample_rate_hz must be positive. Got {rate}.")
-    channels = [str(c) for c in _field(meta, "channels", list, meta_path)]
-    units = tuple(str(u) for u in meta.get("units", [""] * len(channels)))
+    channel_list = _field(meta, "channels", list, meta_path)
+    if not channel_list:
+        raise DatasetFormatError(f"{meta_path}: 'channels' is empty; list the signal columns "
+                                 "(every column of signals.* after 'time').")
+    bad = [c for c in channel_list if not isinstance(c, str) or not c.strip()]
+    if bad:
+        raise DatasetFormatError(f"{meta_path}: 'channels' must hold non-empty names (strings). "
+                                 f"Got {bad[0]!r}.")
+    channels = [str(c) for c in channel_list]
+    dup = sorted({c for c in channels if channels.count(c) > 1})
+    if dup:
+        raise DatasetFormatError(f"{meta_path}: 'channels' lists {dup} more than once.")
+    unit_list = meta.get("units", [""] * len(channels))
+    if not isinstance(unit_list, list):
+        raise DatasetFormatError(f"{meta_path}: 'units' must be a list of strings. Got "
+                                 f"{unit_list!r}.")
+    units = tuple(str(u) for u in unit_list)
     if len(units) != len(channels):
         raise DatasetFormatError(
             f"{meta_path}: {len(units)} units for {len(channels)} channels."
@@ -278,11 +342,27 @@ def load_dataset(
     if not trials:
         raise DatasetFormatError(f"{meta_path}: lists no trials.")
     recordings, annotations = [], []
+    seen_paths: dict[str, int] = {}
+    seen_ids: dict[tuple[str, str], int] = {}
     for i, entry in enumerate(trials):
         where = Path(f"{meta_path} [[trials]] #{i + 1}")
+        if not isinstance(entry, dict):
+            raise DatasetFormatError(f"{where}: each trial must be a table with subject, trial "
+                                     f"and path ([[trials]]). Got {entry!r}.")
         subject = str(_field(entry, "subject", (str, int), where))
         trial = str(_field(entry, "trial", (str, int), where))
-        folder = root / str(_field(entry, "path", str, where))
+        rel = _trial_folder(str(_field(entry, "path", str, where)), where)
+        # One recording in two entries (say, under two subjects) would put the same events
+        # in two leave-one-subject-out groups: a leak.
+        if rel in seen_paths:
+            raise DatasetFormatError(f"{where}: path {rel!r} is already listed by [[trials]] "
+                                     f"#{seen_paths[rel] + 1}; each trial folder may appear once.")
+        if (subject, trial) in seen_ids:
+            raise DatasetFormatError(f"{where}: subject '{subject}', trial {trial} is already "
+                                     f"listed by [[trials]] #{seen_ids[subject, trial] + 1}.")
+        seen_paths[rel] = i
+        seen_ids[subject, trial] = i
+        folder = root / rel
         candidates = [folder / "signals.parquet", folder / "signals.csv"]
         found = [c for c in candidates if c.is_file()]
         if not found:

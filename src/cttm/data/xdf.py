@@ -18,10 +18,16 @@ around parts ignored). ``LABEL`` is any key of the `label_map` (default ``give``
 Markers that match none of these forms (e.g. ``sync``, ``trial 3``) are not events; they
 are listed in ``XdfReport.markers`` with their times (for sync markers) and counted in
 ``XdfReport.n_other_markers``.
+
+A file cut short (a crashed recorder, an interrupted copy) still parses up to the cut, so
+it is checked: a chunk pyxdf reports as corrupt, a stream without the footer its recorder
+writes on close, or fewer samples than the footer counts make it "truncated", an error by
+default (``on_truncated="warn"`` reads what is there and says so in the report).
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -147,6 +153,7 @@ class XdfReport:
     markers: pd.DataFrame = field(default_factory=pd.DataFrame)
     n_other_markers: int = 0
     messages: tuple[str, ...] = ()
+    truncated: tuple[str, ...] = ()
 
     def marker_times_s(self, value: str) -> np.ndarray:
         """Recording times (s) of every marker whose text equals `value` (e.g. a sync marker)."""
@@ -233,11 +240,26 @@ def _stream_info(stream: Mapping[str, Any]) -> StreamInfo:
     )
 
 
+class _LogCapture(logging.Handler):
+    """Collects pyxdf's log records during one load (so they reach the report, not stderr)."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append(record)
+
+
 def _load(path: Path, *, synchronize_clocks: bool, dejitter_timestamps: bool,
-          handle_clock_resets: bool) -> list[dict]:
+          handle_clock_resets: bool) -> tuple[list[dict], list[str], list[str]]:
+    """pyxdf's streams, the signs of a truncated file, and pyxdf's other warnings."""
     pyxdf = _pyxdf()
     if not path.is_file():
         raise DatasetFormatError(f"{path}: file not found.")
+    capture = _LogCapture()
+    logger = logging.getLogger("pyxdf")
+    logger.addHandler(capture)
     try:
         streams, _ = pyxdf.load_xdf(
             str(path),
@@ -247,13 +269,44 @@ def _load(path: Path, *, synchronize_clocks: bool, dejitter_timestamps: bool,
         )
     except Exception as exc:  # pyxdf raises several types for a malformed file
         raise DatasetFormatError(f"{path}: not a readable XDF file ({exc}).") from None
-    return streams
+    finally:
+        logger.removeHandler(capture)
+    problems = [" ".join(r.getMessage().split()) for r in capture.records
+                if r.levelno >= logging.ERROR]
+    notes = [" ".join(r.getMessage().split()) for r in capture.records
+             if r.levelno < logging.ERROR]
+    for stream in streams:
+        name = _text(stream.get("info", {}), "name") or "?"
+        footer = stream.get("footer")
+        if not isinstance(footer, Mapping):
+            problems.append(f"stream '{name}' has no footer (its recorder writes one when "
+                            "the recording stops)")
+            continue
+        try:
+            counted = int(_text(footer.get("info", {}), "sample_count", "-1"))
+        except (TypeError, ValueError, AttributeError):
+            continue
+        loaded = len(stream.get("time_stamps", []))
+        if 0 <= loaded < counted:
+            problems.append(f"stream '{name}' holds {loaded} of the {counted} samples its "
+                            "footer counts")
+    return streams, problems, notes
+
+
+def _truncation(path: Path, problems: Sequence[str], policy: str) -> str | None:
+    if not problems:
+        return None
+    text = (f"{path}: the file looks truncated or corrupt ({'; '.join(problems[:3])}"
+            f"{'; ...' if len(problems) > 3 else ''})")
+    if policy == "raise":
+        raise DatasetFormatError(text + ". Pass on_truncated='warn' to read what is there.")
+    return text + "; read what is there."
 
 
 def list_streams(path: str | Path) -> tuple[StreamInfo, ...]:
     """Every stream of an XDF file (name, type, channels, rate, sample count)."""
-    streams = _load(Path(path), synchronize_clocks=False, dejitter_timestamps=False,
-                    handle_clock_resets=False)
+    streams, _, _ = _load(Path(path), synchronize_clocks=False, dejitter_timestamps=False,
+                          handle_clock_resets=False)
     return tuple(_stream_info(s) for s in streams)
 
 
@@ -442,6 +495,7 @@ def read_xdf(
     synchronize_clocks: bool = True,
     dejitter_timestamps: bool = False,
     time_origin_s: float | None = None,
+    on_truncated: str = "raise",
 ) -> tuple[Recording, Annotations | None, XdfReport]:
     """Read an XDF file: selected numeric streams → Recording, marker streams → Annotations.
 
@@ -476,6 +530,9 @@ def read_xdf(
     time_origin_s : float, optional
         LSL time of recording time 0. Default: the grid start (the latest first-sample
         time of the selected numeric streams), so the recording starts at 0 s.
+    on_truncated : {"raise", "warn"}
+        A file cut short (module docstring) is an error, or is read up to the cut with
+        the reason in ``report.truncated`` and ``report.messages``.
 
     Returns
     -------
@@ -496,10 +553,15 @@ def read_xdf(
                         f"Got {on_clock_reset!r}.")
     if not gap_factor > 1:
         raise ConfigError(f"The 'gap_factor' parameter must be > 1. Got {gap_factor}.")
+    if on_truncated not in ("raise", "warn"):
+        raise ConfigError("The 'on_truncated' parameter must be 'raise' or 'warn'. "
+                          f"Got {on_truncated!r}.")
     if isinstance(streams, str):
         streams = [streams]
-    raw = _load(path, synchronize_clocks=synchronize_clocks,
-                dejitter_timestamps=dejitter_timestamps, handle_clock_resets=True)
+    raw, problems, notes = _load(path, synchronize_clocks=synchronize_clocks,
+                                 dejitter_timestamps=dejitter_timestamps,
+                                 handle_clock_resets=True)
+    truncated = _truncation(path, problems, on_truncated)
     infos = [_stream_info(s) for s in raw]
     chosen = _select(infos, streams, path)
     numeric = [i for i in chosen if not infos[i].is_marker]
@@ -529,7 +591,8 @@ def read_xdf(
     n_grid = math.floor((grid_end - grid_start) * sample_rate_hz + 1e-6) + 1
     grid = grid_start + np.arange(n_grid) / sample_rate_hz
 
-    columns, names, gaps, resets, n_dropped, messages = [], [], [], [], 0, []
+    columns, names, gaps, resets, n_dropped = [], [], [], [], 0
+    messages = [truncated] if truncated else []
     for i, times, values in per_stream:
         info = infos[i]
         times, values, found, dropped = _drop_resets(info.name, times, values, origin,
@@ -547,6 +610,7 @@ def read_xdf(
                         f"{longest.end_s:.3f} s holds its last value.")
     if resets:
         messages.append(f"{len(resets)} clock reset(s); {n_dropped} sample(s) dropped.")
+    messages += [f"pyxdf: {n}" for n in dict.fromkeys(notes)]
 
     recording = Recording(signals=np.hstack(columns), channel_names=tuple(names),
                           sample_rate_hz=float(sample_rate_hz), subject=subject, trial=trial,
@@ -580,5 +644,6 @@ def read_xdf(
         markers=pd.DataFrame(marker_rows, columns=["stream", "time_s", "value"]),
         n_other_markers=n_other,
         messages=tuple(messages),
+        truncated=tuple(problems),
     )
     return recording, annotations, report

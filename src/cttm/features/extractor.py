@@ -160,7 +160,15 @@ class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=No
 
         smoothed = self._smooth(events, pre.ewma_weight)
         if pre.standardize:
-            mean, scale = fit_standardizer(np.concatenate(smoothed, axis=0))
+            starts = np.cumsum([0] + [x.shape[0] for x in smoothed])
+
+            def locate(i: int, m: int) -> str:
+                k = int(np.searchsorted(starts, i, side="right")) - 1
+                j = i - int(starts[k])
+                return f"event {k}, sample {j} (value {events[k][j, m]:.6g})"
+
+            mean, scale = fit_standardizer(np.concatenate(smoothed, axis=0),
+                                           channel_names=channels, locate=locate)
         else:
             mean, scale = np.zeros(n_channels), np.ones(n_channels)
 
@@ -249,8 +257,9 @@ class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=No
         ]
         channels = sorted({c for c, _ in parts})
         out = []
-        for x in self._smooth(events, pre.ewma_weight):
-            z = standardize(x, self.mean_, self.scale_)
+        for k, x in enumerate(self._smooth(events, pre.ewma_weight)):
+            with np.errstate(over="ignore", invalid="ignore"):
+                z = standardize(x, self.mean_, self.scale_)
             filtered: dict[str, FloatArray] = {}
             cols = []
             for c, f in parts:
@@ -261,7 +270,17 @@ class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=No
                                                     alignment=feat.filter_alignment)
                     filtered[f] = sub
                 cols.append(filtered[f][:, c])
-            out.append(np.column_stack(cols))
+            encoded = np.column_stack(cols)
+            if not np.all(np.isfinite(encoded)):
+                i, j = np.argwhere(~np.isfinite(encoded))[0]
+                m = parts[j][0]
+                raise DataError(
+                    f"Event {k} overflows the features at sample {i}: channel "
+                    f"'{self.feature_names_in_[m]}' holds {float(events[k][i, m]):.6g} there, "
+                    "too large for float64 after z-scoring and filtering. Remove or rescale "
+                    "the outlier."
+                )
+            out.append(encoded)
         return out
 
     def fit_transform(self, X: Sequence[Any], y: Any = None, **fit_params: Any) -> list[FloatArray]:

@@ -6,6 +6,8 @@ exactly as the first n_τ samples of the full event: nothing here looks ahead.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+
 import numpy as np
 
 from cttm._types import FloatArray
@@ -56,13 +58,26 @@ def ewma(x: FloatArray, weight: float = 0.2) -> FloatArray:
     return out
 
 
-def fit_standardizer(frames: FloatArray) -> tuple[FloatArray, FloatArray]:
+def fit_standardizer(
+    frames: FloatArray,
+    *,
+    channel_names: Sequence[str] | None = None,
+    locate: Callable[[int, int], str] | None = None,
+) -> tuple[FloatArray, FloatArray]:
     """Per-channel mean and scale of training frames for the z-score (§V-B).
+
+    A finite outlier too large for float64 statistics (|x| ≳ 1e154 squares to inf) would
+    give an infinite scale and map the channel to 0 in every event; that is an error
+    naming the channel and the frame (via `locate`), never a silent zero.
 
     Parameters
     ----------
     frames : ndarray of shape (n_frames, M)
         All training samples stacked (training subjects only).
+    channel_names : sequence of str, optional
+        Named in the overflow error.
+    locate : callable, optional
+        Maps (frame index, channel index) to its name in messages ("event 3, sample 5").
 
     Returns
     -------
@@ -72,8 +87,20 @@ def fit_standardizer(frames: FloatArray) -> tuple[FloatArray, FloatArray]:
         scikit-learn's StandardScaler) so that it maps to 0 instead of NaN.
     """
     frames = np.asarray(frames, dtype=np.float64)
-    mean = frames.mean(axis=0)
-    scale = frames.std(axis=0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        mean = frames.mean(axis=0)
+        scale = frames.std(axis=0)
+    bad = ~(np.isfinite(mean) & np.isfinite(scale))
+    if bad.any():
+        m = int(np.flatnonzero(bad)[0])
+        i = int(np.argmax(np.abs(np.nan_to_num(frames[:, m], nan=0.0, posinf=np.inf))))
+        name = f"'{channel_names[m]}'" if channel_names is not None else str(m)
+        where = locate(i, m) if locate is not None else f"frame {i} (value {frames[i, m]:.6g})"
+        raise DataError(
+            f"Channel {name} overflows the z-score at {where}: a value that large squares to "
+            "more than float64 holds, which would zero the channel in every event. Remove or "
+            "rescale the outlier."
+        )
     scale[scale == 0.0] = 1.0
     return mean, scale
 

@@ -234,6 +234,9 @@ class PrefixLogisticClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstima
                               f"Got {self.C!r}.")
         events = check_raw_events(X)
         labels = check_labels(y, len(events))
+        if np.unique(labels).size < 2:
+            raise DataError(f"y holds only class {int(labels[0])}; a logistic regression needs "
+                            "training events of both classes (1 = give, 0 = keep).")
         extractor = self._extractor(events[0].shape[1]).fit(events, labels)
         models = []
         for tau in taus:
