@@ -31,7 +31,7 @@ from cttm._validation import (
 from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._contract import EarlyPredictionMixin, resolve_seed
-from cttm.models.snn_bank import SNNBank, fit_snn_front_end
+from cttm.models.snn_bank import SNNBank, fit_snn_front_end, restore_snn_front_end
 from cttm.models.svm import DEFAULT_SEARCH, RBFSVMState, fit_rbf_svm
 
 __all__ = ["CTTMClassifier"]
@@ -325,25 +325,13 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
                          arrays: dict[str, np.ndarray]) -> CTTMClassifier:
         """A fitted model from `model_state` output and its parameters (DataError if the
         pieces disagree)."""
-        from cttm.encoding.quantize import PercentileQuantizer
-        from cttm.features.extractor import FeatureExtractor
         from cttm.models._state import meta_value, restore_inputs, stored_taus, sub_arrays
 
         model = cls(**params)
         cfg = model._config()
         per_tau, fusion = model._per_tau(), model._fusion()
-        ex = FeatureExtractor.from_arrays(
-            sub_arrays(arrays, "extractor/"), preprocess=cfg.preprocess,
-            features=cfg.features, channel_names=model.channel_names)
-        qu_params = PercentileQuantizer.from_config(
-            cfg.quantize, feature_names=ex.selected_names_).get_params()
-        qu = PercentileQuantizer.from_arrays(sub_arrays(arrays, "quantizer/"), **qu_params)
-        bank = SNNBank.from_arrays(sub_arrays(arrays, "bank/"), descriptor=cfg.descriptor,
-                                   n_levels=cfg.quantize.n_levels)
+        ex, qu, bank = restore_snn_front_end(arrays, cfg, model.channel_names)
         m = len(ex.selected_names_)
-        if qu.n_features_in_ != m or bank.n_features != m:
-            raise DataError(f"The stored extractor selects {m} encodings but the quantiser has "
-                            f"{qu.n_features_in_} and the SNN bank {bank.n_features}.")
         if (bank.sample_period_ms, bank.stimulus_current) != (
                 cfg.quantize.sample_period_ms, cfg.quantize.stimulus_current):
             raise DataError("The stored SNN bank's sample period or stimulus current differs "

@@ -245,3 +245,27 @@ def fit_snn_front_end(
     )
     stage("STDP", 1)
     return extractor, quantizer, bank
+
+
+def restore_snn_front_end(
+    arrays: Any, config: CTTMConfig, channel_names: Sequence[str] | None,
+) -> tuple[FeatureExtractor, PercentileQuantizer, SNNBank]:
+    """The counterpart of `fit_snn_front_end` for a model file: rebuild the fitted
+    extractor, quantiser and SNN bank from their stored arrays (``extractor/``,
+    ``quantizer/``, ``bank/``), each checked by its own `from_arrays`, and check that the
+    three agree on the number of encodings m. CTTM and SNN-PNG both call this."""
+    from cttm.models._state import sub_arrays
+
+    ex = FeatureExtractor.from_arrays(
+        sub_arrays(arrays, "extractor/"), preprocess=config.preprocess,
+        features=config.features, channel_names=channel_names)
+    qu_params = PercentileQuantizer.from_config(
+        config.quantize, feature_names=ex.selected_names_).get_params()
+    qu = PercentileQuantizer.from_arrays(sub_arrays(arrays, "quantizer/"), **qu_params)
+    bank = SNNBank.from_arrays(sub_arrays(arrays, "bank/"), descriptor=config.descriptor,
+                               n_levels=config.quantize.n_levels)
+    m = len(ex.selected_names_)
+    if qu.n_features_in_ != m or bank.n_features != m:
+        raise DataError(f"The stored extractor selects {m} encodings but the quantiser has "
+                        f"{qu.n_features_in_} and the SNN bank {bank.n_features}.")
+    return ex, qu, bank

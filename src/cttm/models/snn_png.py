@@ -37,7 +37,7 @@ from cttm.models._common import (
     fitted_taus,
 )
 from cttm.models._contract import EarlyPredictionMixin, resolve_seed
-from cttm.models.snn_bank import fit_snn_front_end
+from cttm.models.snn_bank import fit_snn_front_end, restore_snn_front_end
 
 __all__ = ["SNNPNGClassifier"]
 
@@ -281,27 +281,14 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
         """A fitted model from `model_state` output and its parameters (DataError if the
         pieces disagree)."""
         from cttm._validation import stored_array
-        from cttm.encoding.quantize import PercentileQuantizer
         from cttm.exceptions import DataError
-        from cttm.features.extractor import FeatureExtractor
         from cttm.models._state import restore_inputs, stored_taus, sub_arrays
-        from cttm.models.snn_bank import SNNBank
 
         model = cls(**params)
         _, k, _ = model._check_params()
         cfg = model._config()
-        ex = FeatureExtractor.from_arrays(
-            sub_arrays(arrays, "extractor/"), preprocess=cfg.preprocess,
-            features=cfg.features, channel_names=model.channel_names)
-        qu_params = PercentileQuantizer.from_config(
-            cfg.quantize, feature_names=ex.selected_names_).get_params()
-        qu = PercentileQuantizer.from_arrays(sub_arrays(arrays, "quantizer/"), **qu_params)
-        bank = SNNBank.from_arrays(sub_arrays(arrays, "bank/"), descriptor=cfg.descriptor,
-                                   n_levels=cfg.quantize.n_levels)
+        ex, qu, bank = restore_snn_front_end(arrays, cfg, model.channel_names)
         m = len(ex.selected_names_)
-        if qu.n_features_in_ != m or bank.n_features != m:
-            raise DataError(f"The stored extractor selects {m} encodings but the quantiser has "
-                            f"{qu.n_features_in_} and the SNN bank {bank.n_features}.")
         taus = stored_taus(arrays, fitted_taus(model.taus))
         labels = stored_array(arrays, "template_labels", kind="i", shape=(None,), owner="model")
         n = labels.shape[0]
