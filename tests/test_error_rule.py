@@ -12,11 +12,8 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "cttm"
-# The layers held to the rule here (models/ and evaluation/ are checked by their tests).
-CHECKED = [p for p in sorted(SRC.rglob("*.py"))
-           if p.relative_to(SRC).parts[0] in ("data", "features", "encoding", "snn",
-                                              "descriptors", "stream", "config.py",
-                                              "_validation.py", "plots.py", "report.py")]
+# Every module of the package is held to the rule.
+CHECKED = sorted(SRC.rglob("*.py"))
 PARAMETER = re.compile(r"^The '\w+' parameters? ")
 
 

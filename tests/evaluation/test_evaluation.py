@@ -218,3 +218,33 @@ def test_nested_early_threshold_never_sees_the_held_out_subject():
                             seed=0, seconds={}, n_boot=1000)
     block = results["early_decision_nested"]["lr"]
     assert block["accuracy"] == nested["accuracy"] and len(block["ci"]["accuracy"]) == 2
+
+
+class FailsOnOneTrainingSet(PrefixMeanLR):
+    """Fits unless its training subjects are exactly `fails_on` (one outer fold's)."""
+
+    def __init__(self, C=1.0, fails_on=("S0", "S1", "S3"), error=DataError):
+        self.C = C
+        self.fails_on = fails_on
+        self.error = error
+
+    def fit(self, X, y, groups=None):
+        if groups is not None and set(groups) == set(self.fails_on):
+            raise self.error("Event 3 has a NaN at sample 0, channel 'x'.")
+        return super().fit(X, y, groups)
+
+
+@pytest.mark.parametrize("error", [DataError, ConfigError])
+def test_a_failing_fold_names_the_fold_its_held_out_subject_and_the_method(error):
+    X, y, g = toy(n_subjects=4)
+    with pytest.raises(error) as info:
+        evaluate_early(FailsOnOneTrainingSet(error=error), X, y, g, taus=[1.0], method="toy")
+    # the type and message are the original's, behind where it happened
+    assert type(info.value) is error
+    assert str(info.value) == ("Outer fold 2 (held-out subject 'S2') of method 'toy': "
+                               "Event 3 has a NaN at sample 0, channel 'x'.")
+    assert type(info.value.__cause__) is error
+    with pytest.raises(DataError, match=r"^Outer fold 0 \(held-out subjects 'S0', 'S1'\) of "
+                                        r"method 'FailsOnOneTrainingSet': Event 3"):
+        evaluate_early(FailsOnOneTrainingSet(fails_on=("S2", "S3")), X, y, g, taus=[1.0],
+                       splits=[(np.flatnonzero(g >= "S2"), np.flatnonzero(g < "S2"))])

@@ -168,7 +168,7 @@ def test_clear_errors():
         IshiiClassifier(taus=(1.0, 0.5)).fit(X, y)
     with pytest.raises(ConfigError, match="'sample_rate_hz' parameter must be a positive"):
         IshiiClassifier(sample_rate_hz=0.0).fit(X, y)
-    with pytest.raises(DataError, match="'grid' parameter must be 'small', 'paper'"):
+    with pytest.raises(ConfigError, match="'grid' parameter must be 'small', 'paper'"):
         IshiiClassifier(taus=(1.0,), n_features=2, grid="huge").fit(X, y, g)
     with pytest.raises(DataError, match="groups must have one entry per event"):
         IshiiClassifier(taus=(1.0,), n_features=2, **SEEDED).fit(X, y, g[:5])

@@ -6,7 +6,7 @@ from sklearn.metrics import f1_score
 from sklearn.model_selection import GroupKFold
 from sklearn.svm import SVC
 
-from cttm.exceptions import DataError
+from cttm.exceptions import ConfigError, DataError
 from cttm.models.svm import PAPER_GRID, SMALL_GRID, RBFSVMState, fit_rbf_svm, grid_values
 
 GRID = ((-3, 1, 5), (-5, -1))
@@ -155,9 +155,15 @@ def test_clear_errors():
         fit_rbf_svm(X, y[:-1], g, grid=GRID)
     with pytest.raises(DataError, match="one label per row"):
         fit_rbf_svm(X[:, 0], y, g, grid=GRID)
-    with pytest.raises(DataError, match=r"'grid' parameter must be 'small', 'paper' or "
-                                        r"\(C exponents, gamma exponents\)\. Got 'huge'"):
+    with pytest.raises(ConfigError, match=r"'grid' parameter must be 'small', 'paper' or "
+                                          r"\(C exponents, gamma exponents\)\. Got 'huge'"):
         fit_rbf_svm(X, y, g, grid="huge")
+    for grid in (((1, 2), (3,), (4,)), 7, ((), (1,)), (("a",), (1,)), ((1.0, float("nan")),
+                                                                        (0,))):
+        with pytest.raises(ConfigError, match="'grid' parameter"):
+            fit_rbf_svm(X, y, g, grid=grid)
+    with pytest.raises(ConfigError, match="class_weight"):
+        fit_rbf_svm(X, y, g, grid=GRID, class_weight="heavy")
     state, _ = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)
     with pytest.raises(DataError, match="Descriptors must have 3 columns"):
         state.decision_function(np.zeros(3))

@@ -35,7 +35,7 @@ from cttm.evaluation.metrics import (
     early_decisions,
     harmonic_mean_accuracy_earliness,
 )
-from cttm.exceptions import ConfigError, DataError
+from cttm.exceptions import ConfigError, CTTMError, DataError
 
 __all__ = ["EarlyEvaluation", "FoldOutput", "evaluate_early", "predict_all_taus"]
 
@@ -187,7 +187,41 @@ def predict_all_taus(estimator: Any, X: Sequence[np.ndarray], taus: np.ndarray) 
 
 def _run_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.ndarray,
               train: np.ndarray, test: np.ndarray, taus: np.ndarray,
-              hook: Callable[[str, int, int], None] | None, keep: bool) -> FoldOutput:
+              hook: Callable[[str, int, int], None] | None, keep: bool, *, fold: int = 0,
+              method: str = "") -> FoldOutput:
+    """One outer fold; an error says which fold, held-out subject(s) and method failed.
+
+    A CTTMError keeps its type and message behind that prefix (the original is its
+    ``__cause__``); any other exception gets the same words as a note.
+    """
+    held_out = ", ".join(repr(str(g)) for g in np.unique(groups[test]))
+    where = (f"Outer fold {fold} (held-out subject{'s' if ',' in held_out else ''} "
+             f"{held_out}) of method {method!r}")
+    try:
+        return _fit_and_predict_fold(estimator, X, y, groups, train, test, taus, hook, keep)
+    except CTTMError as exc:
+        wrapped = _prefixed(exc, where)
+        if wrapped is None:
+            exc.add_note(f"In {where}.")
+            raise
+        raise wrapped from exc
+    except Exception as exc:
+        exc.add_note(f"In {where}.")
+        raise
+
+
+def _prefixed(exc: CTTMError, where: str) -> CTTMError | None:
+    """The same error type with `where` before its message (None if it cannot be built)."""
+    try:
+        return type(exc)(f"{where}: {exc}")
+    except Exception:  # a subclass with a constructor of its own
+        return None
+
+
+def _fit_and_predict_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray,
+                          groups: np.ndarray, train: np.ndarray, test: np.ndarray,
+                          taus: np.ndarray, hook: Callable[[str, int, int], None] | None,
+                          keep: bool) -> FoldOutput:
     est = clone(estimator)
     est.set_progress_hook(hook)
     X_train = [X[i] for i in train]
@@ -282,12 +316,14 @@ def evaluate_early(
                           f"'all'. Got {keep_estimators!r}.")
     keep = [keep_estimators == "all" or (keep_estimators == "last" and i == len(splits) - 1)
             for i in range(len(splits))]
-    jobs = (delayed(_run_fold)(est, X_checked, y_arr, groups_arr, tr, te, taus_arr, hook, k)
-            for (tr, te), k in zip(splits, keep, strict=True))
+    name = method or type(estimator).__name__
+    jobs = (delayed(_run_fold)(est, X_checked, y_arr, groups_arr, tr, te, taus_arr, hook, k,
+                               fold=i, method=name)
+            for i, ((tr, te), k) in enumerate(zip(splits, keep, strict=True)))
     folds = []
     for i, fold in enumerate(Parallel(n_jobs=n_jobs, return_as="generator")(jobs)):
         folds.append(fold)
         if progress is not None:
             progress(i + 1, len(splits))
-    return EarlyEvaluation(method=method or type(estimator).__name__, taus=taus_arr, y=y_arr,
+    return EarlyEvaluation(method=name, taus=taus_arr, y=y_arr,
                            groups=groups_arr, folds=folds)

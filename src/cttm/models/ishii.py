@@ -296,7 +296,8 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         model = cls(**params)
         rate = model.sample_rate_hz
         if isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 < rate <= 1e6:
-            raise DataError(f"The 'sample_rate_hz' parameter must be in (0, 1e6]. Got {rate!r}.")
+            raise ConfigError(f"The 'sample_rate_hz' parameter must be in (0, 1e6]. "
+                              f"Got {rate!r}.")
         spec = make_feature_extractor(model.preprocess, model.features, model.n_features,
                                       model.channel_names)
         ex = FeatureExtractor.from_arrays(sub_arrays(arrays, "extractor/"),

@@ -88,16 +88,23 @@ def grid_values(grid: str | tuple[Sequence[int], Sequence[int]],
     'paper' and explicit exponents are absolute, as in §V-C.
     """
     relative = isinstance(grid, str) and grid == "small"
+    message = (f"The 'grid' parameter must be 'small', 'paper' or (C exponents, gamma "
+               f"exponents). Got {grid!r}.")
     if isinstance(grid, str):
         if grid not in ("small", "paper"):
-            raise DataError(f"The 'grid' parameter must be 'small', 'paper' or (C exponents, "
-                            f"gamma exponents). Got {grid!r}.")
+            raise ConfigError(message)
         grid = SMALL_GRID if grid == "small" else PAPER_GRID
-    c_exp, g_exp = grid
-    gammas = 2.0 ** np.asarray(g_exp, dtype=float)
+    try:
+        c_exp, g_exp = (np.asarray(g, dtype=float) for g in grid)
+    except (TypeError, ValueError):
+        raise ConfigError(message) from None
+    if c_exp.ndim != 1 or g_exp.ndim != 1 or not c_exp.size or not g_exp.size or not (
+            np.all(np.isfinite(c_exp)) and np.all(np.isfinite(g_exp))):
+        raise ConfigError(message)
+    gammas = 2.0 ** g_exp
     if relative:
         gammas = gammas / max(1, int(n_features))
-    return 2.0 ** np.asarray(c_exp, dtype=float), gammas
+    return 2.0 ** c_exp, gammas
 
 
 @dataclass(frozen=True, eq=False)
