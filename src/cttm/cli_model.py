@@ -40,8 +40,8 @@ def train_command(
                                                 "'watch' or 'blink'.")],
     out: Annotated[Path, typer.Option("--out", help="Model file to write (*.cttm.npz); the "
                                                     "Markdown card goes beside it (*.cttm.md).")],
-    method: Annotated[str, typer.Option("--method", help="cttm, dtw, ishii, snn-png or "
-                                                         "prefix-lr.")] = "cttm",
+    method: Annotated[str, typer.Option("--method", help="cttm, dtw, ishii, snn-png, "
+                                                         "prefix-lr or cttm-plus.")] = "cttm",
     taus: Annotated[str | None, typer.Option(help="Comma-separated τ with their own readout "
                                                   "(default 0.1..1.0).")] = None,
     cv: Annotated[bool, typer.Option("--cv", help="First score the method per τ by "
@@ -49,8 +49,8 @@ def train_command(
                                                   "subjects (one refit per subject) and store "
                                                   "the scores in the card.")] = False,
     config: Annotated[Path | None, typer.Option(
-        "--config", help="CTTM configuration as TOML (cttm and snn-png; default: the "
-                         "paper's).")] = None,
+        "--config", help="CTTM configuration as TOML (cttm, snn-png and cttm-plus; "
+                         "default: the paper's).")] = None,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     n_jobs: Annotated[int, typer.Option("--n-jobs", help="Threads (-1: all cores).")] = -1,
 ) -> None:
@@ -166,7 +166,8 @@ def predict_command(
 @app.command("raster")
 @clean_errors
 def raster_command(
-    model_path: Annotated[Path, typer.Argument(help="A CTTM or SNN-PNG model file.")],
+    model_path: Annotated[Path, typer.Argument(help="A cttm, snn-png or cttm-plus model "
+                                                    "file.")],
     dataset: Annotated[str, typer.Argument(help="Dataset folder (or another dataset spec).")],
     out: Annotated[Path, typer.Option("--out", help="PNG file to write.")],
     event: Annotated[int, typer.Option(help="Event index.")] = 0,
@@ -184,23 +185,28 @@ def raster_command(
         raise ConfigError(f"--tau must be a number in (0, 1]. Got {tau}.")
     output_path(out, force=False, kind="file")
     model = load_model(model_path)
-    bank = getattr(model, "bank_", None)
+    if callable(getattr(model, "front_end", None)):  # cttm-plus: the front end of τ
+        front = model.front_end(tau)
+        extractor, quantizer, bank = front.extractor, front.quantizer, front.bank
+    else:
+        extractor, quantizer, bank = (getattr(model, name, None) for name in (
+            "feature_extractor_", "quantizer_", "bank_"))
     if bank is None:
         raise ConfigError(f"{model_path} holds a {type(model).__name__}, which has no spiking "
-                          "networks; raster needs a cttm or snn-png model.")
+                          "networks; raster needs a cttm, snn-png or cttm-plus model.")
     ev = resolve_dataset(dataset, seed=seed).events
     if not 0 <= event < len(ev):
         raise ConfigError(f"--event must be in [0, {len(ev)}). Got {event}.")
     if not 0 <= feature < bank.n_features:
         raise ConfigError(f"--feature must be in [0, {bank.n_features}). Got {feature}.")
     x = ev.X[event][:, model.column_order(ev.channel_names, ev.sample_rate_hz)]
-    encoded = model.feature_extractor_.transform(truncate_events([x], tau))
-    levels = model.quantizer_.transform(encoded)
+    encoded = extractor.transform(truncate_events([x], tau))
+    levels = quantizer.transform(encoded)
     batch = bank.responses([[levels[0]]], feature)
     label = "give" if ev.y[event] == 1 else "keep"
     out.parent.mkdir(parents=True, exist_ok=True)
     plot_nhnf_over_raster(batch.spikes_of(0), int(batch.durations_ms[0]),
                           n_neurons=batch.n_neurons, n_bins=bank.descriptor.n_bins,
                           title=f"{ev.describe(event)}, {label}, τ = {tau:g}, network of "
-                                f"{model.feature_extractor_.selected_names_[feature]}", out=out)
+                                f"{extractor.selected_names_[feature]}", out=out)
     console.print(f"wrote {out}", highlight=False, markup=False)

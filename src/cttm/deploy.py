@@ -52,14 +52,34 @@ def card_path_for(model_path: str | Path) -> Path:
 
 
 def _selected(model: Any) -> list[dict[str, Any]]:
+    """The selected encodings with their χ²; CTTM+ with one front end per τ gives each
+    front end's, with its τ."""
+    fronts = getattr(model, "fronts_", None)
+    if fronts is not None:
+        if len(fronts) == 1:
+            return _encodings(fronts[0].extractor)
+        return [{**row, "tau": float(tau)} for front, tau in zip(fronts, model.taus_,
+                                                                 strict=True)
+                for row in _encodings(front.extractor)]
     ex = getattr(model, "feature_extractor_", None)
-    if ex is None:
-        return []
+    return [] if ex is None else _encodings(ex)
+
+
+def _encodings(ex: Any) -> list[dict[str, Any]]:
     chi2: dict[str, float] = {}
     if ex.ranking_ is not None:
         table = ex.ranking_.set_index("name")["chi2"]
         chi2 = {str(n): float(table[n]) for n in ex.selected_names_ if n in table.index}
     return [{"name": str(n), "chi2": chi2.get(str(n))} for n in ex.selected_names_]
+
+
+def _choices(model: Any) -> list[dict[str, Any]] | None:
+    """CTTM+'s choice per τ (descriptor, m, readout, its setting and inner-CV score)."""
+    choices = getattr(model, "choices_", None)
+    if choices is None:
+        return None
+    keys = ("tau", "descriptor", "m", "readout", "C", "gamma", "score_cv")
+    return [{k: c[k] for k in keys if k in c} for c in choices]
 
 
 def _search(model: Any) -> list[dict[str, Any]]:
@@ -126,21 +146,11 @@ def train_model(
     """
     from sklearn.base import clone
 
-    from cttm.experiment import (
-        METHODS,
-        SAVABLE_METHODS,
-        DatasetInfo,
-        make_estimator,
-        resolve_dataset,
-    )
+    from cttm.experiment import METHODS, DatasetInfo, make_estimator, resolve_dataset
     from cttm.models.persist import load_model_file, save_model
 
     if method not in METHODS:
         raise ConfigError(f"Unknown method {method!r}; known methods are {', '.join(METHODS)}.")
-    if method not in SAVABLE_METHODS:
-        raise ConfigError(f"Method {method!r} has no model-file format yet; evaluate it with "
-                          f"'cttm evaluate --methods {method}'. Methods that can be saved: "
-                          f"{', '.join(SAVABLE_METHODS)}.")
     out = Path(out)
     if out.is_dir():
         raise ConfigError(f"--out {out} is a folder; give a model file name such as "
@@ -184,6 +194,7 @@ def train_model(
         else [float(t) for t in estimator.taus_],
         "selected_encodings": _selected(estimator),
         "inner_search": _search(estimator),
+        "inner_choice": _choices(estimator),
         "cross_validation": cv_block,
     }
     path = save_model(estimator, out, extra={**(extra or {}), "card": card})
@@ -272,7 +283,15 @@ def card_markdown(header: dict[str, Any], card: dict[str, Any] | None, sha256: s
     for i, ch in enumerate(card.get("channels", [])):
         lines.append(f"| {i} | {ch['name']} | {ch.get('unit') or '—'} |")
     sel = card.get("selected_encodings") or []
-    if sel:
+    if sel and any("tau" in s for s in sel):
+        lines += ["", "## Selected encodings (one selection per τ)", "",
+                  "| τ | rank | encoding | χ² |", "|---|---|---|---|"]
+        rank: dict[float, int] = {}
+        for s in sel:
+            rank[s["tau"]] = rank.get(s["tau"], 0) + 1
+            lines.append(f"| {s['tau']:g} | {rank[s['tau']]} | {s['name']} | "
+                         f"{_fmt(s.get('chi2'))} |")
+    elif sel:
         lines += ["", "## Selected encodings", "", "| rank | encoding | χ² |", "|---|---|---|"]
         for i, s in enumerate(sel, 1):
             lines.append(f"| {i} | {s['name']} | {_fmt(s.get('chi2'))} |")
@@ -297,6 +316,17 @@ def card_markdown(header: dict[str, Any], card: dict[str, Any] | None, sha256: s
         for r in search:
             lines.append(f"| {r.get('tau', 1.0):g} | {_fmt(r.get('C'))} | {_fmt(r.get('gamma'))} "
                          f"| {r.get('cv')} | {_fmt(r.get('f1_give_cv'))} |")
+    choice = card.get("inner_choice") or []
+    if choice:
+        lines += ["", "## Readout chosen per τ by inner cross-validation", "",
+                  "Chosen on the training subjects only; the inner-CV score is the one it was "
+                  "chosen on (optimistic): macro-F1, or F1(give) for the paper's 'svm'.", "",
+                  "| τ | descriptor | m | readout | C | γ | inner-CV score |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in choice:
+            lines.append(f"| {r.get('tau', 1.0):g} | {r.get('descriptor')} | {r.get('m')} | "
+                         f"{r.get('readout')} | {_fmt(r.get('C'))} | {_fmt(r.get('gamma'))} | "
+                         f"{_fmt(r.get('score_cv'))} |")
     lines += ["", "## Configuration", "", *_params_lines(header.get("params", {}))]
     for name, value in sorted(header.get("params", {}).items()):
         if isinstance(value, dict) and "$config" in value:

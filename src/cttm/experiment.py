@@ -24,12 +24,11 @@ from cttm.evaluation.loso import EarlyEvaluation, evaluate_early
 from cttm.evaluation.results import DEFAULT_REFERENCE, build_results, write_results
 from cttm.exceptions import ConfigError
 
-__all__ = ["METHODS", "SAVABLE_METHODS", "DatasetInfo", "check_experiment_options",
+__all__ = ["METHODS", "DatasetInfo", "check_experiment_options",
            "make_estimator", "resolve_dataset", "run_experiment"]
 
+# Every method can be evaluated, trained for deployment and saved (cttm.models.persist).
 METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr", "cttm-plus")
-# Methods a model file can hold (cttm.models.persist); cttm-plus is evaluated, not saved yet.
-SAVABLE_METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr")
 
 
 @dataclass(frozen=True)

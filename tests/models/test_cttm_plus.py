@@ -120,8 +120,13 @@ def test_svm_search_scored_by_macro_f1():
         fit_rbf_svm(X, y, scoring="auc")
 
 
-def test_cttm_plus_is_refused_by_train_with_a_clear_error(tmp_path):
-    from cttm.deploy import train_model
-
-    with pytest.raises(ConfigError, match="no model-file format yet"):
-        train_model("synthetic:3x1", method="cttm-plus", out=tmp_path / "m.cttm.npz")
+def test_front_end_per_tau_is_the_one_that_encodes_that_tau(data):
+    X, y, g, *_ = data
+    model = CTTMPlusClassifier(FAST, taus=TAUS, selection="per-tau", n_features=2,
+                               descriptor="input", readout="lr", random_state=0).fit(X, y, g)
+    assert model.front_end(0.3) is model.fronts_[0] and model.front_end() is model.fronts_[1]
+    with pytest.raises(ConfigError, match="no model for τ = 0.5"):
+        model.front_end(0.5)
+    one = CTTMPlusClassifier(FAST, taus=TAUS, n_features=2, descriptor="input", readout="lr",
+                             random_state=0).fit(X, y, g)
+    assert one.front_end(0.5) is one.fronts_[0]

@@ -22,6 +22,7 @@ from cttm.data.synthetic import SimulatorConfig, simulate
 from cttm.exceptions import ModelFileError
 from cttm.models import (
     CTTMClassifier,
+    CTTMPlusClassifier,
     DTWClassifier,
     IshiiClassifier,
     PrefixLogisticClassifier,
@@ -58,6 +59,18 @@ MAKERS = {
     "snn-png": lambda ev: SNNPNGClassifier(FAST, taus=TAUS, n_templates=3, random_state=0),
     "prefix-lr": lambda ev: PrefixLogisticClassifier(taus=TAUS, channel_names=ev.channel_names,
                                                      sample_rate_hz=20.0, random_state=0),
+    # CTTM+ with m, descriptor and readout chosen per τ among candidates; with one front end
+    # per τ and the logistic readout; with the paper's SVM on the tail-less NHNF.
+    "cttm-plus": lambda ev: CTTMPlusClassifier(
+        FAST, taus=TAUS, n_features=(2, 3), descriptor=("nhnf", "windowed"),
+        readout=("svm-macro", "lr"), channel_names=ev.channel_names, sample_rate_hz=20.0,
+        random_state=0),
+    "cttm-plus-per-tau-lr": lambda ev: CTTMPlusClassifier(
+        FAST, taus=TAUS, selection="per-tau", n_features=2, descriptor="input", readout="lr",
+        random_state=0),
+    "cttm-plus-svm": lambda ev: CTTMPlusClassifier(
+        FAST, taus=TAUS, selection="events", n_features=2, descriptor="nhnf-no-tail",
+        readout="svm", random_state=0),
 }
 
 
@@ -91,6 +104,81 @@ def test_round_trip_gives_identical_labels_and_probabilities(tmp_path, fitted, e
         order = back.column_order(list(reversed(model.channel_names_in_)))
         np.testing.assert_array_equal(order, model.column_order(
             list(reversed(model.channel_names_in_))))
+
+
+def test_cttm_plus_keeps_its_choices_front_ends_and_readouts(tmp_path, fitted, events):
+    """Every choice CTTM+ made per τ comes back, with readouts of the same kind and the same
+    front end per τ; the three variants cover both readouts and one front end per τ."""
+    from cttm.models.prefix_lr import LogisticState
+    from cttm.models.svm import RBFSVMState
+
+    kinds = set()
+    for name in ("cttm-plus", "cttm-plus-per-tau-lr", "cttm-plus-svm"):
+        model = fitted[name]
+        back = load_model(save_model(model, tmp_path / f"{name}.cttm.npz"))
+        assert back.choices_ == model.choices_ and back.fold_info() == model.fold_info()
+        assert [type(r) for r in back.readouts_] == [type(r) for r in model.readouts_]
+        kinds |= {type(r) for r in back.readouts_}
+        assert len(back.fronts_) == len(model.fronts_) == (2 if "per-tau" in name else 1)
+        for tau in TAUS:
+            a, b = model.front_end(tau), back.front_end(tau)
+            assert list(a.extractor.selected_names_) == list(b.extractor.selected_names_)
+            np.testing.assert_array_equal(a.bank.networks[0].weights, b.bank.networks[0].weights)
+    assert kinds == {LogisticState, RBFSVMState}
+    assert [c["m"] for c in fitted["cttm-plus"].choices_] == [3, 3]  # the bank's last network
+
+
+def _cttm_plus_edits():
+    def choice(key, value, t=0):
+        return lambda h: h["fitted"]["choices"][t].update({key: value})
+    return [
+        (choice("descriptor", "input"), "not among the candidates"),
+        (choice("m", 2), "takes 600 columns; its choice \\(windowed, m = 2\\) gives 400"),
+        (choice("readout", "lr"), "logistic regression"),
+        (choice("tau", 0.5), "not among the candidates"),
+        (lambda h: h["fitted"].update(n_fronts=2), "front end"),
+        (lambda h: h["fitted"].update(n_windows=5), "windows"),
+        (lambda h: h["fitted"]["choices"].pop(), "readout choices"),
+        (lambda h: h["params"].update(n_windows=10**6), "n_windows"),
+        (lambda h: h["params"].update(descriptor=["nhnf", "magic"]), "descriptor"),
+        (lambda h: h["params"].update(n_features=[2, 0]), "n_features"),
+        (lambda h: h["params"].update(selection="per-tau"), "front end"),
+    ]
+
+
+@pytest.mark.parametrize("edit,needle", _cttm_plus_edits())
+def test_a_forged_cttm_plus_file_is_refused_naming_it(tmp_path, fitted, edit, needle):
+    """Forged (digest recomputed): each τ's choice must be among the candidates and fit
+    its readout; parameters are bounded."""
+    path = save_model(fitted["cttm-plus"], tmp_path / "m.cttm.npz")
+    header = _header(path)
+    edit(header)
+    forged = _rewrite(path, tmp_path / "forged.npz", header=header, resign=True)
+    with pytest.raises(ModelFileError, match=needle) as info:
+        load_model(forged)
+    assert str(forged) in str(info.value)
+
+
+def test_a_tampered_or_truncated_cttm_plus_file_is_refused_naming_it(tmp_path, fitted):
+    path = save_model(fitted["cttm-plus"], tmp_path / "m.cttm.npz")
+    header = _header(path)
+    header["fitted"]["choices"][1]["descriptor"] = "windowed"
+    edited = _rewrite(path, tmp_path / "edited.npz", header=header)
+    with pytest.raises(ModelFileError, match="SHA-256 digest") as info:
+        load_model(edited)
+    assert str(edited) in str(info.value)
+    arrays = _members(path)
+    key = next(k for k in arrays if k.startswith("readout1/") and k.endswith("dual_coef"))
+    changed = _rewrite(path, tmp_path / "changed.npz", arrays={key: arrays[key] * 2})
+    with pytest.raises(ModelFileError, match="altered or corrupted") as info:
+        load_model(changed)
+    assert str(changed) in str(info.value)
+    data = path.read_bytes()
+    bad = tmp_path / "short.npz"
+    for size in (0, 10, len(data) // 3, len(data) - 1):
+        bad.write_bytes(data[:size])
+        with pytest.raises(ModelFileError, match=str(bad)):
+            load_model(bad)
 
 
 def test_several_svms_per_tau_and_one_svm_for_all_taus_are_stored(fitted):

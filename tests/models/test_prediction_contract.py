@@ -13,8 +13,10 @@ from cttm._prefix import truncate_events
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig
 from cttm.evaluation import evaluate_early
 from cttm.exceptions import ConfigError, DataError
+from cttm.experiment import METHODS
 from cttm.models import (
     CTTMClassifier,
+    CTTMPlusClassifier,
     DTWClassifier,
     IshiiClassifier,
     PrefixLogisticClassifier,
@@ -54,7 +56,13 @@ def _estimators():
         "ishii": IshiiClassifier(taus=TAUS, n_features=2, grid=GRID, inner_folds=2, **kw),
         "snn-png": SNNPNGClassifier(SMALL, taus=TAUS, n_templates=3, **kw),
         "prefix-lr": PrefixLogisticClassifier(taus=TAUS, **kw),
+        "cttm-plus": CTTMPlusClassifier(SMALL, taus=TAUS, n_features=2,
+                                        readout=("svm-macro", "lr"), grid=GRID, **kw),
     }
+
+
+def test_every_method_is_here():
+    assert set(_estimators()) == set(METHODS)
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +76,7 @@ def fitted():
     return models, X_test
 
 
-@pytest.mark.parametrize("name", ["cttm", "dtw", "ishii", "snn-png", "prefix-lr"])
+@pytest.mark.parametrize("name", METHODS)
 def test_all_taus_at_once_equal_predict_on_each_cut_prefix(fitted, name):
     models, X_test = fitted
     model = models[name]
@@ -82,7 +90,7 @@ def test_all_taus_at_once_equal_predict_on_each_cut_prefix(fitted, name):
     np.testing.assert_array_equal(model.predict_proba_taus(X_test, TAUS), proba)
 
 
-@pytest.mark.parametrize("name", ["cttm", "dtw", "ishii", "snn-png", "prefix-lr"])
+@pytest.mark.parametrize("name", METHODS)
 def test_reordered_channels_give_identical_predictions_by_name(fitted, name):
     models, X_test = fitted
     model = models[name]
@@ -122,7 +130,7 @@ def test_channel_count_mismatch_names_the_fit(fitted):
         models["ishii"].predict([x[:, :2] for x in X_test], tau=1.0)
 
 
-@pytest.mark.parametrize("name", ["cttm", "dtw", "ishii", "snn-png", "prefix-lr"])
+@pytest.mark.parametrize("name", METHODS)
 def test_labels_agree_across_evaluate_early_predict_and_a_reloaded_file(fitted, name,
                                                                           tmp_path):
     X, y, g = _events()

@@ -19,8 +19,7 @@ from typer.testing import CliRunner
 
 from cttm.cli import app
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig, to_toml
-from cttm.experiment import SAVABLE_METHODS as METHODS
-from cttm.experiment import resolve_dataset
+from cttm.experiment import METHODS, resolve_dataset
 from cttm.models.persist import load_model, load_model_file
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -94,6 +93,18 @@ def test_every_method_trains_saves_reloads_inspects_and_predicts(workspace, trai
         np.testing.assert_allclose(part["p_give"].to_numpy(), proba[t, :, 1], rtol=0,
                                    atol=1e-12)
         assert part["label"].tolist() == ev.y.tolist()
+
+
+def test_the_card_of_cttm_plus_lists_its_choice_per_tau(trained):
+    model = load_model(trained["cttm-plus"])
+    card = load_model_file(trained["cttm-plus"]).extra["card"]
+    assert [(c["tau"], c["descriptor"], c["m"], c["readout"]) for c in card["inner_choice"]] \
+        == [(c["tau"], c["descriptor"], c["m"], c["readout"]) for c in model.choices_]
+    assert [s["name"] for s in card["selected_encodings"]] == list(
+        model.front_end().extractor.selected_names_)
+    text = trained["cttm-plus"].with_suffix(".md").read_text(encoding="utf-8")
+    assert "## Readout chosen per τ by inner cross-validation" in text
+    assert "| 0.3 | " + card["inner_choice"][0]["descriptor"] in text
 
 
 def test_the_cv_scores_per_tau_are_stored_in_the_card(trained):
@@ -196,7 +207,7 @@ def test_model_command_errors_are_one_line(workspace, trained):
         assert "error:" in result.output
 
 
-@pytest.mark.parametrize("method", ["cttm", "snn-png"])
+@pytest.mark.parametrize("method", ["cttm", "snn-png", "cttm-plus"])
 def test_raster_plots_a_network_of_a_saved_model(workspace, trained, method):
     out = workspace / f"raster-{method}.png"
     result = runner.invoke(app, ["raster", str(trained[method]), str(workspace / "ds"),

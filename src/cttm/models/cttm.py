@@ -332,10 +332,6 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         per_tau, fusion = model._per_tau(), model._fusion()
         ex, qu, bank = restore_snn_front_end(arrays, cfg, model.channel_names)
         m = len(ex.selected_names_)
-        if (bank.sample_period_ms, bank.stimulus_current) != (
-                cfg.quantize.sample_period_ms, cfg.quantize.stimulus_current):
-            raise DataError("The stored SNN bank's sample period or stimulus current differs "
-                            "from its config.")
         taus = check_taus(model.taus)
         if not per_tau and taus[-1] != 1.0:
             taus = np.append(taus, 1.0)

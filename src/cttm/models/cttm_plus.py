@@ -40,7 +40,8 @@ from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import ConfigError, DataError
 from cttm.features.extractor import FeatureExtractor
 from cttm.models._contract import EarlyPredictionMixin, resolve_seed
-from cttm.models.snn_bank import SNNBank, train_snn_bank
+from cttm.models.prefix_lr import LogisticState
+from cttm.models.snn_bank import SNNBank, restore_snn_front_end, train_snn_bank
 from cttm.models.svm import RBFSVMState, fit_rbf_svm
 
 __all__ = [
@@ -48,11 +49,12 @@ __all__ = [
     "READOUTS",
     "SELECTIONS",
     "CTTMPlusClassifier",
-    "LogisticReadout",
     "SpikingFrontEnd",
     "choose_readout",
     "descriptor_views",
+    "descriptor_width",
     "fit_front_end",
+    "front_config",
     "fit_readout",
     "labels_proba_from_decision",
     "readout_labels_proba",
@@ -85,6 +87,29 @@ class SpikingFrontEnd:
                    for t in taus]
         return [[per_tau[t][e] for t in range(taus.size)] for e in range(len(X))]
 
+    # -- stored state (model files) ------------------------------------------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The three components' arrays under ``extractor/``, ``quantizer/``, ``bank/``."""
+        from cttm.models._state import prefixed
+
+        return {**prefixed("extractor/", self.extractor.to_arrays()),
+                **prefixed("quantizer/", self.quantizer.to_arrays()),
+                **prefixed("bank/", self.bank.to_arrays())}
+
+    @classmethod
+    def from_arrays(cls, arrays: Any, config: CTTMConfig,
+                    channel_names: Sequence[str] | None) -> SpikingFrontEnd:
+        """The front end stored by `to_arrays` (`restore_snn_front_end` checks every part);
+        `config` is the one it was fitted with (``features.n_selected`` = the bank's m)."""
+        extractor, quantizer, bank = restore_snn_front_end(arrays, config, channel_names)
+        return cls(extractor=extractor, quantizer=quantizer, bank=bank)
+
+
+def front_config(config: CTTMConfig, n_features: int) -> CTTMConfig:
+    """`config` with m = `n_features` encodings selected: what a front end is fitted with."""
+    return dataclasses.replace(
+        config, features=dataclasses.replace(config.features, n_selected=int(n_features)))
+
 
 def fit_front_end(
     events: list[np.ndarray],
@@ -106,8 +131,8 @@ def fit_front_end(
     says. Network i has the i-th child seed whatever m is, so the first k networks of a
     bank of m > k equal the bank of k.
     """
-    feat = dataclasses.replace(config.features, n_selected=int(n_features))
-    extractor = FeatureExtractor(config.preprocess, feat, channel_names)
+    extractor = FeatureExtractor(config.preprocess, front_config(config, n_features).features,
+                                 channel_names)
     if selection_taus is None:
         extractor.fit(events, labels)
     else:
@@ -132,6 +157,11 @@ def fit_front_end(
 
 
 # -- descriptors -------------------------------------------------------------------------
+def descriptor_width(kind: str, n_bins: int, n_windows: int) -> int:
+    """D_kind: columns per network of a descriptor (B, or W·B for "windowed")."""
+    return n_bins * (n_windows if kind == "windowed" else 1)
+
+
 def _windowed(spikes: np.ndarray, durations: np.ndarray, n_neurons: int, n_bins: int,
               n_windows: int) -> np.ndarray:
     """Per response: the NHNF of each of `n_windows` equal windows, (R, W·B)."""
@@ -181,7 +211,7 @@ def descriptor_views(
     tail = bank.descriptor.tail_ms
     levels = front.prefix_levels(X, taus)
     n_ev, n_tau = len(X), taus.size
-    width = {k: B * (n_windows if k == "windowed" else 1) for k in kinds}
+    width = {k: descriptor_width(k, B, n_windows) for k in kinds}
     out = {k: np.zeros((n_tau, n_ev, bank.n_features * width[k])) for k in kinds}
     needs_network = any(k != "input" for k in kinds)
     for i in range(bank.n_features):
@@ -216,28 +246,6 @@ def descriptor_views(
 
 
 # -- readouts ----------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class LogisticReadout:
-    """A standardised, class-balanced logistic regression as arrays."""
-
-    mean: np.ndarray
-    scale: np.ndarray
-    coef: np.ndarray
-    intercept: float
-    C: float
-
-    def decision_function(self, X: np.ndarray) -> np.ndarray:
-        return ((np.asarray(X, dtype=np.float64) - self.mean) / self.scale) @ self.coef + \
-            self.intercept
-
-    def predict_proba(self, X: np.ndarray) -> np.ndarray:
-        give = 1.0 / (1.0 + np.exp(-np.clip(self.decision_function(X), -500, 500)))
-        return np.column_stack([1.0 - give, give])
-
-    def predict(self, X: np.ndarray) -> np.ndarray:
-        return (self.decision_function(X) > 0).astype(np.int64)
-
-
 def _inner_splits(y: np.ndarray, groups: np.ndarray | None, n_folds: int,
                   random_state: int) -> list[tuple[np.ndarray, np.ndarray]]:
     if groups is not None and np.unique(groups).size >= 2:
@@ -253,7 +261,7 @@ def _fit_logistic(Z: np.ndarray, y: np.ndarray, C: float) -> LogisticRegression:
 
 
 def _logistic_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None,
-                      inner_folds: int, random_state: int) -> tuple[LogisticReadout,
+                      inner_folds: int, random_state: int) -> tuple[LogisticState,
                                                                     dict[str, Any]]:
     mean = H.mean(axis=0)
     scale = H.std(axis=0)
@@ -274,8 +282,10 @@ def _logistic_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None,
         scores.append(float(np.mean(fold)) if fold else 0.0)
     best = int(np.argmax(scores))  # ties: the first, i.e. the strongest regularisation
     model = _fit_logistic(Z, y, LR_C_VALUES[best])
-    state = LogisticReadout(mean=mean, scale=scale, coef=model.coef_[0].copy(),
-                            intercept=float(model.intercept_[0]), C=LR_C_VALUES[best])
+    # The same arrays prefix-lr stores (and its arithmetic, bit for bit), so a model file
+    # holds this readout as it holds prefix-lr's.
+    state = LogisticState(mean=mean, scale=scale, coef=model.coef_[0].reshape(1, -1).copy(),
+                          intercept=float(model.intercept_[0]))
     return state, {"C": LR_C_VALUES[best], "macro_f1_cv": scores[best],
                    "oof_decision": oof[best], "oof_tested": tested}
 
@@ -413,7 +423,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         Rate of the training data, recorded as `sample_rate_hz_` (checked by
         `column_order`).
     random_state : int or None
-        Seed of every random choice (None: fresh entropy).
+        Seed of every random choice; default None draws a fresh seed, as in scikit-learn.
     n_jobs : int
         Threads for STDP and response simulation.
 
@@ -436,7 +446,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         grid: Any = "small",
         channel_names: Sequence[str] | None = None,
         sample_rate_hz: float | None = None,
-        random_state: int | None = 0,
+        random_state: int | None = None,
         n_jobs: int = 1,
     ) -> None:
         self.config = config
@@ -614,3 +624,94 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
             "selected_features": [list(f.extractor.selected_names_) for f in self.fronts_],
             "choices": [{k: v for k, v in c.items() if k != "tried"} for c in self.choices_],
         }
+
+    def front_end(self, tau: float = 1.0) -> SpikingFrontEnd:
+        """The fitted front end that encodes prefixes at `tau` (the one front end unless
+        ``selection="per-tau"``, which fits one per τ: then `tau` must be a fitted τ)."""
+        check_fitted(self, _FITTED)
+        if len(self.fronts_) == 1:
+            return self.fronts_[0]
+        return self.fronts_[self._positions(np.array([self._resolve_tau(tau)]))[0]]
+
+    # -- stored state (model files: cttm.models.persist) -------------------------------
+    def model_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """(meta, arrays): the front end(s), each τ's readout and the choices made."""
+        from cttm.models._state import input_meta, prefixed
+
+        check_fitted(self, _FITTED)
+        arrays = {"taus": np.asarray(self.taus_, dtype=np.float64)}
+        for f, front in enumerate(self.fronts_):
+            arrays.update(prefixed(f"front{f}/", front.to_arrays()))
+        for t, state in enumerate(self.readouts_):
+            arrays.update(prefixed(f"readout{t}/", state.to_arrays()))
+        meta = {"n_fronts": len(self.fronts_), "n_windows": int(self.n_windows_),
+                "choices": self.choices_, **input_meta(self)}
+        return meta, arrays
+
+    @classmethod
+    def from_model_state(cls, params: dict[str, Any], meta: dict[str, Any],
+                         arrays: dict[str, np.ndarray]) -> CTTMPlusClassifier:
+        """A fitted model from `model_state` output and its parameters (DataError if the
+        pieces disagree, ConfigError if a parameter is invalid).
+
+        Each τ's choice must be one of the parameters' candidates, and its readout must
+        take the descriptor that choice names with its m networks.
+        """
+        from cttm.models._state import meta_value, restore_inputs, stored_taus, sub_arrays
+
+        model = cls(**params)
+        cfg = model._config()
+        ms, kinds, readouts = model._candidates()
+        if model.selection not in SELECTIONS:
+            raise ConfigError(f"The 'selection' parameter must be one of "
+                              f"{', '.join(SELECTIONS)}. Got {model.selection!r}.")
+        taus = stored_taus(arrays, check_taus(model.taus))
+        n_windows = meta_value(meta, "n_windows", int)
+        if n_windows != model.n_windows:
+            raise DataError(f"The stored descriptors use {n_windows} windows; the "
+                            f"'n_windows' parameter says {model.n_windows!r}.")
+        n_fronts = taus.size if model.selection == "per-tau" else 1
+        if meta_value(meta, "n_fronts", int) != n_fronts:
+            raise DataError(f"The stored model has {meta['n_fronts']} front end(s); selection "
+                            f"{model.selection!r} over {taus.size} τ needs {n_fronts}.")
+        names = None if model.channel_names is None else list(model.channel_names)
+        fronts = [SpikingFrontEnd.from_arrays(sub_arrays(arrays, f"front{f}/"),
+                                              front_config(cfg, ms[-1]), names)
+                  for f in range(n_fronts)]
+        if len({f.extractor.n_channels_in_ for f in fronts}) != 1:
+            raise DataError("The stored front ends were fitted on different channel counts.")
+        choices = meta_value(meta, "choices", list)
+        if len(choices) != taus.size:
+            raise DataError(f"The stored model has {len(choices)} readout choices for "
+                            f"{taus.size} τ.")
+        states: list[Any] = []
+        B = cfg.descriptor.n_bins
+        for t, choice in enumerate(choices):
+            where = f"τ = {taus[t]:g}"
+            if not isinstance(choice, dict):
+                raise DataError(f"The stored readout choice at {where} is not an object.")
+            tau = meta_value(choice, "tau", float)
+            kind = meta_value(choice, "descriptor", str)
+            m = meta_value(choice, "m", int)
+            readout = meta_value(choice, "readout", str)
+            if tau != taus[t] or kind not in kinds or m not in ms or readout not in readouts:
+                raise DataError(
+                    f"The stored readout choice at {where} (τ {tau!r}, descriptor {kind!r}, "
+                    f"m {m!r}, readout {readout!r}) is not among the candidates of the "
+                    f"parameters (descriptor {list(kinds)}, m {list(ms)}, readout "
+                    f"{list(readouts)}).")
+            kind_of = RBFSVMState if readout in ("svm", "svm-macro") else LogisticState
+            state = kind_of.from_arrays(sub_arrays(arrays, f"readout{t}/"))
+            width = m * descriptor_width(kind, B, n_windows)
+            if state.mean.shape[0] != width:
+                raise DataError(f"The stored readout at {where} takes "
+                                f"{state.mean.shape[0]} columns; its choice ({kind}, m = {m}) "
+                                f"gives {width}.")
+            states.append(state)
+        restore_inputs(model, meta, fronts[0].extractor.n_channels_in_)
+        model.fronts_ = fronts
+        model.choices_ = choices
+        model.readouts_ = states
+        model.taus_ = taus
+        model.n_windows_ = n_windows
+        return model

@@ -1,8 +1,9 @@
 """Safe model files for every estimator: NumPy arrays plus a JSON header, verified on load.
 
-A model file (conventionally ``*.cttm.npz``) holds a fitted CTTMClassifier,
-DTWClassifier, IshiiClassifier, SNNPNGClassifier or PrefixLogisticClassifier as named
-numeric and string arrays plus a JSON header: the format and cttm versions, the
+A model file (conventionally ``*.cttm.npz``) holds a fitted estimator of any method
+(`METHOD_OF`: CTTMClassifier, DTWClassifier, IshiiClassifier, SNNPNGClassifier,
+PrefixLogisticClassifier, CTTMPlusClassifier) as named numeric and string arrays plus a
+JSON header: the format and cttm versions, the
 estimator's class and method name, its parameters (configs as plain values), small fitted
 values (τ grid, search records, channel names, sample rate), an optional user section
 ``extra`` (e.g. a model card or streaming settings) and a SHA-256 digest over the header
@@ -36,6 +37,7 @@ from cttm.config import (
 from cttm.exceptions import CTTMError, ModelFileError
 from cttm.models._modelfile import MAX_BYTES, canonical_json, read_container, write_container
 from cttm.models.cttm import CTTMClassifier
+from cttm.models.cttm_plus import DESCRIPTORS, READOUTS, SELECTIONS, CTTMPlusClassifier
 from cttm.models.dtw import DTWClassifier
 from cttm.models.ishii import IshiiClassifier
 from cttm.models.prefix_lr import PrefixLogisticClassifier
@@ -55,6 +57,7 @@ METHOD_OF: dict[type, str] = {
     IshiiClassifier: "ishii",
     SNNPNGClassifier: "snn-png",
     PrefixLogisticClassifier: "prefix-lr",
+    CTTMPlusClassifier: "cttm-plus",
 }
 _CLASSES = {cls.__name__: cls for cls in METHOD_OF}
 _CONFIG_CLASSES = {cls.__name__: cls for cls in (CTTMConfig, PreprocessConfig, FeatureConfig)}
@@ -226,6 +229,15 @@ def _taus(v: Any) -> bool:
     return isinstance(v, tuple) and len(v) <= 1_000
 
 
+def _one_or_more(check: Callable[[Any], bool]) -> Callable[[Any], bool]:
+    """A value `check` accepts, or a non-empty tuple (at most 100) of such values."""
+    def many(v: Any) -> bool:
+        if isinstance(v, tuple):
+            return 0 < len(v) <= 100 and all(check(x) for x in v)
+        return check(v)
+    return many
+
+
 def _is_config(kind: type) -> Callable:
     return lambda v: v is None or type(v) is kind
 
@@ -253,6 +265,16 @@ _PARAM_CHECKS: dict[str, Callable[[Any], bool]] = {
     "channels": _choice("all", "selected"),
     "C": _number_in(0.0, 1e12),
     "max_iter": _int_in(1, 10_000_000),
+    "selection": _choice(*SELECTIONS),
+    "descriptor": _one_or_more(_choice(*DESCRIPTORS)),
+    "readout": _one_or_more(_choice(*READOUTS)),
+    "n_windows": _int_in(1, 1_000),
+    "sample_period_ms": _int_in(1, 1_000, none=True),
+}
+# Where a parameter name means something else in one estimator (CTTM+'s n_features holds
+# candidates for m).
+_CLASS_PARAM_CHECKS: dict[type, dict[str, Callable[[Any], bool]]] = {
+    CTTMPlusClassifier: {"n_features": _one_or_more(_int_in(1, 10_000))},
 }
 
 
@@ -261,8 +283,9 @@ def _check_params(cls: type, params: dict[str, Any]) -> None:
     if set(params) != expected:
         raise ValueError(f"the parameters {sorted(params)} are not those of {cls.__name__} "
                          f"({sorted(expected)})")
+    checks = {**_PARAM_CHECKS, **_CLASS_PARAM_CHECKS.get(cls, {})}
     for name, value in params.items():
-        check = _PARAM_CHECKS.get(name)
+        check = checks.get(name)
         if check is None or not check(value):
             raise ValueError(f"parameter {name} = {_short(value)} is out of bounds or of the "
                              "wrong type")
@@ -281,8 +304,7 @@ def save_model(model: Any, path: str | Path, *, extra: dict[str, Any] | None = N
 
     Parameters
     ----------
-    model : CTTMClassifier, DTWClassifier, IshiiClassifier, SNNPNGClassifier or
-        PrefixLogisticClassifier, fitted.
+    model : a fitted estimator of one of the methods (`METHOD_OF`)
     path : str or Path
     extra : dict, optional
         A JSON-serialisable section stored in the header and covered by the digest (e.g.
@@ -369,7 +391,7 @@ def load_model_file(path: str | Path, *, max_bytes: int = MAX_BYTES) -> ModelFil
                 extra is None or isinstance(extra, dict)):
             raise ValueError("the header's params, fitted or extra entry is not an object")
         params = {k: _decode(v) for k, v in raw.items()}
-        if "grid" in params and "search" not in params:
+        if "grid" in params and "search" not in params and "search" in cls().get_params():
             params["search"] = "exhaustive"  # files from before the search option
         _check_params(cls, params)
         model = cls.from_model_state(params, meta, arrays)

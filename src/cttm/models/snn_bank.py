@@ -253,7 +253,8 @@ def restore_snn_front_end(
     """The counterpart of `fit_snn_front_end` for a model file: rebuild the fitted
     extractor, quantiser and SNN bank from their stored arrays (``extractor/``,
     ``quantizer/``, ``bank/``), each checked by its own `from_arrays`, and check that the
-    three agree on the number of encodings m. CTTM and SNN-PNG both call this."""
+    three agree on the number of encodings m and the bank on the config's input clock.
+    CTTM, SNN-PNG and CTTM+ call this."""
     from cttm.models._state import sub_arrays
 
     ex = FeatureExtractor.from_arrays(
@@ -268,4 +269,8 @@ def restore_snn_front_end(
     if qu.n_features_in_ != m or bank.n_features != m:
         raise DataError(f"The stored extractor selects {m} encodings but the quantiser has "
                         f"{qu.n_features_in_} and the SNN bank {bank.n_features}.")
+    if (bank.sample_period_ms, bank.stimulus_current) != (
+            config.quantize.sample_period_ms, config.quantize.stimulus_current):
+        raise DataError("The stored SNN bank's sample period or stimulus current differs "
+                        "from its config.")
     return ex, qu, bank
