@@ -3,14 +3,31 @@
 Kernels take small records (named tuples, which numba passes by value) instead of long
 argument lists:
 
-- `NetworkArrays` (post, delay, weights, a, b, c, d, v_init): the network, weights
-  writable (STDP trains them in place);
-- `NeuronState` (v, u, pending, pending_cnt, current): membrane state and the ring of
-  synaptic events in flight;
+- `NetworkArrays` (post, delay, weights, n_syn, a, b, c, d, v_init, ring): the network,
+  synapse (p, m) at flat index p·M + m, weights writable (STDP trains them in place).
+  `cttm.snn.simulate` builds it once per network and reuses it;
+- `NeuronState` (v, u, pending, pending_cnt, current, fired): membrane state, the ring of
+  synaptic events in flight, and the loop's scratch list of neurons detected in a step;
 - `Drive` (ext, ext_current, noise, noise_current): the external input per ms;
-- `Plasticity` (stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist) and `StdpRule`
-  (pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max): STDP
-  bookkeeping and constants (off and unused for inference).
+- `Plasticity` (stdp, n_exc_syn, in_ptr, in_pre, in_syn, in_delay, sd, last_spike,
+  spike_hist, spike_cnt, trace_seq) and `StdpRule` (pre_trace, ltd, trace_decay,
+  update_interval, weight_bias, sd_decay, w_max): STDP bookkeeping and constants (off and
+  unused for inference).
+
+What keeps it fast and exact (docs/methods.md §4):
+
+- delivery is event-driven: a spike detected at t_f appends each of its synapses to the
+  arrival list of step t_f + D − 1 (a ring of ``ring`` lists); appending in detection
+  order is the oracle's summation order (t_f, then p, then slot ascending), so each
+  step's input is summed from 0 bit for bit as the reference does, with no sorting;
+- the neuron update counts the neurons at or above threshold, so the next step's
+  detection scan is skipped when there is none and stops at the last one;
+- a neuron's pre-synaptic trace is set to ``pre_trace`` when it fires and multiplied by
+  ``trace_decay`` every ms, so k ms after its latest spike it is the k-th term of one
+  sequence (``trace_seq``, made once by the same multiplications, `trace_sequence`).
+  Keeping each neuron's recent spike times therefore gives every trace the decaying
+  array held, bit for bit, without touching N traces per ms;
+- ring positions and the update countdown advance by one per step, with no division.
 
 Only `cttm.snn.simulate` calls these; it checks every input first. The arithmetic and its
 order are what the reference loop (`cttm.snn.reference`) and the shared test vectors pin.
@@ -26,18 +43,19 @@ from numba import njit
 from cttm.snn.izhikevich import SPIKE_THRESHOLD_MV
 
 __all__ = ["Drive", "NetworkArrays", "NeuronState", "Plasticity", "StdpRule", "prefix_kernel",
-           "responses_kernel", "stdp_kernel"]
-
+           "responses_kernel", "stdp_kernel", "trace_sequence"]
 
 class NetworkArrays(NamedTuple):
-    post: np.ndarray  # (N, M) int64 target of synapse (p, m)
-    delay: np.ndarray  # (N, M) int64 ms
-    weights: np.ndarray  # (N, M) float64, trained in place by STDP
+    post: np.ndarray  # (N·M,) int64 target of synapse j = p·M + m (slot m of neuron p)
+    delay: np.ndarray  # (N·M,) int64 ms
+    weights: np.ndarray  # (N·M,) float64, trained in place by STDP
+    n_syn: int  # M
     a: np.ndarray
     b: np.ndarray
     c: np.ndarray
     d: np.ndarray
     v_init: float
+    ring: int  # max(max delay, 1): the arrival ring's length
 
 
 class NeuronState(NamedTuple):
@@ -46,6 +64,7 @@ class NeuronState(NamedTuple):
     pending: np.ndarray  # (ring, N·M) synapses arriving per ring slot
     pending_cnt: np.ndarray  # (ring,)
     current: np.ndarray  # (N,) all zeros between steps
+    fired: np.ndarray  # (N,) scratch: neurons detected in a step
 
 
 class Drive(NamedTuple):
@@ -57,12 +76,16 @@ class Drive(NamedTuple):
 
 class Plasticity(NamedTuple):
     stdp: bool
-    n_exc: int
-    in_ptr: np.ndarray
-    in_pre: np.ndarray
-    in_slot: np.ndarray
-    sd: np.ndarray  # (N, M) weight derivatives
-    trace_hist: np.ndarray  # (ring + 1, N) pre-synaptic trace history
+    n_exc_syn: int  # synapses j < n_exc_syn have an excitatory presynaptic neuron
+    in_ptr: np.ndarray  # (N + 1,) incoming excitatory synapses of k: in_ptr[k]:in_ptr[k+1]
+    in_pre: np.ndarray  # their presynaptic neuron
+    in_syn: np.ndarray  # their index j
+    in_delay: np.ndarray  # their delay
+    sd: np.ndarray  # (N·M,) weight derivatives
+    last_spike: np.ndarray  # (N,) each neuron's latest spike time, −1 before its first
+    spike_hist: np.ndarray  # (N, H) its latest H spike times, a ring; H = 2^k ≥ ring + 1
+    spike_cnt: np.ndarray  # (N,) spikes so far; spike c is at spike_hist[p, c % H]
+    trace_seq: np.ndarray  # trace k ms after a spike (`trace_sequence`)
 
 
 class StdpRule(NamedTuple):
@@ -73,6 +96,46 @@ class StdpRule(NamedTuple):
     weight_bias: float
     sd_decay: float
     w_max: float
+
+
+@njit(cache=True, nogil=True)
+def trace_sequence(pre_trace, trace_decay, length):  # pragma: no cover - compiled
+    """seq[0] = pre_trace, seq[k] = trace_decay · seq[k − 1]: the trace k ms after a spike.
+
+    Stops after the first exact 0 (every later term is 0 too) or at `length` terms.
+    """
+    seq = np.empty(max(length, 1))
+    x = pre_trace
+    k = 0
+    while k < seq.shape[0]:
+        seq[k] = x
+        k += 1
+        if x == 0.0:
+            break
+        x = trace_decay * x
+    return seq[:k].copy()
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _trace_at(plastic, p, t_pre):  # pragma: no cover - compiled
+    """The pre-synaptic trace of neuron p at step t_pre (≥ 0, ≤ the current step)."""
+    tf = plastic.last_spike[p]
+    if tf > t_pre:  # p fired after t_pre: walk back its recent spike times
+        mask = plastic.spike_hist.shape[1] - 1
+        k = plastic.spike_cnt[p] - 2
+        stop = max(plastic.spike_cnt[p] - 1 - plastic.spike_hist.shape[1], -1)
+        tf = -1
+        while k > stop:
+            tf = plastic.spike_hist[p, k & mask]
+            if tf <= t_pre:
+                break
+            k -= 1
+        if k == stop:
+            return 0.0
+    if tf < 0:
+        return 0.0
+    age = t_pre - tf
+    return plastic.trace_seq[age] if age < plastic.trace_seq.shape[0] else 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -96,85 +159,93 @@ def _advance(t0, t1, response, net, state, drive, plastic, rule, buf,
     ``buf`` is never replaced in here: reassigning an array inside this loop makes numba
     keep reference counts in the hot path and runs ~15× slower.
     """
-    post, delay, weights, a, b, c, d, _ = net
-    v, u, pending, pending_cnt, current = state
+    post, delay, weights, n_syn, a, b, c, d, _, ring = net
+    v, u, pending, pending_cnt, current, fired = state
     ext, ext_current, noise, noise_current = drive
-    stdp, n_exc, in_ptr, in_pre, in_slot, sd, trace_hist = plastic
-    pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max = rule
+    stdp = plastic.stdp
+    n_exc_syn = plastic.n_exc_syn
+    in_ptr, in_pre, in_syn, in_delay = (plastic.in_ptr, plastic.in_pre, plastic.in_syn,
+                                        plastic.in_delay)
+    sd, last_spike, spike_hist, spike_cnt, trace_seq = (
+        plastic.sd, plastic.last_spike, plastic.spike_hist, plastic.spike_cnt,
+        plastic.trace_seq)
+    ltd, update_interval, weight_bias, sd_decay, w_max = (
+        rule.ltd, rule.update_interval, rule.weight_bias, rule.sd_decay, rule.w_max)
     n = v.shape[0]
-    n_syn = post.shape[1]
-    ring = pending.shape[0]
-    hist = trace_hist.shape[0]
-    # flat views (no copies): synapse (p, m) is index p·M + m
-    post_f = post.reshape(post.size)
-    w_f = weights.reshape(weights.size)
-    sd_f = sd.reshape(sd.size)
-    exc_syn = n_exc * n_syn
-    fired_now = np.empty(n, dtype=np.int64)
-    # neurons at or above threshold, counted during the update so that the detection
-    # scan is skipped in the (many) steps without a spike; unknown on entry: scan
-    above = 1
+    hist_mask = spike_hist.shape[1] - 1
+    n_seq = trace_seq.shape[0]
+    n_ext = ext.shape[0]
+    n_noise = noise.shape[0]
+    # how many neurons are at or above threshold is unknown on entry: scan them all
+    above = n
+    slot = t0 % ring
+    until_update = update_interval - (t0 % update_interval)  # steps to the next update
     for t in range(t0, t1):
         if count + n > buf.shape[0]:
             return t, count
-        # 1. detect (neurons ascending) and reset
-        slot = t % ring
+        # 1. detect (neurons ascending) and reset; the update counted the neurons at or
+        # above threshold, so the scan is skipped without one and stops at the last one
         nf = 0
-        for i in range(n if above else 0):
-            if v[i] >= SPIKE_THRESHOLD_MV:
-                fired_now[nf] = i
-                nf += 1
-                v[i] = c[i]
-                u[i] = u[i] + d[i]
-                buf[count, 0] = response
-                buf[count, 1] = t
-                buf[count, 2] = i
-                count += 1
+        if above:
+            for i in range(n):
+                if v[i] >= SPIKE_THRESHOLD_MV:
+                    fired[nf] = i
+                    nf += 1
+                    v[i] = c[i]
+                    u[i] = u[i] + d[i]
+                    buf[count, 0] = response
+                    buf[count, 1] = t
+                    buf[count, 2] = i
+                    count += 1
+                    if nf == above:
+                        break
         # 2. potentiation: the pre trace at t - D only sees pre spikes delivered earlier
         if stdp:
-            row = t % hist
             for q in range(nf):
-                trace_hist[row, fired_now[q]] = pre_trace
+                k = fired[q]
+                spike_hist[k, spike_cnt[k] & hist_mask] = t
+                spike_cnt[k] += 1
+                last_spike[k] = t
             for q in range(nf):
-                k = fired_now[q]
+                k = fired[q]
                 for idx in range(in_ptr[k], in_ptr[k + 1]):
-                    p = in_pre[idx]
-                    m = in_slot[idx]
-                    t_pre = t - delay[p, m]
+                    t_pre = t - in_delay[idx]
                     if t_pre >= 0:
-                        sd[p, m] += trace_hist[t_pre % hist, p]
+                        sd[in_syn[idx]] += _trace_at(plastic, in_pre[idx], t_pre)
         # Schedule this step's spikes for step t + D − 1. Appending as we detect keeps
         # every step's arrival list in the oracle's summation order (t_f ascending, then
         # p ascending, then slot ascending) at no sorting cost.
         for q in range(nf):
-            p = fired_now[q]
-            base = p * n_syn
-            for m in range(n_syn):
-                s = slot + delay[p, m] - 1
+            base = fired[q] * n_syn
+            for j in range(base, base + n_syn):
+                s = slot + delay[j] - 1
                 if s >= ring:
                     s -= ring
-                pending[s, pending_cnt[s]] = base + m
+                pending[s, pending_cnt[s]] = j
                 pending_cnt[s] += 1
         # 3. synaptic input of this step, summed from 0 in arrival-list order (`current`
         # is all zeros here: the update below clears it after use)
         arrivals = pending_cnt[slot]
         if stdp:
-            row = t % hist
             for q in range(arrivals):
-                syn = pending[slot, q]
-                target = post_f[syn]
-                current[target] += w_f[syn]
-                if syn < exc_syn:
-                    sd_f[syn] -= ltd * trace_hist[row, target]
+                j = pending[slot, q]
+                target = post[j]
+                current[target] += weights[j]
+                if j < n_exc_syn:  # an excitatory synapse: depression too
+                    trace = 0.0
+                    tf = last_spike[target]
+                    if tf >= 0 and t - tf < n_seq:
+                        trace = trace_seq[t - tf]
+                    sd[j] -= ltd * trace
         else:
             for q in range(arrivals):
-                syn = pending[slot, q]
-                current[post_f[syn]] += w_f[syn]
+                j = pending[slot, q]
+                current[post[j]] += weights[j]
         pending_cnt[slot] = 0
         # 4. external drive
-        if t < ext.shape[0] and ext[t] >= 0:
+        if t < n_ext and ext[t] >= 0:
             current[ext[t]] += ext_current
-        if t < noise.shape[0] and noise[t] >= 0:
+        if t < n_noise and noise[t] >= 0:
             current[noise[t]] += noise_current
         # 5. two 0.5 ms half-steps of v, then u (written out: no fused multiply-add)
         above = 0
@@ -188,18 +259,18 @@ def _advance(t0, t1, response, net, state, drive, plastic, rule, buf,
             v[i] = vi
             current[i] = 0.0
             above += vi >= SPIKE_THRESHOLD_MV
-        if stdp:
-            # 6. trace decay into the next history row; 7. the periodic weight update
-            row = t % hist
-            nxt = (t + 1) % hist
-            for i in range(n):
-                trace_hist[nxt, i] = trace_decay * trace_hist[row, i]
-            if (t + 1) % update_interval == 0:
-                for p in range(n_exc):
-                    for m in range(weights.shape[1]):
-                        w = weight_bias + weights[p, m] + sd[p, m]
-                        weights[p, m] = min(max(w, 0.0), w_max)
-                        sd[p, m] = sd_decay * sd[p, m]
+        # 6. the traces decay implicitly (trace_seq); 7. the periodic weight update
+        until_update -= 1
+        if until_update == 0:
+            until_update = update_interval
+            if stdp:
+                for j in range(n_exc_syn):
+                    w = weight_bias + weights[j] + sd[j]
+                    weights[j] = min(max(w, 0.0), w_max)
+                    sd[j] = sd_decay * sd[j]
+        slot += 1
+        if slot == ring:
+            slot = 0
     return t1, count
 
 
@@ -226,18 +297,19 @@ def _reset(state, net):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def _fresh_state(net):  # pragma: no cover - compiled
-    n = net.post.shape[0]
-    ring = max(net.delay.max() if net.delay.size else 1, 1)
+    n = net.a.shape[0]
     return NeuronState(np.empty(n), np.empty(n),
-                       np.zeros((ring, max(net.post.size, 1)), dtype=np.int64),
-                       np.zeros(ring, dtype=np.int64), np.zeros(n))
+                       np.zeros((net.ring, max(net.post.shape[0], 1)), dtype=np.int64),
+                       np.zeros(net.ring, dtype=np.int64), np.zeros(n),
+                       np.empty(n, dtype=np.int64))
 
 
 @njit(cache=True, nogil=True)
 def _no_plasticity():  # pragma: no cover - compiled
     """Plasticity and rule records of a frozen network (inference)."""
     noidx = np.zeros(0, dtype=np.int64)
-    return (Plasticity(False, 0, noidx, noidx, noidx, np.zeros((0, 0)), np.zeros((1, 0))),
+    return (Plasticity(False, 0, noidx, noidx, noidx, noidx, np.zeros(0), noidx,
+                       np.zeros((0, 1), dtype=np.int64), noidx, np.zeros(0)),
             StdpRule(0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0))
 
 
@@ -245,14 +317,19 @@ def _no_plasticity():  # pragma: no cover - compiled
 def stdp_kernel(net, drive, topo, rule, duration_ms):  # pragma: no cover - compiled
     """STDP run of `duration_ms` from rest; trains net.weights in place; (t, neuron) spikes.
 
-    topo = (n_exc, in_ptr, in_pre, in_slot): the incoming excitatory synapses per neuron.
+    topo = (n_exc_syn, in_ptr, in_pre, in_syn, in_delay): the incoming excitatory
+    synapses per neuron.
     """
-    n, m = net.post.shape
-    ring = max(net.delay.max() if net.delay.size else 1, 1)
+    n = net.a.shape[0]
     state = _fresh_state(net)
-    n_exc, in_ptr, in_pre, in_slot = topo
-    plastic = Plasticity(True, n_exc, in_ptr, in_pre, in_slot, np.zeros((n, m)),
-                         np.zeros((ring + 1, n)))
+    n_exc_syn, in_ptr, in_pre, in_syn, in_delay = topo
+    hist = 1
+    while hist < net.ring + 1:
+        hist *= 2
+    plastic = Plasticity(True, n_exc_syn, in_ptr, in_pre, in_syn, in_delay,
+                         np.zeros(net.weights.shape[0]), np.full(n, -1, dtype=np.int64),
+                         np.zeros((n, hist), dtype=np.int64), np.zeros(n, dtype=np.int64),
+                         trace_sequence(rule.pre_trace, rule.trace_decay, duration_ms + 1))
     _reset(state, net)
     buf = np.empty((4096, 3), dtype=np.int64)
     buf, count = _run(0, duration_ms, 0, net, state, drive, plastic, rule, buf, 0)
@@ -280,19 +357,19 @@ def responses_kernel(net, ext_flat, ext_ptr, durations, first_response,
 def prefix_kernel(net, ext_flat, ext_ptr, durations, branch_ms, event_ptr, trunk,
                    first_response, ext_current):  # pragma: no cover - compiled
     """Per event: simulate the trunk once, snapshot at every branch time, run the branches."""
-    n = net.post.shape[0]
-    ring = max(net.delay.max() if net.delay.size else 1, 1)
+    n = net.a.shape[0]
+    ring = net.ring
     state = _fresh_state(net)
-    v, u, pending, pending_cnt, _ = state
+    v, u, pending, pending_cnt = state.v, state.u, state.pending, state.pending_cnt
     plastic, rule = _no_plasticity()
     noext = np.zeros(0, dtype=np.int64)
-    max_p = 1
+    max_branches = 0
     for e in range(event_ptr.shape[0] - 1):
-        max_p = max(max_p, event_ptr[e + 1] - event_ptr[e])
-    snap_v = np.empty((max_p, n))
-    snap_u = np.empty((max_p, n))
-    snap_pending = np.empty((max_p, ring, max(net.post.size, 1)), dtype=np.int64)
-    snap_pending_cnt = np.empty((max_p, ring), dtype=np.int64)
+        max_branches = max(max_branches, event_ptr[e + 1] - event_ptr[e] - 1)
+    snap_v = np.empty((max_branches, n))
+    snap_u = np.empty((max_branches, n))
+    snap_pending = np.empty((max_branches, ring, pending.shape[1]), dtype=np.int64)
+    snap_pending_cnt = np.empty((max_branches, ring), dtype=np.int64)
     buf = np.empty((4096, 3), dtype=np.int64)
     count = 0
     for e in range(event_ptr.shape[0] - 1):

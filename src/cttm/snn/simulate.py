@@ -10,7 +10,11 @@ t_f, each of its synapses (p, m) is appended to the arrival list of step t_f + D
 ring of ``max_delay_ms`` lists. Appending in detection order (t_f ascending, p ascending,
 m ascending) is exactly the oracle's summation order, so each step's input is summed from
 0 by walking one list, touching only synapses that carry a spike, with no sorting. The
-floating-point sums are therefore the same as the reference's, bit for bit.
+floating-point sums are therefore the same as the reference's, bit for bit. STDP traces
+are read from each neuron's recent spike times and one precomputed decay sequence instead
+of decaying N traces every ms (`cttm.snn._kernels` says why that is the same numbers).
+The kernels' layout of a network (`_Engine`) is built once per `Network` object and
+reused by every later call (networks are immutable; training returns a new one).
 
 Time is in ms (1 ms steps). A stimulus schedule maps each ms to the one neuron driven
 with I = 20 then, or −1; it is built from a level sequence q_j and the (V, 5) level →
@@ -20,6 +24,8 @@ means "no input" (padding); trailing −1 do not count towards an event's length
 
 from __future__ import annotations
 
+import threading
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -65,37 +71,67 @@ _EMPTY_INT = np.zeros(0, dtype=np.int64)
 # --------------------------------------------------------------------------- helpers
 
 
-@dataclass(frozen=True)
-class _Tables:
-    """Per-network lookup table of STDP potentiation (incoming excitatory synapses)."""
+@dataclass(frozen=True, eq=False)
+class _Engine:
+    """A network in the kernels' layout (`NetworkArrays`), built once per `Network`.
 
-    in_ptr: IntArray  # (N + 1,): incoming excitatory synapses of k at in_ptr[k]:in_ptr[k+1]
-    in_pre: IntArray
-    in_slot: IntArray
+    Networks are immutable (training returns a new one), so the layout is cached per
+    network object and dropped with it; prediction reuses it instead of rebuilding it on
+    every call.
+    """
+
+    arrays: NetworkArrays  # never written: STDP trains a copy of its weights
+    topo: tuple[int, IntArray, IntArray, IntArray, IntArray]  # STDP's incoming synapses
 
 
-def _tables(network: Network) -> _Tables:
+# id(network) -> (weak reference to it, its layout); an entry goes when its network does
+_ENGINES: dict[int, tuple[weakref.ref, _Engine]] = {}
+_ENGINES_LOCK = threading.Lock()
+
+
+def _build_engine(network: Network) -> _Engine:
     n, m = network.post.shape
-    pre, slot = np.nonzero(np.ones((network.n_excitatory, m), dtype=bool))
-    targets = network.post[: network.n_excitatory].ravel()
-    by_target = np.argsort(targets, kind="stable")
+    # flat, writable copies: numba compiles a separate (and write-protected) specialisation
+    # for read-only arrays, and the Network record keeps its arrays read-only
+    post = np.array(network.post.ravel(), dtype=np.int64)
+    delay = np.array(network.delay_ms.ravel(), dtype=np.int64)
+    arrays = NetworkArrays(
+        post, delay, np.array(network.weights.ravel(), dtype=np.float64), int(m),
+        network.a.copy(), network.b.copy(), network.c.copy(), network.d.copy(),
+        float(network.v_init_mv), max(network.max_delay_ms, 1),
+    )
+    # STDP potentiation: the incoming excitatory synapses of each neuron
+    n_exc_syn = network.n_excitatory * m
+    targets = post[:n_exc_syn]
+    by_target = np.argsort(targets, kind="stable").astype(np.int64)
     in_ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(targets, minlength=n), out=in_ptr[1:])
-    return _Tables(
-        in_ptr=in_ptr,
-        in_pre=pre[by_target].astype(np.int64),
-        in_slot=slot[by_target].astype(np.int64),
-    )
+    topo = (int(n_exc_syn), in_ptr, by_target // max(m, 1), by_target,
+            delay[by_target].copy())
+    return _Engine(arrays=arrays, topo=topo)
 
 
-def _network_arrays(network: Network) -> NetworkArrays:
-    # Writable copies: numba compiles a separate (and write-protected) specialisation for
-    # read-only arrays, and the Network record keeps its arrays read-only.
-    return NetworkArrays(
-        network.post.copy(), network.delay_ms.copy(),
-        np.array(network.weights, dtype=np.float64), network.a.copy(), network.b.copy(),
-        network.c.copy(), network.d.copy(), float(network.v_init_mv),
-    )
+def _forget(key: int, ref: weakref.ref) -> None:
+    with _ENGINES_LOCK:
+        if key in _ENGINES and _ENGINES[key][0] is ref:
+            del _ENGINES[key]
+
+
+def _engine(network: Network) -> _Engine:
+    """The cached `_Engine` of `network` (built on first use, thread-safe)."""
+    key = id(network)
+    with _ENGINES_LOCK:
+        entry = _ENGINES.get(key)
+    if entry is not None and entry[0]() is network:
+        return entry[1]
+    engine = _build_engine(network)
+    with _ENGINES_LOCK:
+        entry = _ENGINES.get(key)
+        if entry is not None and entry[0]() is network:
+            return entry[1]
+        ref = weakref.ref(network, lambda r, key=key: _forget(key, r))
+        _ENGINES[key] = (ref, engine)
+    return engine
 
 
 def _check_network(network: Any) -> Network:
@@ -311,18 +347,18 @@ def run_stdp(
         if noise_neuron_per_ms is None
         else _check_schedule(noise_neuron_per_ms, network, "noise_neuron_per_ms")
     )
-    tables = _tables(network)
-    net = _network_arrays(network)
+    engine = _engine(network)
+    net = engine.arrays._replace(weights=engine.arrays.weights.copy())  # trained in place
     rule = StdpRule(float(stdp_config.pre_trace), float(ltd_factor(stdp_config)),
                     float(stdp_config.trace_decay), int(stdp_config.update_interval_ms),
                     float(stdp_config.weight_bias), float(stdp_config.derivative_decay),
                     float(network.w_max))
     spikes = stdp_kernel(
         net, Drive(ext, float(stimulus_current), noise, float(noise_current)),
-        (int(network.n_excitatory), tables.in_ptr, tables.in_pre, tables.in_slot), rule,
-        int(max(ext.shape[0], noise.shape[0])),
+        engine.topo, rule, int(max(ext.shape[0], noise.shape[0])),
     )
-    return StdpRun(network=network.with_weights(net.weights), spikes=spikes)
+    return StdpRun(network=network.with_weights(net.weights.reshape(network.post.shape)),
+                   spikes=spikes)
 
 
 def _training_schedule(
@@ -594,7 +630,7 @@ def _batched_responses(
     n_jobs: int,
     stimulus_current: float,
 ) -> RasterBatch:
-    net = _network_arrays(network)
+    net = _engine(network).arrays
 
     def chunk(start: int, stop: int) -> IntArray:
         return responses_kernel(
@@ -741,7 +777,7 @@ def simulate_prefix_responses(
     same = (shared == batch.lengths) & (batch.lengths == batch.lengths[trunk_of])
     branch_ms[same] = limit[same]
     flat, ext_ptr = _schedules(batch, lv, sample_period_ms)
-    net = _network_arrays(network)
+    net = _engine(network).arrays
 
     def chunk(e0: int, e1: int) -> IntArray:
         r0, r1 = event_ptr[e0], event_ptr[e1]
