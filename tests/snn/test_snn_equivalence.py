@@ -10,6 +10,7 @@ from cttm.exceptions import DataError
 from cttm.snn import (
     build_network,
     run_stdp,
+    simulate_prefix_counts,
     simulate_prefix_responses,
     simulate_responses,
     train_network,
@@ -177,3 +178,66 @@ def test_prefix_reuse_rejects_an_overclaimed_branch_point(trained_net):
     cut[-2:] = [39, 39]  # centred filters: the last 2 samples differ from the full event
     with pytest.raises(DataError, match=r"shares only 8 leading samples.*centred filters"):
         simulate_prefix_responses(net, [[cut, full]], level_neurons, shared_samples=[[10, 20]])
+
+
+@pytest.mark.parametrize("duration_ms", [None, 250])
+def test_bank_prefix_counts_equal_each_networks_prefix_responses(helpers, duration_ms):
+    """simulate_prefix_counts (one call, column i to network i) = per-network responses."""
+    rng = np.random.default_rng(41)
+    nets = [build_network(NetworkConfig(), np.random.default_rng(s)) for s in (42, 43, 44)]
+    maps = [helpers.random_level_neurons(rng) for _ in nets]
+    events = [np.stack([ev, ev[::-1], (ev + 7) % 40], axis=1)
+              for ev in helpers.random_levels(rng, 12, low=8, high=30)]
+    events[3][-3:, 1] = -1  # trailing padding in one column only: a shorter input there
+    prefixes, _ = _prefixes(events, [0.3, 1.0, 0.6, 0.6], rng, centred=True)
+    counts = simulate_prefix_counts(nets, prefixes, maps, duration_ms=duration_ms)
+    assert counts.event_index.tolist() == [e for e in range(12) for _ in range(4)]
+    assert counts.prefix_index.tolist() == [0, 1, 2, 3] * 12
+    for i, (net, lv) in enumerate(zip(nets, maps, strict=True)):
+        column = [[p[:, i] for p in ps] for ps in prefixes]
+        alone = simulate_prefix_responses(net, column, lv, duration_ms=duration_ms)
+        np.testing.assert_array_equal(counts.counts[i], alone.counts())
+        np.testing.assert_array_equal(counts.durations_ms[i], alone.durations_ms)
+        assert alone.spikes.shape[0] > 100
+    if duration_ms is None:  # the padded column's input is 3 samples shorter
+        assert counts.durations_ms[1][3 * 4 + 1] == counts.durations_ms[0][3 * 4 + 1] - 15
+
+
+def test_bank_prefix_counts_reject_bad_inputs(helpers, trained_net):
+    net, lv = trained_net
+    good = np.zeros((5, 2), dtype=np.int64)
+    with pytest.raises(DataError, match=r"prefix_levels\[0\]\[1\].*shape \(n, 2\)"):
+        simulate_prefix_counts([net, net], [[good, good[:, :1]]], [lv, lv])
+    bad = good.copy()
+    bad[3, 1] = 40
+    with pytest.raises(DataError, match=r"prefix_levels\[1\]\[0\] column 1 has level 40"):
+        simulate_prefix_counts([net, net], [[good], [bad]], [lv, lv])
+    with pytest.raises(DataError, match="level_neurons has 1 entries"):
+        simulate_prefix_counts([net, net], [[good]], [lv])
+
+
+def test_training_leaves_the_input_network_and_its_responses_unchanged(helpers):
+    """The engine layout is reused across calls; STDP must train a copy of its weights."""
+    net = build_network(NetworkConfig(), np.random.default_rng(51))
+    pool, lv, order, _ = _training_workload(helpers, 51, n_presentations=8)
+    events = helpers.random_levels(np.random.default_rng(52), 10)
+    before = simulate_responses(net, events, lv).spikes
+    weights = net.weights.copy()
+    trained = train_network(net, pool, lv, order, training_config=TrainingConfig(n_presentations=8))
+    assert not np.array_equal(trained.weights, weights)
+    np.testing.assert_array_equal(net.weights, weights)
+    np.testing.assert_array_equal(simulate_responses(net, events, lv).spikes, before)
+    assert not np.array_equal(simulate_responses(trained, events, lv).spikes, before)
+
+
+def test_simulating_a_network_does_not_keep_it_alive(helpers):
+    import gc
+    import weakref
+
+    net = build_network(NetworkConfig(), np.random.default_rng(61))
+    simulate_responses(net, helpers.random_levels(np.random.default_rng(62), 2),
+                       helpers.random_level_neurons(np.random.default_rng(63)))
+    ref = weakref.ref(net)
+    del net
+    gc.collect()
+    assert ref() is None

@@ -28,7 +28,11 @@ from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import DataError
 from cttm.features.extractor import FeatureExtractor
 from cttm.snn.raster import RasterBatch
-from cttm.snn.simulate import simulate_prefix_responses, train_networks
+from cttm.snn.simulate import (
+    simulate_prefix_counts,
+    simulate_prefix_responses,
+    train_networks,
+)
 from cttm.snn.topology import Network, build_network
 
 __all__ = ["SNNBank", "fit_snn_front_end", "presentation_order", "train_snn_bank"]
@@ -97,12 +101,16 @@ class SNNBank:
         (n_pre,) = n_prefixes
         B = self.descriptor.n_bins
         out = np.zeros((n_pre, n_events, self.n_features * B))
+        # all networks in one call: the inputs are checked once, no spike lists are kept
+        res = simulate_prefix_counts(
+            self.networks, prefix_levels, self.level_neurons,
+            tail_ms=self.descriptor.tail_ms, duration_ms=self.descriptor.fixed_duration_ms,
+            n_jobs=n_jobs, stimulus_current=self.stimulus_current,
+            sample_period_ms=self.sample_period_ms, progress=progress,
+        )
         for i in range(self.n_features):
-            batch = self.responses(prefix_levels, i, n_jobs=n_jobs)
-            h = nhnf_from_counts(batch.counts(), batch.durations_ms, B)
-            out[batch.prefix_index, batch.event_index, i * B:(i + 1) * B] = h
-            if progress is not None:
-                progress(i + 1, self.n_features)
+            h = nhnf_from_counts(res.counts[i], res.durations_ms[i], B)
+            out[res.prefix_index, res.event_index, i * B:(i + 1) * B] = h
         return out
 
     # -- stored state (model files) ------------------------------------------------------

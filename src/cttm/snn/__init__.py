@@ -2,8 +2,9 @@
 
 Arrays in, arrays out (time in ms): `build_network` draws a `Network`, `train_network` /
 `train_networks` train it by STDP, `simulate_responses` and `simulate_prefix_responses`
-return frozen-weight responses as a `RasterBatch` of spike lists. `reference.py` is the
-slow test oracle the fast engine is checked against.
+return frozen-weight responses as a `RasterBatch` of spike lists, and
+`simulate_prefix_counts` the spike counts of a bank of networks (one input column each).
+`reference.py` is the slow test oracle the fast engine is checked against.
 """
 
 from cttm.snn.izhikevich import (
@@ -14,9 +15,11 @@ from cttm.snn.izhikevich import (
 )
 from cttm.snn.raster import RasterBatch, SpikeRaster
 from cttm.snn.simulate import (
+    PrefixCounts,
     StdpRun,
     response_durations_ms,
     run_stdp,
+    simulate_prefix_counts,
     simulate_prefix_responses,
     simulate_responses,
     simulate_schedules,
@@ -28,6 +31,7 @@ from cttm.snn.topology import Network, build_network
 __all__ = [
     "SPIKE_THRESHOLD_MV",
     "Network",
+    "PrefixCounts",
     "RasterBatch",
     "SpikeRaster",
     "StdpRun",
@@ -37,6 +41,7 @@ __all__ = [
     "reset_state",
     "response_durations_ms",
     "run_stdp",
+    "simulate_prefix_counts",
     "simulate_prefix_responses",
     "simulate_responses",
     "simulate_schedules",

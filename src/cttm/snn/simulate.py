@@ -58,6 +58,8 @@ __all__ = [
     "simulate_responses",
     "simulate_schedules",
     "simulate_prefix_responses",
+    "simulate_prefix_counts",
+    "PrefixCounts",
     "response_durations_ms",
 ]
 
@@ -658,6 +660,89 @@ def _shared_samples(flat, offsets, lengths, trunk_of):  # pragma: no cover - com
     return out
 
 
+def _prefix_plan(
+    batch: _LevelBatch,
+    event_ptr: IntArray,
+    shared_samples: Sequence[Sequence[int]] | None,
+    tail_ms: int,
+    duration_ms: int | None,
+    sample_period_ms: int,
+) -> tuple[IntArray, IntArray, IntArray]:
+    """Durations, each event's trunk and each response's branch time (docs/methods.md §6)."""
+    n_events = event_ptr.shape[0] - 1
+    counts = np.diff(event_ptr)
+    event_index = np.repeat(np.arange(n_events), counts)
+    durations = response_durations_ms(
+        batch.lengths, tail_ms=tail_ms, duration_ms=duration_ms, sample_period_ms=sample_period_ms
+    )
+    # the trunk of an event: its longest run (then its longest input); ties → first
+    key = durations * (1 << 20) + batch.lengths
+    trunk = np.array(
+        [event_ptr[e] + int(np.argmax(key[event_ptr[e] : event_ptr[e + 1]]))
+         for e in range(n_events)],
+        dtype=np.int64,
+    )
+    trunk_of = trunk[event_index]
+    shared = _shared_samples(batch.flat, batch.offsets, batch.lengths, trunk_of)
+    if shared_samples is not None:
+        for e in range(n_events):
+            given = np.asarray(shared_samples[e], dtype=np.int64)
+            if given.shape != (counts[e],):
+                raise DataError(
+                    f"shared_samples[{e}] must have one count per prefix ({counts[e]}). "
+                    f"Got shape {given.shape}."
+                )
+            true = shared[event_ptr[e] : event_ptr[e + 1]]
+            wrong = np.flatnonzero((given > true) | (given < 0))
+            wrong = wrong[event_ptr[e] + wrong != trunk[e]]
+            if wrong.size:
+                i = int(wrong[0])
+                raise DataError(
+                    f"shared_samples[{e}][{i}] = {given[i]}, but prefix {i} of event {e} "
+                    f"shares only {true[i]} leading samples with the longest prefix. "
+                    "With centred filters the last 2 samples of a prefix differ "
+                    "(docs/methods.md §6)."
+                )
+            not_trunk = event_ptr[e] + np.arange(counts[e]) != trunk[e]
+            shared[event_ptr[e] : event_ptr[e + 1]][not_trunk] = given[not_trunk]
+    limit = np.minimum(durations, durations[trunk_of])
+    branch_ms = np.minimum(shared * sample_period_ms, limit)
+    # identical inputs (the trunk itself, or a copy of it): identical for the whole run
+    same = (shared == batch.lengths) & (batch.lengths == batch.lengths[trunk_of])
+    branch_ms[same] = limit[same]
+    return durations, trunk, branch_ms
+
+
+def _prefix_spikes(
+    network: Network,
+    batch: _LevelBatch,
+    level_neurons: IntArray,
+    event_ptr: IntArray,
+    plan: tuple[IntArray, IntArray, IntArray],
+    n_jobs: int,
+    stimulus_current: float,
+    sample_period_ms: int,
+) -> IntArray:
+    """(response, t_ms, neuron) of every response of a checked batch, grouped by event."""
+    durations, trunk, branch_ms = plan
+    flat, ext_ptr = _schedules(batch, level_neurons, sample_period_ms)
+    net = _engine(network).arrays
+    n_events = event_ptr.shape[0] - 1
+
+    def chunk(e0: int, e1: int) -> IntArray:
+        r0, r1 = event_ptr[e0], event_ptr[e1]
+        return prefix_kernel(
+            net, flat[ext_ptr[r0] : ext_ptr[r1]], ext_ptr[r0 : r1 + 1] - ext_ptr[r0],
+            durations[r0:r1], branch_ms[r0:r1], event_ptr[e0 : e1 + 1] - r0,
+            trunk[e0:e1] - r0, r0, float(stimulus_current),
+        )
+
+    if n_jobs == 1 or n_events <= 1:
+        return chunk(0, n_events) if n_events else np.zeros((0, 3), dtype=np.int64)
+    parts = thread_map(chunk, chunk_bounds(n_events, n_jobs), n_jobs)
+    return np.vstack(parts)
+
+
 def simulate_prefix_responses(
     network: Network,
     prefix_levels: Sequence[Sequence[Any]],
@@ -734,67 +819,145 @@ def simulate_prefix_responses(
         rows, lv.shape[0], "prefix_levels",
         lambda k: f"prefix_levels[{event_index[k]}][{prefix_index[k]}]",
     )
-    durations = response_durations_ms(
-        batch.lengths, tail_ms=tail_ms, duration_ms=duration_ms, sample_period_ms=sample_period_ms
-    )
-    # the trunk of an event: its longest run (then its longest input); ties → first
-    trunk = np.array(
-        [
-            event_ptr[e] + int(np.argmax(
-                durations[event_ptr[e] : event_ptr[e + 1]] * (1 << 20)
-                + batch.lengths[event_ptr[e] : event_ptr[e + 1]]
-            ))
-            for e in range(len(counts))
-        ],
-        dtype=np.int64,
-    )
-    trunk_of = trunk[event_index]
-    shared = _shared_samples(batch.flat, batch.offsets, batch.lengths, trunk_of)
-    if shared_samples is not None:
-        for e in range(len(counts)):
-            given = np.asarray(shared_samples[e], dtype=np.int64)
-            if given.shape != (counts[e],):
-                raise DataError(
-                    f"shared_samples[{e}] must have one count per prefix ({counts[e]}). "
-                    f"Got shape {given.shape}."
-                )
-            true = shared[event_ptr[e] : event_ptr[e + 1]]
-            wrong = np.flatnonzero((given > true) | (given < 0))
-            wrong = wrong[event_ptr[e] + wrong != trunk[e]]
-            if wrong.size:
-                i = int(wrong[0])
-                raise DataError(
-                    f"shared_samples[{e}][{i}] = {given[i]}, but prefix {i} of event {e} "
-                    f"shares only {true[i]} leading samples with the longest prefix. "
-                    "With centred filters the last 2 samples of a prefix differ "
-                    "(docs/methods.md §6)."
-                )
-            not_trunk = event_ptr[e] + np.arange(counts[e]) != trunk[e]
-            shared[event_ptr[e] : event_ptr[e + 1]][not_trunk] = given[not_trunk]
-    limit = np.minimum(durations, durations[trunk_of])
-    branch_ms = np.minimum(shared * sample_period_ms, limit)
-    # identical inputs (the trunk itself, or a copy of it): identical for the whole run
-    same = (shared == batch.lengths) & (batch.lengths == batch.lengths[trunk_of])
-    branch_ms[same] = limit[same]
-    flat, ext_ptr = _schedules(batch, lv, sample_period_ms)
-    net = _engine(network).arrays
-
-    def chunk(e0: int, e1: int) -> IntArray:
-        r0, r1 = event_ptr[e0], event_ptr[e1]
-        return prefix_kernel(
-            net, flat[ext_ptr[r0] : ext_ptr[r1]], ext_ptr[r0 : r1 + 1] - ext_ptr[r0],
-            durations[r0:r1], branch_ms[r0:r1], event_ptr[e0 : e1 + 1] - r0,
-            trunk[e0:e1] - r0, r0, float(stimulus_current),
-        )
-
-    parts = thread_map(chunk, chunk_bounds(len(counts), n_jobs), n_jobs)
-    spikes = np.vstack(parts) if parts else np.zeros((0, 3), dtype=np.int64)
+    plan = _prefix_plan(batch, event_ptr, shared_samples, tail_ms, duration_ms,
+                        sample_period_ms)
+    spikes = _prefix_spikes(network, batch, lv, event_ptr, plan, n_jobs, stimulus_current,
+                            sample_period_ms)
     # the kernel emits the trunk before its branches; put responses back in input order
     spikes = spikes[np.argsort(spikes[:, 0], kind="stable")]
     return RasterBatch(
         spikes=spikes,
-        durations_ms=durations,
+        durations_ms=plan[0],
         n_neurons=network.n_neurons,
         event_index=event_index,
         prefix_index=prefix_index,
     )
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class PrefixCounts:
+    """Spike counts of every prefix of every event in each network of a bank.
+
+    Attributes
+    ----------
+    counts : list of ndarray of shape (R, N_i), int64
+        Spikes per response and neuron in network i (response r = (event, prefix)).
+    durations_ms : list of ndarray of shape (R,), int64
+        T of each response in network i (it depends on network i's input column).
+    event_index, prefix_index : ndarray of shape (R,), int64
+        The event and the prefix of each response (event-major, prefixes in given order).
+    """
+
+    counts: list[IntArray]
+    durations_ms: list[IntArray]
+    event_index: IntArray
+    prefix_index: IntArray
+
+
+@njit(cache=True, nogil=True)
+def _spike_counts(spikes, n_responses, n_neurons):  # pragma: no cover - compiled
+    out = np.zeros((n_responses, n_neurons), dtype=np.int64)
+    for k in range(spikes.shape[0]):
+        out[spikes[k, 0], spikes[k, 2]] += 1
+    return out
+
+
+def simulate_prefix_counts(
+    networks: Sequence[Network],
+    prefix_levels: Sequence[Sequence[Any]],
+    level_neurons: Sequence[IntArray],
+    *,
+    tail_ms: int = _TAIL_MS,
+    duration_ms: int | None = None,
+    n_jobs: int = 1,
+    stimulus_current: float = _STIMULUS_CURRENT,
+    sample_period_ms: int = _SAMPLE_PERIOD_MS,
+    progress: Any = None,
+) -> PrefixCounts:
+    """Spike counts of many τ-prefixes of each event in a bank of networks, column by column.
+
+    Network i sees column i of every prefix: the counts are those of
+    ``simulate_prefix_responses(networks[i], [[p[:, i] for p in ev] for ev in prefix_levels],
+    level_neurons[i])`` (the tests check it), with the inputs checked once for the whole
+    bank and no spike lists kept, which is what a bank's per-sample prediction needs.
+
+    Parameters
+    ----------
+    networks : sequence of Network
+    prefix_levels : sequence over events of sequences of int ndarray of shape (n, m)
+        ``prefix_levels[e][i]`` is prefix i of event e, one column per network
+        (m = len(networks)); levels in [0, V_i), −1 = padding.
+    level_neurons : sequence of ndarray of shape (V_i, neurons_per_level), int
+    tail_ms, duration_ms, n_jobs : as in `simulate_responses`
+    progress : callable (done, total), optional
+        Called after each network.
+
+    Returns
+    -------
+    PrefixCounts
+    """
+    networks = [_check_network(net) for net in networks]
+    m = len(networks)
+    if len(level_neurons) != m:
+        raise DataError(f"level_neurons has {len(level_neurons)} entries but there are "
+                        f"{m} networks.")
+    lvs = [_check_level_neurons(lv, net, sample_period_ms)
+           for lv, net in zip(level_neurons, networks, strict=True)]
+    n_jobs = resolve_n_jobs(n_jobs)
+    if isinstance(prefix_levels, np.ndarray) or not isinstance(prefix_levels, Sequence):
+        raise DataError(
+            "prefix_levels must be a sequence (one entry per event) of sequences of (n, m) "
+            f"level arrays. Got {type(prefix_levels).__name__}."
+        )
+    counts = []
+    rows: list[np.ndarray] = []
+    for e, prefixes in enumerate(prefix_levels):
+        if isinstance(prefixes, np.ndarray) or not isinstance(prefixes, Sequence) or \
+                len(prefixes) == 0:
+            raise DataError(f"prefix_levels[{e}] must be a non-empty sequence of (n, m) level "
+                            f"arrays (one per prefix). Got {type(prefixes).__name__}.")
+        for i, p in enumerate(prefixes):
+            arr = np.asarray(p)
+            if arr.ndim != 2 or arr.shape[1] != m or (arr.size and arr.dtype.kind not in "iu"):
+                raise DataError(
+                    f"prefix_levels[{e}][{i}] must be an int array of shape (n, {m}), one "
+                    f"column per network. Got shape {arr.shape}, dtype {arr.dtype}."
+                )
+            rows.append(arr)
+        counts.append(len(prefixes))
+    event_ptr = np.zeros(len(counts) + 1, dtype=np.int64)
+    np.cumsum(counts, out=event_ptr[1:])
+    event_index = np.repeat(np.arange(len(counts)), counts)
+    prefix_index = np.arange(event_ptr[-1]) - event_ptr[:-1][event_index]
+    sizes = np.array([r.shape[0] for r in rows], dtype=np.int64)
+    offsets = np.zeros(len(rows) + 1, dtype=np.int64)
+    np.cumsum(sizes, out=offsets[1:])
+    stacked = (np.concatenate(rows).astype(np.int64) if rows
+               else np.zeros((0, m), dtype=np.int64))
+    position = np.arange(stacked.shape[0]) - np.repeat(offsets[:-1], sizes) + 1
+    nonempty = sizes > 0
+    out_counts, out_durations = [], []
+    for i, (net, lv) in enumerate(zip(networks, lvs, strict=True)):
+        flat = np.ascontiguousarray(stacked[:, i])
+        bad = np.flatnonzero((flat < -1) | (flat >= lv.shape[0]))
+        if bad.size:
+            k = int(np.searchsorted(offsets, bad[0], side="right") - 1)
+            raise DataError(
+                f"prefix_levels[{event_index[k]}][{prefix_index[k]}] column {i} has level "
+                f"{flat[bad[0]]} at sample {bad[0] - offsets[k]}; levels must be in "
+                f"[0, {lv.shape[0]}) or -1 for padding. Did you quantise with the same V?"
+            )
+        lengths = np.zeros(len(rows), dtype=np.int64)
+        if flat.size:
+            lengths[nonempty] = np.maximum.reduceat(
+                np.where(flat >= 0, position, 0), offsets[:-1][nonempty])
+        batch = _LevelBatch(flat=flat, offsets=offsets, lengths=lengths)
+        plan = _prefix_plan(batch, event_ptr, None, tail_ms, duration_ms, sample_period_ms)
+        spikes = _prefix_spikes(net, batch, lv, event_ptr, plan, n_jobs, stimulus_current,
+                                sample_period_ms)
+        out_counts.append(_spike_counts(spikes, len(rows), net.n_neurons))
+        out_durations.append(plan[0])
+        if progress is not None:
+            progress(i + 1, m)
+    return PrefixCounts(counts=out_counts, durations_ms=out_durations,
+                        event_index=event_index, prefix_index=prefix_index)
