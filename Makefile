@@ -34,18 +34,21 @@ lint: $(VENV)/.installed-dev
 bench: $(VENV)/.installed-dev
 	$(BIN)/python benchmarks/bench_snn.py
 
-# The simulator beside Brian2 (cython and cpp_standalone) in one run of bench_snn.py. Brian2
-# lives in its own environment (.venv-brian2, with the project's NumPy) so that the main
-# one stays as the project pins it; cpp_standalone needs a C++ compiler (g++).
+# The simulator beside Brian2 (cython and cpp_standalone) in one run of bench_snn.py, which
+# prints cttm's single-thread figures and the speed-up over each Brian2 target. Brian2 lives
+# in its own environment (.venv-brian2) because Brian2 2.9 does not import with NumPy 2
+# (it calls ndarray.ptp), so that environment pins numpy<2 and the main one stays as the
+# project pins it; cpp_standalone needs a C++ compiler (g++).
 BRIAN2_VENV := .venv-brian2
 $(BRIAN2_VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(BRIAN2_VENV)
 	$(BRIAN2_VENV)/bin/python -m pip install --quiet --upgrade pip
-	$(BRIAN2_VENV)/bin/python -m pip install --quiet -e . 'brian2>=2.9'
+	$(BRIAN2_VENV)/bin/python -m pip install --quiet -e . 'brian2>=2.9' 'numpy<2'
+	$(BRIAN2_VENV)/bin/python -c "import brian2, numpy; print('brian2', brian2.__version__, 'numpy', numpy.__version__)"
 	touch $@
 
 bench-brian2: $(BRIAN2_VENV)/.installed
-	$(BRIAN2_VENV)/bin/python benchmarks/bench_snn.py
+	OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 $(BRIAN2_VENV)/bin/python benchmarks/bench_snn.py
 
 clean:
 	rm -rf $(VENV) $(BRIAN2_VENV) runs

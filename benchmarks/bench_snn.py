@@ -2,16 +2,23 @@
 
 Measures, side by side in one run on the identical workload:
 
-- training: seconds per network for 250 s simulated (1000 presentations × 250 ms, STDP);
-- inference: seconds per 1000 event-networks (events of 10–39 samples, fixed T = 250 ms);
+- training: seconds per network for 250 s simulated (1000 presentations × 250 ms, STDP),
+  on one thread (the figure the targets are about) and two threads (networks in parallel);
+- inference: seconds per 1000 event-networks (events of 10–39 samples, fixed T = 250 ms),
+  one thread and two;
 - prefix reuse: 10 τ-prefixes per event in one pass vs each prefix simulated separately;
 - the reference step loop (measured on a shorter run and scaled linearly: it is a plain
   per-ms loop, so its cost is proportional to simulated time);
-- Brian2 (``cython`` and ``cpp_standalone``) when it is installed.
+- Brian2 (``cpp_standalone`` and ``cython``) when it can be imported, and cttm's
+  single-thread speed-up over each (``make bench-brian2`` builds an environment with it).
+
+Targets (single thread): training ≤ 0.10 s per network, inference ≤ 0.06 s per 1000, and
+≥ 8× Brian2 cpp_standalone on both. Set ``OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1`` for the
+single-thread figures (``make bench-brian2`` does).
 
 ``python benchmarks/bench_snn.py --json`` prints one JSON object; ``--quick`` runs a
 shorter workload (same figures, noisier). Timings exclude numba compilation (reported
-separately as ``compile_s``).
+separately as ``compile_s``) and Brian2's code generation and compilation.
 """
 
 from __future__ import annotations
@@ -208,9 +215,14 @@ def bench_brian2(quick: bool, context: dict[str, Any]) -> dict[str, Any] | None:
     (a pre trace read D ms in the past, weights changed once a second), so its figure is
     the same 250 s schedule simulated with frozen weights — a lower bound of what
     training would cost in Brian2 (``train_s_per_network_lower_bound``).
+
+    ``cpp_standalone`` times its own simulation loop (code generation and the C++ build
+    are not counted); ``cython`` is timed on a second identical run, after Brian2 has
+    compiled and cached that exact model (its runtime mode still runs Python between
+    steps). Ratios are Brian2's time over cttm's single-thread time.
     """
     try:
-        import brian2  # noqa: F401
+        import brian2
     except Exception:  # absent, or unusable with this NumPy
         return None
     from cttm.snn.brian2_bridge import brian2_responses
@@ -221,18 +233,19 @@ def bench_brian2(quick: bool, context: dict[str, Any]) -> dict[str, Any] | None:
     train_ms = 5_000 if quick else 25_000
     events = context["events"][:n_events]
     scheds = [_schedule(ev, lv, 250) for ev in events]
-    out: dict[str, Any] = {}
-    for target in ("cython", "cpp_standalone"):
+    train_sched = [context["train_schedule"][:train_ms]]
+    out: dict[str, Any] = {"version": brian2.__version__}
+    for target in ("cpp_standalone", "cython"):
         try:
-            if target == "cython":  # compile once outside the timing (Brian2 caches it)
-                brian2_responses(trained, scheds[:2], [250, 250], target=target)
-            batch, timing = brian2_responses(trained, scheds, [250] * n_events, target=target)
+            runs = 2 if target == "cython" else 1  # cython: compile, then time the rerun
+            for _ in range(runs):
+                batch, timing = brian2_responses(trained, scheds, [250] * n_events,
+                                                 target=target)
             gap_ms = trained.max_delay_ms + 1
             infer = timing["sim_s"] * 250 / (250 + gap_ms) * 1000 / n_events
-            _, ttiming = brian2_responses(
-                context["network"], [context["train_schedule"][:train_ms]], [train_ms],
-                target=target,
-            )
+            for _ in range(runs):
+                _, ttiming = brian2_responses(context["network"], train_sched, [train_ms],
+                                              target=target)
             train = ttiming["sim_s"] * 250_000 / train_ms
             ours = simulate_responses(trained, events, lv, duration_ms=250)
             out[target] = {
@@ -270,10 +283,12 @@ def print_table(result: dict[str, Any]) -> None:
     table.add_column("value", justify="right")
     table.add_column("target", justify="right")
     rows = [
-        ("training s / network (250 s, 2 threads)", result["train_s_per_network"], "≤ 0.4"),
-        ("training s / network (1 thread)", result["train_s_per_network_1_thread"], ""),
-        ("inference s / 1000 events (250 ms, 2 threads)", result["infer_s_per_1000"], "≤ 1.0"),
-        ("inference s / 1000 events (1 thread)", result["infer_s_per_1000_1_thread"], ""),
+        ("training s / network (250 s, 1 thread)", result["train_s_per_network_1_thread"],
+         "≤ 0.10"),
+        ("inference s / 1000 events (250 ms, 1 thread)", result["infer_s_per_1000_1_thread"],
+         "≤ 0.06"),
+        ("training s / network (2 threads)", result["train_s_per_network"], ""),
+        ("inference s / 1000 events (2 threads)", result["infer_s_per_1000"], ""),
         ("prefix reuse speedup (10 τ)", result["prefix_reuse_speedup"], "> 1"),
         ("reference training s / network", result["reference_train_s_per_network"], ""),
         ("reference inference s / 1000", result["reference_infer_s_per_1000"], ""),
@@ -281,15 +296,40 @@ def print_table(result: dict[str, Any]) -> None:
         ("reference / fast, inference (1 thread)", result["reference_ratio_infer"], "≥ 50"),
         ("numba compile / cache load s", result["compile_s"], ""),
     ]
-    for target, figures in (result.get("brian2") or {}).items():
-        if isinstance(figures, dict):
-            for key, value in figures.items():
-                if isinstance(value, int | float):
-                    rows.append((f"brian2 {target}: {key}", value, ""))
+    brian = result.get("brian2")
+    for target in ("cpp_standalone", "cython"):
+        figures = (brian or {}).get(target)
+        if not isinstance(figures, dict) or "error" in figures:
+            continue
+        goal = "≥ 8" if target == "cpp_standalone" else ""
+        rows += [
+            (f"Brian2 {target}: training s / network (frozen weights, lower bound)",
+             figures["train_s_per_network_lower_bound"], ""),
+            (f"Brian2 {target}: inference s / 1000", figures["infer_s_per_1000"], ""),
+            (f"cttm speed-up over Brian2 {target}, training (1 thread)",
+             figures["cttm_speedup_train"], goal),
+            (f"cttm speed-up over Brian2 {target}, inference (1 thread)",
+             figures["cttm_speedup_infer"], goal),
+        ]
     for name, value, target in rows:
         table.add_row(name, f"{value:.4g}", target)
-    Console().print(table)
-    Console().print(f"machine: {result['machine']}")
+    console = Console()
+    console.print(table)
+    if brian is None:
+        console.print("Brian2 is not importable here (it needs NumPy < 2): "
+                      "`make bench-brian2` runs this benchmark beside it.")
+    else:
+        for target in ("cpp_standalone", "cython"):
+            figures = brian.get(target, {})
+            if "error" in figures:
+                console.print(f"Brian2 {brian['version']} {target} failed: {figures['error']}")
+            else:
+                same = "identical to" if figures["identical_spikes"] else "DIFFERENT from"
+                console.print(f"Brian2 {brian['version']} {target}: spikes {same} cttm's")
+    console.print(f"threads: OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
+                  f"NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS')}; "
+                  f"load average {result['load_average_1min']:.2f}")
+    console.print(f"machine: {result['machine']}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -300,6 +340,7 @@ def main(argv: list[str] | None = None) -> int:
     context, result = bench_cttm(args.quick)
     result["brian2"] = bench_brian2(args.quick, context)
     result["machine"] = machine()
+    result["load_average_1min"] = os.getloadavg()[0]
     result["quick"] = bool(args.quick)
     if args.json:
         print(json.dumps(result, indent=2))
