@@ -9,10 +9,9 @@ argument lists:
 - `NeuronState` (v, u, pending, pending_cnt, current, fired): membrane state, the ring of
   synaptic events in flight, and the loop's scratch list of neurons detected in a step;
 - `Drive` (ext, ext_current, noise, noise_current): the external input per ms;
-- `Plasticity` (stdp, n_exc_syn, in_ptr, in_pre, in_syn, in_delay, sd, last_spike,
-  spike_hist, spike_cnt, trace_seq) and `StdpRule` (pre_trace, ltd, trace_decay,
-  update_interval, weight_bias, sd_decay, w_max): STDP bookkeeping and constants (off and
-  unused for inference).
+- `Plasticity` (stdp, n_exc_syn, in_ptr, in_pre, in_syn, in_delay, sd, trace_hist) and
+  `StdpRule` (pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max):
+  STDP bookkeeping and constants (off and unused for inference).
 
 What keeps it fast and exact (docs/methods.md §4):
 
@@ -22,11 +21,10 @@ What keeps it fast and exact (docs/methods.md §4):
   step's input is summed from 0 bit for bit as the reference does, with no sorting;
 - the neuron update counts the neurons at or above threshold, so the next step's
   detection scan is skipped when there is none and stops at the last one;
-- a neuron's pre-synaptic trace is set to ``pre_trace`` when it fires and multiplied by
-  ``trace_decay`` every ms, so k ms after its latest spike it is the k-th term of one
-  sequence (``trace_seq``, made once by the same multiplications, `trace_sequence`).
-  Keeping each neuron's recent spike times therefore gives every trace the decaying
-  array held, bit for bit, without touching N traces per ms;
+- the pre-synaptic traces of the last H ms are kept in a ring of H rows, H a power of two
+  ≥ ring + 1, so a trace D ms back is found with a mask instead of a division; depression
+  is applied to every arriving synapse without a branch on its sign (the derivatives of
+  inhibitory synapses are never read: only excitatory weights are updated);
 - ring positions and the update countdown advance by one per step, with no division.
 
 Only `cttm.snn.simulate` calls these; it checks every input first. The arithmetic and its
@@ -43,7 +41,7 @@ from numba import njit
 from cttm.snn.izhikevich import SPIKE_THRESHOLD_MV
 
 __all__ = ["Drive", "NetworkArrays", "NeuronState", "Plasticity", "StdpRule", "prefix_kernel",
-           "responses_kernel", "stdp_kernel", "trace_sequence"]
+           "responses_kernel", "stdp_kernel"]
 
 class NetworkArrays(NamedTuple):
     post: np.ndarray  # (N·M,) int64 target of synapse j = p·M + m (slot m of neuron p)
@@ -81,11 +79,8 @@ class Plasticity(NamedTuple):
     in_pre: np.ndarray  # their presynaptic neuron
     in_syn: np.ndarray  # their index j
     in_delay: np.ndarray  # their delay
-    sd: np.ndarray  # (N·M,) weight derivatives
-    last_spike: np.ndarray  # (N,) each neuron's latest spike time, −1 before its first
-    spike_hist: np.ndarray  # (N, H) its latest H spike times, a ring; H = 2^k ≥ ring + 1
-    spike_cnt: np.ndarray  # (N,) spikes so far; spike c is at spike_hist[p, c % H]
-    trace_seq: np.ndarray  # trace k ms after a spike (`trace_sequence`)
+    sd: np.ndarray  # (N·M,) weight derivatives (only excitatory ones are used)
+    trace_hist: np.ndarray  # (H, N) pre-synaptic trace at step t in row t % H, H = 2^k
 
 
 class StdpRule(NamedTuple):
@@ -96,46 +91,6 @@ class StdpRule(NamedTuple):
     weight_bias: float
     sd_decay: float
     w_max: float
-
-
-@njit(cache=True, nogil=True)
-def trace_sequence(pre_trace, trace_decay, length):  # pragma: no cover - compiled
-    """seq[0] = pre_trace, seq[k] = trace_decay · seq[k − 1]: the trace k ms after a spike.
-
-    Stops after the first exact 0 (every later term is 0 too) or at `length` terms.
-    """
-    seq = np.empty(max(length, 1))
-    x = pre_trace
-    k = 0
-    while k < seq.shape[0]:
-        seq[k] = x
-        k += 1
-        if x == 0.0:
-            break
-        x = trace_decay * x
-    return seq[:k].copy()
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _trace_at(plastic, p, t_pre):  # pragma: no cover - compiled
-    """The pre-synaptic trace of neuron p at step t_pre (≥ 0, ≤ the current step)."""
-    tf = plastic.last_spike[p]
-    if tf > t_pre:  # p fired after t_pre: walk back its recent spike times
-        mask = plastic.spike_hist.shape[1] - 1
-        k = plastic.spike_cnt[p] - 2
-        stop = max(plastic.spike_cnt[p] - 1 - plastic.spike_hist.shape[1], -1)
-        tf = -1
-        while k > stop:
-            tf = plastic.spike_hist[p, k & mask]
-            if tf <= t_pre:
-                break
-            k -= 1
-        if k == stop:
-            return 0.0
-    if tf < 0:
-        return 0.0
-    age = t_pre - tf
-    return plastic.trace_seq[age] if age < plastic.trace_seq.shape[0] else 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -166,14 +121,10 @@ def _advance(t0, t1, response, net, state, drive, plastic, rule, buf,
     n_exc_syn = plastic.n_exc_syn
     in_ptr, in_pre, in_syn, in_delay = (plastic.in_ptr, plastic.in_pre, plastic.in_syn,
                                         plastic.in_delay)
-    sd, last_spike, spike_hist, spike_cnt, trace_seq = (
-        plastic.sd, plastic.last_spike, plastic.spike_hist, plastic.spike_cnt,
-        plastic.trace_seq)
-    ltd, update_interval, weight_bias, sd_decay, w_max = (
-        rule.ltd, rule.update_interval, rule.weight_bias, rule.sd_decay, rule.w_max)
+    sd, trace_hist = plastic.sd, plastic.trace_hist
+    pre_trace, ltd, trace_decay, update_interval, weight_bias, sd_decay, w_max = rule
     n = v.shape[0]
-    hist_mask = spike_hist.shape[1] - 1
-    n_seq = trace_seq.shape[0]
+    hist_mask = trace_hist.shape[0] - 1
     n_ext = ext.shape[0]
     n_noise = noise.shape[0]
     # how many neurons are at or above threshold is unknown on entry: scan them all
@@ -201,17 +152,15 @@ def _advance(t0, t1, response, net, state, drive, plastic, rule, buf,
                         break
         # 2. potentiation: the pre trace at t - D only sees pre spikes delivered earlier
         if stdp:
+            row = t & hist_mask
             for q in range(nf):
-                k = fired[q]
-                spike_hist[k, spike_cnt[k] & hist_mask] = t
-                spike_cnt[k] += 1
-                last_spike[k] = t
+                trace_hist[row, fired[q]] = pre_trace
             for q in range(nf):
                 k = fired[q]
                 for idx in range(in_ptr[k], in_ptr[k + 1]):
                     t_pre = t - in_delay[idx]
                     if t_pre >= 0:
-                        sd[in_syn[idx]] += _trace_at(plastic, in_pre[idx], t_pre)
+                        sd[in_syn[idx]] += trace_hist[t_pre & hist_mask, in_pre[idx]]
         # Schedule this step's spikes for step t + D − 1. Appending as we detect keeps
         # every step's arrival list in the oracle's summation order (t_f ascending, then
         # p ascending, then slot ascending) at no sorting cost.
@@ -227,16 +176,12 @@ def _advance(t0, t1, response, net, state, drive, plastic, rule, buf,
         # is all zeros here: the update below clears it after use)
         arrivals = pending_cnt[slot]
         if stdp:
+            row = t & hist_mask
             for q in range(arrivals):
                 j = pending[slot, q]
                 target = post[j]
                 current[target] += weights[j]
-                if j < n_exc_syn:  # an excitatory synapse: depression too
-                    trace = 0.0
-                    tf = last_spike[target]
-                    if tf >= 0 and t - tf < n_seq:
-                        trace = trace_seq[t - tf]
-                    sd[j] -= ltd * trace
+                sd[j] -= ltd * trace_hist[row, target]
         else:
             for q in range(arrivals):
                 j = pending[slot, q]
@@ -259,7 +204,12 @@ def _advance(t0, t1, response, net, state, drive, plastic, rule, buf,
             v[i] = vi
             current[i] = 0.0
             above += vi >= SPIKE_THRESHOLD_MV
-        # 6. the traces decay implicitly (trace_seq); 7. the periodic weight update
+        # 6. trace decay into the next history row; 7. the periodic weight update
+        if stdp:
+            row = t & hist_mask
+            nxt = (t + 1) & hist_mask
+            for i in range(n):
+                trace_hist[nxt, i] = trace_decay * trace_hist[row, i]
         until_update -= 1
         if until_update == 0:
             until_update = update_interval
@@ -308,8 +258,7 @@ def _fresh_state(net):  # pragma: no cover - compiled
 def _no_plasticity():  # pragma: no cover - compiled
     """Plasticity and rule records of a frozen network (inference)."""
     noidx = np.zeros(0, dtype=np.int64)
-    return (Plasticity(False, 0, noidx, noidx, noidx, noidx, np.zeros(0), noidx,
-                       np.zeros((0, 1), dtype=np.int64), noidx, np.zeros(0)),
+    return (Plasticity(False, 0, noidx, noidx, noidx, noidx, np.zeros(0), np.zeros((1, 0))),
             StdpRule(0.0, 0.0, 0.0, 1, 0.0, 0.0, 0.0))
 
 
@@ -327,9 +276,7 @@ def stdp_kernel(net, drive, topo, rule, duration_ms):  # pragma: no cover - comp
     while hist < net.ring + 1:
         hist *= 2
     plastic = Plasticity(True, n_exc_syn, in_ptr, in_pre, in_syn, in_delay,
-                         np.zeros(net.weights.shape[0]), np.full(n, -1, dtype=np.int64),
-                         np.zeros((n, hist), dtype=np.int64), np.zeros(n, dtype=np.int64),
-                         trace_sequence(rule.pre_trace, rule.trace_decay, duration_ms + 1))
+                         np.zeros(net.weights.shape[0]), np.zeros((hist, n)))
     _reset(state, net)
     buf = np.empty((4096, 3), dtype=np.int64)
     buf, count = _run(0, duration_ms, 0, net, state, drive, plastic, rule, buf, 0)
