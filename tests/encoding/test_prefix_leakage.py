@@ -81,3 +81,50 @@ def test_fitted_state_is_unchanged_by_other_subjects_at_transform_time():
         np.testing.assert_array_equal(np.asarray(b), np.asarray(a))
     for got, want in zip(mixed[len(subject_b):], alone, strict=True):
         np.testing.assert_array_equal(got, want)
+
+
+# -- transform_prefixes: every prefix at once, the same bits as one transform per prefix ---
+taus_strategy = st.lists(st.floats(0.01, 1.0, allow_nan=False), min_size=1, max_size=6,
+                         unique=True).map(sorted)
+
+
+@settings(max_examples=60, deadline=None)
+@given(events=st.lists(event, min_size=1, max_size=6), taus=taus_strategy,
+       alignment=st.sampled_from(("centred", "causal")))
+def test_transform_prefixes_equals_one_transform_per_prefix_bit_for_bit(events, taus,
+                                                                        alignment):
+    from cttm._prefix import truncate_events
+
+    fe, _ = PIPELINES[alignment]
+    together = fe.transform_prefixes(events, taus)
+    assert len(together) == len(taus)
+    for tau, per_event in zip(taus, together, strict=True):
+        alone = fe.transform(truncate_events(events, tau))
+        assert len(per_event) == len(events)
+        for a, b in zip(alone, per_event, strict=True):
+            assert a.shape == b.shape
+            assert a.tobytes() == b.tobytes()
+
+
+def test_transform_prefixes_re_filters_the_cut_from_the_prefix_alone():
+    # A spike right after the cut must not reach the prefix's last rows (centred filters
+    # read 2 samples ahead): the prefix's encoding is that of the event cut before it.
+    fe, _ = PIPELINES["centred"]
+    x = np.zeros((20, M))
+    x[10:] = 40.0
+    cut_event = x[:10].copy()
+    (prefix,), = fe.transform_prefixes([x], [0.5])
+    (alone,) = fe.transform([cut_event])
+    assert prefix.tobytes() == alone.tobytes()
+    (full,) = fe.transform([x])
+    assert not np.array_equal(prefix, full[:10])  # the full event's rows 8, 9 see the step
+
+
+def test_transform_prefixes_checks_its_taus():
+    import pytest
+
+    from cttm.exceptions import ConfigError
+
+    fe, _ = PIPELINES["causal"]
+    with pytest.raises(ConfigError, match="tau"):
+        fe.transform_prefixes([np.zeros((5, M))], [1.5])

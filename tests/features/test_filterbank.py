@@ -14,6 +14,7 @@ from cttm.features import (
     apply_filter,
     encoding_names,
     filter_bank,
+    filter_reach,
     split_encoding_name,
 )
 
@@ -141,3 +142,21 @@ def test_bad_filter_name_and_alignment_are_config_errors():
         apply_filter(np.zeros(3), "sobel", alignment="center")
     with pytest.raises(ConfigError, match="not of the form '<channel>_<filter>'"):
         split_encoding_name("Epoc.gyro_y")
+
+
+@pytest.mark.parametrize("alignment", ["centred", "causal"])
+@pytest.mark.parametrize("name", FILTER_NAMES)
+def test_a_batch_of_windows_is_filtered_with_the_bits_of_one_call_each(name, alignment):
+    rng = np.random.default_rng(3)
+    windows = [rng.normal(size=(6, 4)) * 10.0 ** rng.integers(-3, 4) for _ in range(5)]
+    batch = apply_filter(np.stack(windows, axis=1), name, alignment=alignment)
+    for b, w in enumerate(windows):
+        assert batch[:, b].tobytes() == apply_filter(w, name, alignment=alignment).tobytes()
+
+
+def test_filter_reach_is_what_the_output_reads():
+    assert filter_reach("identity") == (0, 0)
+    assert filter_reach("sobel") == (1, 1)
+    assert filter_reach("gabor2", alignment="causal") == (4, 0)
+    with pytest.raises(ConfigError):
+        filter_reach("nope")

@@ -12,6 +12,7 @@ from cttm.features.filterbank import (
     encoding_name,
     encoding_names,
     filter_bank,
+    filter_reach,
     split_encoding_name,
 )
 from cttm.features.selection import (
@@ -40,6 +41,7 @@ __all__ = [
     "encoding_names",
     "ewma",
     "filter_bank",
+    "filter_reach",
     "fit_standardizer",
     "rank_encodings",
     "split_encoding_name",

@@ -11,20 +11,30 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 
+from cttm._prefix import prefix_length
 from cttm._types import FloatArray
-from cttm._validation import check_events, check_fitted, check_labels
+from cttm._validation import check_events, check_fitted, check_labels, check_taus
 from cttm.config import FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError, DataError
-from cttm.features.filterbank import apply_filter, encoding_names, filter_bank
+from cttm.features.filterbank import apply_filter, encoding_names, filter_bank, filter_reach
 from cttm.features.selection import rank_encodings
 from cttm.features.smoothing import ewma, fit_standardizer, standardize
 
 __all__ = ["FeatureExtractor"]
+
+
+class _EncodingPlan(NamedTuple):
+    """Which (channel, filter) pairs the selected encodings are, and each filter's reach."""
+
+    parts: tuple[tuple[int, str], ...]
+    channels: list[int]
+    alignment: str
+    reach: dict[str, tuple[int, int]]
 
 _FITTED = ("selected_names_", "mean_", "scale_", "n_channels_in_")
 
@@ -245,43 +255,125 @@ class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=No
             Columns in `selected_names_` order.
         """
         check_fitted(self, _FITTED)
-        pre, feat = self._configs()
+        events, plan = self._transform_plan(X)
+        out = []
+        for k, z in enumerate(self._standardized(events)):
+            encoded = self._encode(z, plan)
+            self._check_encoded(encoded, events, k, plan)
+            out.append(encoded)
+        return out
+
+    def transform_prefixes(self, X: Sequence[Any], taus: Sequence[float]) -> list[list[FloatArray]]:
+        """The selected encodings of every τ-prefix of each event: ``out[t][k]``.
+
+        Equal bit for bit to ``transform(truncate_events(X, taus[t]))[k]`` (each prefix is
+        encoded from its own samples only, padded at its cut), but each event is smoothed,
+        z-scored and filtered once: EWMA and z-score are causal and elementwise, and a
+        filter output t that reads no sample at or past the cut (t + reach < cut) is the
+        full event's; only the last `reach` rows of a prefix (2 with the centred filters,
+        none with causal ones) are filtered again from the prefix's own samples.
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+        taus : sequence of float in (0, 1]
+            Observation fractions; the prefix rule is `cttm._prefix.prefix_length`.
+
+        Returns
+        -------
+        list (one per τ) of lists (one per event) of ndarray of shape (L_k^τ, m)
+        """
+        check_fitted(self, _FITTED)
+        taus_arr = check_taus(taus)
+        events, plan = self._transform_plan(X)
+        before = max(r[0] for r in plan.reach.values())
+        after = max(r[1] for r in plan.reach.values())
+        out: list[list[FloatArray]] = [[None] * len(events) for _ in taus_arr]  # type: ignore[list-item]
+        window = before + after  # rows a prefix's re-filtered tail reads from (cut − window …)
+        batch: list[FloatArray] = []  # equal-length windows, re-filtered together
+        pending: list[tuple[FloatArray, int, list[int]]] = []
+        for k, z in enumerate(self._standardized(events)):
+            full = self._encode(z, plan)
+            n = z.shape[0]
+            cuts: dict[int, list[int]] = {}
+            for t, tau in enumerate(taus_arr):
+                cuts.setdefault(prefix_length(n, float(tau)), []).append(t)
+            for cut, ts in cuts.items():
+                if cut == n or after == 0:
+                    enc = full[:cut]
+                    self._check_encoded(enc, events, k, plan)
+                    for t in ts:
+                        out[t][k] = enc
+                    continue
+                enc = full[:cut].copy()
+                if cut >= window:
+                    batch.append(z[cut - window:cut])
+                    pending.append((enc, k, ts))
+                else:  # a prefix shorter than the window: filtered on its own
+                    first = max(0, cut - after)
+                    enc[first:] = self._encode(z[:cut], plan)[first:]
+                    self._check_encoded(enc, events, k, plan)
+                    for t in ts:
+                        out[t][k] = enc
+        if batch:
+            # Row r of window w is row cut − window + r of its prefix; its last `after` rows
+            # are the ones that read the cut's edge padding.
+            tails = self._encode(np.stack(batch, axis=1), plan)[window - after:]
+            for b, (enc, k, ts) in enumerate(pending):
+                enc[enc.shape[0] - after:] = tails[:, b]
+                self._check_encoded(enc, events, k, plan)
+                for t in ts:
+                    out[t][k] = enc
+        return out
+
+    # -- transform internals -------------------------------------------------------------
+    def _transform_plan(self, X: Sequence[Any]) -> tuple[list[FloatArray], _EncodingPlan]:
+        _, feat = self._configs()
         events = check_events(
             X, n_channels=self.n_channels_in_,
             fitted_hint="Did you apply the same FeatureExtractor?",
             estimator_name=type(self).__name__,
         )
-        parts = [
+        parts = tuple(
             (int(i) // len(feat.filters), feat.filters[int(i) % len(feat.filters)])
             for i in self.selected_indices_
-        ]
+        )
         channels = sorted({c for c, _ in parts})
-        out = []
-        for k, x in enumerate(self._smooth(events, pre.ewma_weight)):
+        reach = {f: filter_reach(f, alignment=feat.filter_alignment) for _, f in parts}
+        return events, _EncodingPlan(parts, channels, feat.filter_alignment, reach)
+
+    def _standardized(self, events: list[FloatArray]):
+        pre, _ = self._configs()
+        for x in self._smooth(events, pre.ewma_weight):
             with np.errstate(over="ignore", invalid="ignore"):
-                z = standardize(x, self.mean_, self.scale_)
-            filtered: dict[str, FloatArray] = {}
-            cols = []
-            for c, f in parts:
-                if f not in filtered:
-                    # Filter only the channels that some selected encoding needs.
-                    sub = np.zeros_like(z)
-                    sub[:, channels] = apply_filter(z[:, channels], f,
-                                                    alignment=feat.filter_alignment)
-                    filtered[f] = sub
-                cols.append(filtered[f][:, c])
-            encoded = np.column_stack(cols)
-            if not np.all(np.isfinite(encoded)):
-                i, j = np.argwhere(~np.isfinite(encoded))[0]
-                m = parts[j][0]
-                raise DataError(
-                    f"Event {k} overflows the features at sample {i}: channel "
-                    f"'{self.feature_names_in_[m]}' holds {float(events[k][i, m]):.6g} there, "
-                    "too large for float64 after z-scoring and filtering. Remove or rescale "
-                    "the outlier."
-                )
-            out.append(encoded)
-        return out
+                yield standardize(x, self.mean_, self.scale_)
+
+    @staticmethod
+    def _encode(z: FloatArray, plan: _EncodingPlan) -> FloatArray:
+        """(L, m) encodings of one standardised event (L, M), or (L, B, m) of a batch."""
+        filtered: dict[str, FloatArray] = {}
+        cols = []
+        for c, f in plan.parts:
+            if f not in filtered:
+                # Filter only the channels that some selected encoding needs.
+                sub = np.zeros_like(z)
+                sub[..., plan.channels] = apply_filter(z[..., plan.channels], f,
+                                                       alignment=plan.alignment)
+                filtered[f] = sub
+            cols.append(filtered[f][..., c])
+        return np.stack(cols, axis=-1)
+
+    def _check_encoded(self, encoded: FloatArray, events: list[FloatArray], k: int,
+                       plan: _EncodingPlan) -> None:
+        if not np.all(np.isfinite(encoded)):
+            i, j = np.argwhere(~np.isfinite(encoded))[0]
+            m = plan.parts[j][0]
+            raise DataError(
+                f"Event {k} overflows the features at sample {i}: channel "
+                f"'{self.feature_names_in_[m]}' holds {float(events[k][i, m]):.6g} there, "
+                "too large for float64 after z-scoring and filtering. Remove or rescale "
+                "the outlier."
+            )
 
     def fit_transform(self, X: Sequence[Any], y: Any = None, **fit_params: Any) -> list[FloatArray]:
         """`fit(X, y)` then `transform(X)`."""

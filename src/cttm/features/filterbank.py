@@ -29,6 +29,7 @@ from cttm.exceptions import ConfigError, DataError
 
 __all__ = [
     "FILTER_KERNELS",
+    "filter_reach",
     "FILTER_NAMES",
     "apply_filter",
     "filter_bank",
@@ -62,13 +63,30 @@ def _check_filter(name: str) -> FloatArray:
         raise ConfigError(f"Unknown filter {name!r}; known filters are {FILTER_NAMES}.") from None
 
 
+def filter_reach(name: str, *, alignment: str = "centred") -> tuple[int, int]:
+    """(samples before t, samples after t) that output t of a filter reads.
+
+    >>> filter_reach("canny"), filter_reach("canny", alignment="causal")
+    ((2, 2), (4, 0))
+    """
+    width = _check_filter(name).size
+    if alignment not in _ALIGNMENTS:
+        raise ConfigError(
+            f"The 'alignment' parameter must be 'centred' or 'causal'. Got {alignment!r}."
+        )
+    half = (width - 1) // 2
+    return (half, half) if alignment == "centred" else (width - 1, 0)
+
+
 def apply_filter(x: FloatArray, name: str, *, alignment: str = "centred") -> FloatArray:
     """Convolve every channel of `x` with one kernel of the bank, along time.
 
     Parameters
     ----------
     x : ndarray of shape (L, M) or (L,)
-        A (normalised) event matrix, time-major; L ≥ 1.
+        A (normalised) event matrix, time-major; L ≥ 1. Any further axes (L, B, M) are
+        filtered elementwise along time as independent signals (a batch of equal-length
+        windows), with the same bits as one call per signal.
     name : str
         One of FILTER_NAMES.
     alignment : {"centred", "causal"}
@@ -95,13 +113,16 @@ def apply_filter(x: FloatArray, name: str, *, alignment: str = "centred") -> Flo
     squeeze = arr.ndim == 1
     if squeeze:
         arr = arr[:, None]
-    if arr.ndim != 2 or arr.shape[0] == 0:
+    if arr.ndim < 2 or arr.shape[0] == 0:
         raise DataError(f"apply_filter expects a non-empty (L, M) array. Got shape {arr.shape}.")
     width = kernel.size
-    half = (width - 1) // 2
-    before, after = (half, half) if alignment == "centred" else (width - 1, 0)
-    padded = np.pad(arr, ((before, after), (0, 0)), mode="edge")
+    before, after = filter_reach(name, alignment=alignment)
     length = arr.shape[0]
+    # Edge-replicate padding (as np.pad(mode="edge"), without its per-call overhead).
+    padded = np.empty((length + before + after, *arr.shape[1:]))
+    padded[before : before + length] = arr
+    padded[:before] = arr[0]
+    padded[before + length :] = arr[-1]
     out = np.zeros_like(arr)
     # True convolution: out[t] = Σ_j k[j] · padded[t + width − 1 − j]. Summed in a fixed
     # order (j ascending) so every caller gets bit-identical values.

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import (
     check_choice,
@@ -132,10 +131,8 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     # -- encoding ----------------------------------------------------------------------
     def _prefix_levels(self, X: list[np.ndarray], taus: np.ndarray) -> list[list[np.ndarray]]:
         """Quantised τ-prefixes, each encoded from its own samples only: [event][τ] (n_τ, m)."""
-        per_tau = []
-        for tau in taus:
-            features = self.feature_extractor_.transform(truncate_events(X, float(tau)))
-            per_tau.append(self.quantizer_.transform(features))
+        per_tau = [self.quantizer_.transform(features)
+                   for features in self.feature_extractor_.transform_prefixes(X, taus)]
         return [[per_tau[t][e] for t in range(taus.size)] for e in range(len(X))]
 
     def _descriptors(self, X: list[np.ndarray], taus: np.ndarray) -> np.ndarray:

@@ -83,8 +83,8 @@ class SpikingFrontEnd:
 
     def prefix_levels(self, X: list[np.ndarray], taus: np.ndarray) -> list[list[np.ndarray]]:
         """Quantised τ-prefixes, each encoded from its own samples only: [event][τ] (n_τ, m)."""
-        per_tau = [self.quantizer.transform(self.extractor.transform(truncate_events(X, t)))
-                   for t in taus]
+        per_tau = [self.quantizer.transform(features)
+                   for features in self.extractor.transform_prefixes(X, taus)]
         return [[per_tau[t][e] for t in range(taus.size)] for e in range(len(X))]
 
     # -- stored state (model files) ------------------------------------------------------
