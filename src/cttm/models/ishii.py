@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numba
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
@@ -31,19 +32,170 @@ _FITTED = ("feature_extractor_", "models_", "taus_", "clip_mean_", "clip_scale_"
 FEATURE_KINDS = ("movement", "amplitude", "frequency")
 
 
-def _extrema_values(x: FloatArray) -> FloatArray:
-    """Values at the interior local extrema of a 1-D series, plateaus counted once.
+@numba.njit(cache=True)
+def _block_sum(a, lo, n):  # pragma: no cover - compiled
+    """numpy's sum of a run of at most 128 values: sequential below 8, else 8 running sums."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    stop = n - n % 8
+    while i < stop:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
 
-    Runs of equal values (clipping makes them) are collapsed first, so a clipped crest is
-    one extremum, not none.
+
+@numba.njit(cache=True)
+def _pairwise_sum(a, lo, n):  # pragma: no cover - compiled
+    """Σ a[lo : lo + n] in numpy's own order, so means equal numpy's to the bit.
+
+    numpy sums a contiguous run pairwise: runs of up to 128 values by `_block_sum`,
+    longer ones split in two halves (the first a multiple of 8 long) whose sums are added.
+    The halving is walked with an explicit stack (numba's cache cannot hold a recursive
+    function).
     """
-    keep = np.r_[True, np.diff(x) != 0]
-    v = x[keep]
-    if v.size < 3:
-        return v[:0]
-    slope = np.sign(np.diff(v))
-    turns = np.flatnonzero(slope[1:] != slope[:-1]) + 1
-    return v[turns]
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    # Task stack: (start, length, 0) sums a run, (0, 0, 1) adds the two last sums.
+    task_lo = np.empty(192, dtype=np.int64)
+    task_n = np.empty(192, dtype=np.int64)
+    task_join = np.empty(192, dtype=np.bool_)
+    sums = np.empty(96)
+    n_tasks, n_sums = 1, 0
+    task_lo[0], task_n[0], task_join[0] = lo, n, False
+    while n_tasks > 0:
+        n_tasks -= 1
+        if task_join[n_tasks]:
+            n_sums -= 1
+            sums[n_sums - 1] = sums[n_sums - 1] + sums[n_sums]
+            continue
+        start, length = task_lo[n_tasks], task_n[n_tasks]
+        if length <= 128:
+            sums[n_sums] = _block_sum(a, start, length)
+            n_sums += 1
+            continue
+        half = length // 2
+        half -= half % 8
+        task_join[n_tasks] = True
+        task_lo[n_tasks + 1], task_n[n_tasks + 1], task_join[n_tasks + 1] = (
+            start + half, length - half, False)
+        task_lo[n_tasks + 2], task_n[n_tasks + 2], task_join[n_tasks + 2] = start, half, False
+        n_tasks += 3
+    return sums[0]
+
+
+@numba.njit(cache=True)
+def _sign(d):  # pragma: no cover - compiled
+    if d > 0.0:
+        return 1.0
+    if d < 0.0:
+        return -1.0
+    return d  # ±0, or NaN (which differs from every sign, as in numpy)
+
+
+@numba.njit(cache=True)
+def _event_features(Z, r0, n, rate, out):  # pragma: no cover - compiled
+    """`ishii_features` of rows r0 … r0+n−1 of Z (n ≥ 1) into out (3·m,).
+
+    Per column: movement = mean |Δx|; the interior local extrema of x with runs of equal
+    values collapsed first (a clipped crest is one extremum), amplitude = mean |Δ| of
+    successive extrema (max − min with fewer than 2); frequency = sign changes of x − mean
+    (exact zeros dropped) / 2 / seconds. Means are numpy's (`_pairwise_sum` / count).
+    """
+    m = Z.shape[1]
+    seconds = n / rate
+    x = np.empty(n)
+    work = np.empty(n)
+    values = np.empty(n)
+    for c in range(m):
+        has_nan = False
+        for i in range(n):
+            x[i] = Z[r0 + i, c]
+            if x[i] != x[i]:
+                has_nan = True
+        # movement
+        if n > 1:
+            for i in range(n - 1):
+                work[i] = abs(x[i + 1] - x[i])
+            out[c] = (0.0 + _pairwise_sum(work, 0, n - 1)) / (n - 1)
+        else:
+            out[c] = 0.0
+        # plateaus collapsed: keep x[0] and every x[i] with x[i] − x[i−1] ≠ 0
+        values[0] = x[0]
+        nv = 1
+        for i in range(1, n):
+            if x[i] - x[i - 1] != 0.0:
+                values[nv] = x[i]
+                nv += 1
+        n_ext = 0
+        if nv >= 3:
+            previous = _sign(values[1] - values[0])
+            for k in range(1, nv - 1):
+                slope = _sign(values[k + 1] - values[k])
+                if slope != previous:
+                    work[n_ext] = values[k]  # extrema values, in order
+                    n_ext += 1
+                previous = slope
+        if n_ext >= 2:
+            for k in range(n_ext - 1):
+                work[k] = abs(work[k + 1] - work[k])
+            out[m + c] = (0.0 + _pairwise_sum(work, 0, n_ext - 1)) / (n_ext - 1)
+        elif has_nan:
+            out[m + c] = np.nan
+        else:
+            lo_v = x[0]
+            hi_v = x[0]
+            for i in range(1, n):
+                if x[i] < lo_v:
+                    lo_v = x[i]
+                if x[i] > hi_v:
+                    hi_v = x[i]
+            out[m + c] = hi_v - lo_v
+        # frequency: crossings of the event's own mean
+        mean = (0.0 + _pairwise_sum(x, 0, n)) / n
+        crossings = 0
+        have = False
+        last = 0.0
+        for i in range(n):
+            d = x[i] - mean
+            if d != 0.0:
+                s = _sign(d)
+                if have and s != last:
+                    crossings += 1
+                last = s
+                have = True
+        out[2 * m + c] = crossings / 2.0 / seconds
+
+
+@numba.njit(cache=True)
+def _batch_features(Z, offsets, rate):  # pragma: no cover - compiled
+    out = np.zeros((offsets.shape[0] - 1, 3 * Z.shape[1]))
+    for e in range(offsets.shape[0] - 1):
+        _event_features(Z, offsets[e], offsets[e + 1] - offsets[e], rate, out[e])
+    return out
+
+
+def _check_rate(sample_rate_hz: Any) -> float:
+    rate = float(sample_rate_hz)
+    if not rate > 0:
+        raise ConfigError(f"sample_rate_hz must be a positive number. Got {sample_rate_hz!r}.")
+    return rate
 
 
 def ishii_features(Z: Any, sample_rate_hz: float) -> FloatArray:
@@ -52,7 +204,7 @@ def ishii_features(Z: Any, sample_rate_hz: float) -> FloatArray:
     Parameters
     ----------
     Z : array-like of shape (L, m)
-        One (clipped, scaled) event or prefix, time-major.
+        One (clipped, scaled) event or prefix, time-major, L ≥ 1.
     sample_rate_hz : float
         Sampling rate; the event lasts L / sample_rate_hz seconds.
 
@@ -61,8 +213,10 @@ def ishii_features(Z: Any, sample_rate_hz: float) -> FloatArray:
     ndarray of shape (3·m,)
         ``[movement_1 … movement_m, amplitude_1 …, frequency_1 …]``:
         movement = mean |Δx| (0 for one sample); amplitude = mean |x(e_{k+1}) − x(e_k)|
-        over successive interior local extrema e_k (max − min with fewer than 2 extrema);
-        frequency = crossings of the event's own mean / 2 / seconds, in Hz.
+        over successive interior local extrema e_k, runs of equal values (clipping makes
+        them) collapsed first so a clipped crest is one extremum (max − min with fewer
+        than 2 extrema); frequency = crossings of the event's own mean (exact zeros
+        dropped, so a touch is not two crossings) / 2 / seconds, in Hz.
 
     Examples
     --------
@@ -73,20 +227,11 @@ def ishii_features(Z: Any, sample_rate_hz: float) -> FloatArray:
     arr = np.asarray(Z, dtype=np.float64)
     if arr.ndim == 1:
         arr = arr[:, None]
-    n, m = arr.shape
-    seconds = n / float(sample_rate_hz)
-    out = np.zeros(3 * m)
-    for c in range(m):
-        x = arr[:, c]
-        out[c] = np.abs(np.diff(x)).mean() if n > 1 else 0.0
-        ext = _extrema_values(x)
-        out[m + c] = np.abs(np.diff(ext)).mean() if ext.size >= 2 else x.max() - x.min()
-        centred = x - x.mean()
-        # Exact zeros sit on the mean: drop them so a touch is not counted as two crossings.
-        signs = np.sign(centred[centred != 0])
-        crossings = int(np.count_nonzero(signs[1:] != signs[:-1]))
-        out[2 * m + c] = crossings / 2.0 / seconds
-    return out
+    if arr.ndim != 2 or arr.shape[0] == 0:
+        raise DataError(f"ishii_features needs an (L, m) array with L >= 1 samples. "
+                        f"Got shape {arr.shape}.")
+    rate = _check_rate(sample_rate_hz)
+    return _batch_features(np.ascontiguousarray(arr), np.array([0, arr.shape[0]]), rate)[0]
 
 
 class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
@@ -170,12 +315,15 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     _fitted_attributes = _FITTED
 
     def _descriptors(self, encoded: Sequence[FloatArray]) -> FloatArray:
-        rows = []
-        for z in encoded:
-            lo, hi = self.clip_mean_ - self.clip_scale_, self.clip_mean_ + self.clip_scale_
-            scaled = (np.clip(z, lo, hi) - self.clip_mean_) / self.clip_scale_
-            rows.append(ishii_features(scaled, self.sample_rate_hz))
-        return np.vstack(rows)
+        """Clip, scale and describe every event (`ishii_features`, one compiled pass)."""
+        lengths = np.array([z.shape[0] for z in encoded], dtype=np.int64)
+        offsets = np.zeros(lengths.size + 1, dtype=np.int64)
+        np.cumsum(lengths, out=offsets[1:])
+        lo, hi = self.clip_mean_ - self.clip_scale_, self.clip_mean_ + self.clip_scale_
+        scaled = (np.clip(np.concatenate(encoded, axis=0), lo, hi) - self.clip_mean_) \
+            / self.clip_scale_
+        return _batch_features(np.ascontiguousarray(scaled, dtype=np.float64), offsets,
+                               _check_rate(self.sample_rate_hz))
 
     def fit(self, X: Sequence[Any], y: Any, groups: Any = None) -> IshiiClassifier:
         """Fit the extractor, the clipping statistics and one SVM per τ.
