@@ -18,7 +18,8 @@ single-thread figures (``make bench-brian2`` does).
 
 ``python benchmarks/bench_snn.py --json`` prints one JSON object; ``--quick`` runs a
 shorter workload (same figures, noisier). Timings exclude numba compilation (reported
-separately as ``compile_s``) and Brian2's code generation and compilation.
+separately as ``compile_s``) and Brian2's code generation and compilation. Single-thread
+figures are CPU seconds (``time.process_time``), two-thread figures wall seconds.
 """
 
 from __future__ import annotations
@@ -90,13 +91,18 @@ def _prefixes(events: list[np.ndarray], rng: np.random.Generator) -> list[list[n
     return out
 
 
-def _best(fn: Any, repeats: int) -> float:
-    """Best wall time of `repeats` calls (the least disturbed by other load)."""
+def _best(fn: Any, repeats: int, clock: Any = time.perf_counter) -> float:
+    """Best time of `repeats` calls (the least disturbed by other load).
+
+    Single-thread figures use CPU seconds (``time.process_time``: time this process was
+    scheduled, so other load on the machine does not inflate it); the two-thread figures
+    use wall time, which is what parallelism shortens.
+    """
     best = np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return float(best)
 
 
@@ -129,7 +135,8 @@ def bench_cttm(quick: bool) -> tuple[dict[str, Any], dict[str, Any]]:
                               orders[:count], training_config=tcfg, n_jobs=n_jobs)
 
     train_2 = _best(lambda: train(2, n_networks), repeats) / n_networks * scale_train
-    train_1 = _best(lambda: train(1, 1), repeats) * scale_train
+    cpu = time.process_time
+    train_1 = _best(lambda: train(1, 1), repeats, cpu) * scale_train
     trained = train(2, 1)[0]
     lv = level_neurons[0]
     events = _events(rng, n_events)
@@ -137,19 +144,20 @@ def bench_cttm(quick: bool) -> tuple[dict[str, Any], dict[str, Any]]:
     infer_2 = _best(lambda: simulate_responses(trained, events, lv, duration_ms=250, n_jobs=2),
                     repeats) * scale_inf
     infer_1 = _best(lambda: simulate_responses(trained, events, lv, duration_ms=250, n_jobs=1),
-                    repeats) * scale_inf
+                    repeats, cpu) * scale_inf
     # profile: the same loop on a silent network (no spikes) is the per-ms neuron cost;
     # the rest is spike detection, delivery and recording
     silent = trained.with_weights(np.zeros_like(trained.weights))
     empty = [np.zeros(0, dtype=np.int64)] * n_events
-    silent_s = _best(lambda: simulate_responses(silent, empty, lv, duration_ms=250), repeats)
+    silent_s = _best(lambda: simulate_responses(silent, empty, lv, duration_ms=250), repeats,
+                     cpu)
     n_spikes = simulate_responses(trained, events, lv, duration_ms=250).spikes.shape[0]
 
     prefix_events = _events(rng, n_prefix_events)
     prefixes = _prefixes(prefix_events, rng)
     flat = [p for ps in prefixes for p in ps]
-    separate = _best(lambda: simulate_responses(trained, flat, lv), repeats)
-    reused = _best(lambda: simulate_prefix_responses(trained, prefixes, lv), repeats)
+    separate = _best(lambda: simulate_responses(trained, flat, lv), repeats, cpu)
+    reused = _best(lambda: simulate_prefix_responses(trained, prefixes, lv), repeats, cpu)
     same = np.array_equal(simulate_responses(trained, flat, lv).spikes,
                           simulate_prefix_responses(trained, prefixes, lv).spikes)
 
@@ -157,14 +165,14 @@ def bench_cttm(quick: bool) -> tuple[dict[str, Any], dict[str, Any]]:
     ref_present = 8 if quick else 40
     sched = np.concatenate([_schedule(pools[0][k], level_neurons[0], PRESENTATION_MS)
                             for k in orders[0][:ref_present]])
-    t0 = time.perf_counter()
+    t0 = cpu()
     reference_run(networks[0], sched, stdp=STDPConfig())
-    ref_train = (time.perf_counter() - t0) * 1000 / ref_present
+    ref_train = (cpu() - t0) * 1000 / ref_present
     ref_events = 10 if quick else 40
     scheds = [_schedule(ev, lv, 250) for ev in events[:ref_events]]
-    t0 = time.perf_counter()
+    t0 = cpu()
     reference_responses(trained, scheds)
-    ref_infer = (time.perf_counter() - t0) * 1000 / ref_events
+    ref_infer = (cpu() - t0) * 1000 / ref_events
 
     context = {
         "network": networks[0],
@@ -283,12 +291,12 @@ def print_table(result: dict[str, Any]) -> None:
     table.add_column("value", justify="right")
     table.add_column("target", justify="right")
     rows = [
-        ("training s / network (250 s, 1 thread)", result["train_s_per_network_1_thread"],
+        ("training CPU s / network (250 s, 1 thread)", result["train_s_per_network_1_thread"],
          "≤ 0.10"),
-        ("inference s / 1000 events (250 ms, 1 thread)", result["infer_s_per_1000_1_thread"],
-         "≤ 0.06"),
-        ("training s / network (2 threads)", result["train_s_per_network"], ""),
-        ("inference s / 1000 events (2 threads)", result["infer_s_per_1000"], ""),
+        ("inference CPU s / 1000 events (250 ms, 1 thread)",
+         result["infer_s_per_1000_1_thread"], "≤ 0.06"),
+        ("training wall s / network (2 threads)", result["train_s_per_network"], ""),
+        ("inference wall s / 1000 events (2 threads)", result["infer_s_per_1000"], ""),
         ("prefix reuse speedup (10 τ)", result["prefix_reuse_speedup"], "> 1"),
         ("reference training s / network", result["reference_train_s_per_network"], ""),
         ("reference inference s / 1000", result["reference_infer_s_per_1000"], ""),
@@ -326,6 +334,9 @@ def print_table(result: dict[str, Any]) -> None:
             else:
                 same = "identical to" if figures["identical_spikes"] else "DIFFERENT from"
                 console.print(f"Brian2 {brian['version']} {target}: spikes {same} cttm's")
+    if brian and result["load_average_1min"] > 1.5:
+        console.print("The machine was busy: Brian2 times its own loop by the clock, cttm's "
+                      "single-thread figures are CPU seconds, so the ratios favour cttm.")
     console.print(f"threads: OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
                   f"NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS')}; "
                   f"load average {result['load_average_1min']:.2f}")
