@@ -10,11 +10,10 @@ t_f, each of its synapses (p, m) is appended to the arrival list of step t_f + D
 ring of ``max_delay_ms`` lists. Appending in detection order (t_f ascending, p ascending,
 m ascending) is exactly the oracle's summation order, so each step's input is summed from
 0 by walking one list, touching only synapses that carry a spike, with no sorting. The
-floating-point sums are therefore the same as the reference's, bit for bit. STDP traces
-are read from each neuron's recent spike times and one precomputed decay sequence instead
-of decaying N traces every ms (`cttm.snn._kernels` says why that is the same numbers).
-The kernels' layout of a network (`_Engine`) is built once per `Network` object and
-reused by every later call (networks are immutable; training returns a new one).
+floating-point sums are therefore the same as the reference's, bit for bit (the
+`cttm.snn._kernels` docstring lists the other exact shortcuts). The kernels' layout of a
+network (`_Engine`) is built once per `Network` object and reused by every later call
+(networks are immutable; training returns a new one).
 
 Time is in ms (1 ms steps). A stimulus schedule maps each ms to the one neuron driven
 with I = 20 then, or −1; it is built from a level sequence q_j and the (V, 5) level →
