@@ -144,3 +144,21 @@ def test_bad_inputs_are_clear_errors():
         strings_from_sets([[{1}, set()]])
     with pytest.raises(DataError, match="neuron alphabet"):
         similarity_matrix(strings_from_sets([[{1}]], 10), strings_from_sets([[{1}]], 100))
+
+
+@pytest.mark.parametrize("theta", [0.5, 0.2, 1.0, 0.7])
+@pytest.mark.parametrize("seed", [3, 4])
+def test_matrix_equals_the_pairwise_kernel_bit_for_bit(theta, seed):
+    # The batched kernel (inverted index over all templates) and the one-pair kernel chain
+    # the same matches in the same order: same bits, raw and normalised, empty strings and
+    # neurons in every word included.
+    rng = np.random.default_rng(seed)
+    raw_q = _random_strings(rng, 11, max_len=90, max_set=6) + [[]]
+    raw_t = _random_strings(rng, 13, max_len=90, max_set=6) + [[], [{0, 63, 64, 249}]]
+    Q, T = strings_from_sets(raw_q, 250), strings_from_sets(raw_t, 250)
+    for normalize in (True, False):
+        S = similarity_matrix(Q, T, theta, normalize=normalize, n_jobs=2)
+        pair = string_similarity if normalize else weighted_lcs
+        expected = np.array([[pair(Q.take([p]), T.take([q]), theta) for q in range(len(T))]
+                             for p in range(len(Q))])
+        np.testing.assert_array_equal(S.view(np.uint64), expected.view(np.uint64))

@@ -63,6 +63,30 @@ def _popcount(typingctx, x):  # pragma: no cover - compiled
     return types.uint64(types.uint64), codegen
 
 
+@intrinsic
+def _trailing_zeros(typingctx, x):  # pragma: no cover - compiled
+    """LLVM's cttz on a uint64: the index of its lowest set bit (x ≠ 0)."""
+    if x != types.uint64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.cttz(args[0], context.get_constant(types.boolean, True))
+
+    return types.uint64(types.uint64), codegen
+
+
+@intrinsic
+def _leading_zeros(typingctx, x):  # pragma: no cover - compiled
+    """LLVM's ctlz on a uint64: 63 − the index of its highest set bit (x ≠ 0)."""
+    if x != types.uint64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.ctlz(args[0], context.get_constant(types.boolean, True))
+
+    return types.uint64(types.uint64), codegen
+
+
 @numba.njit(cache=True, nogil=True)
 def _signatures(words):
     """One word per character: the OR of its words, a superset sketch of the set.
@@ -161,22 +185,103 @@ def _similarity(a_words, a_sizes, b_words, b_sizes, threshold, normalize):
 
 
 @numba.njit(cache=True, nogil=True)
-def _similarity_block(q_words, q_sizes, q_sig, q_off, t_words, t_sizes, t_sig, t_off,
+def _neuron_columns(t_words):
+    """Inverted index of a batch of characters: bit c of row k is set when character c
+    holds neuron k. Shape (64·W, ceil(C / 64)) uint64."""
+    n_chars, n_words = t_words.shape
+    index = np.zeros((64 * n_words, (n_chars + 63) // 64), dtype=np.uint64)
+    one = np.uint64(1)
+    for c in range(n_chars):
+        bit = one << np.uint64(c % 64)
+        for k in range(n_words):
+            word = t_words[c, k]
+            while word != 0:
+                index[64 * k + _trailing_zeros(word), c // 64] |= bit
+                word &= word - one
+    return index
+
+
+@numba.njit(cache=True, nogil=True)
+def _similarity_block(q_words, q_sizes, q_off, t_words, t_sizes, t_off, t_owner, t_index,
                       threshold, normalize, q_start, q_stop, out):
-    """out[q, t] for queries q in [q_start, q_stop) and every template t."""
+    """out[q, t] for queries q in [q_start, q_stop) and every template t.
+
+    The same chains as `_lcs_score_sig` (the same matches, chained in the same order, so
+    the same scores to the bit), for all templates at once: row i of a query finds its
+    candidate template characters, those sharing a neuron with it, as the OR of the
+    inverted index `t_index` over its neurons, and visits them from the last column of
+    all templates back to the first, so within each template right to left. Each
+    template keeps its own Fenwick tree of prefix maxima (template t's node k at
+    ``tree[t_off[t] + t + k]``).
+    """
     n_t = t_off.shape[0] - 1
+    n_words = q_words.shape[1]
+    n_blocks = t_index.shape[1]
+    tree = np.zeros(t_off[n_t] + n_t + 1)
+    total = np.zeros(n_t)
+    cand = np.zeros(n_blocks, dtype=np.uint64)
+    one = np.uint64(1)
     for q in range(q_start, q_stop):
         a0, a1 = q_off[q], q_off[q + 1]
         n = a1 - a0
+        tree[:] = 0.0
+        total[:] = 0.0
+        for i in range(a0, a1):
+            sa = q_sizes[i]
+            cand[:] = 0
+            for k in range(n_words):
+                word = q_words[i, k]
+                while word != 0:
+                    row = 64 * k + _trailing_zeros(word)
+                    for b in range(n_blocks):
+                        cand[b] |= t_index[row, b]
+                    word &= word - one
+            for b in range(n_blocks - 1, -1, -1):
+                word = cand[b]
+                while word != 0:
+                    bit = np.uint64(63) - _leading_zeros(word)
+                    word ^= one << bit
+                    col = 64 * b + np.int64(bit)
+                    sb = t_sizes[col]
+                    # J ≤ min/max of the set sizes: skip the popcounts when even that is below θ.
+                    small = sa if sa < sb else sb
+                    large = sb if sa < sb else sa
+                    if small < threshold * large:
+                        continue
+                    inter = 0
+                    for k in range(n_words):
+                        inter += _popcount(q_words[i, k] & t_words[col, k])
+                    if inter == 0:
+                        continue
+                    jac = inter / (sa + sb - inter)
+                    if jac < threshold:
+                        continue
+                    t = t_owner[col]
+                    j = col - t_off[t]
+                    m = t_off[t + 1] - t_off[t]
+                    base = t_off[t] + t
+                    before = 0.0
+                    k = j  # columns < j are Fenwick indices 1 … j
+                    while k > 0:
+                        if tree[base + k] > before:
+                            before = tree[base + k]
+                        k -= k & (-k)
+                    value = before + jac
+                    if value > total[t]:
+                        total[t] = value
+                    k = j + 1
+                    while k <= m:
+                        if value > tree[base + k]:
+                            tree[base + k] = value
+                        k += k & (-k)
         for t in range(n_t):
-            b0, b1 = t_off[t], t_off[t + 1]
-            m = b1 - b0
+            m = t_off[t + 1] - t_off[t]
             if n == 0 and m == 0:
                 out[q, t] = 1.0 if normalize else 0.0
-                continue
-            score = _lcs_score_sig(q_words, q_sizes, q_sig, a0, n,
-                                   t_words, t_sizes, t_sig, b0, m, threshold)
-            out[q, t] = score / (n if n > m else m) if normalize else score
+            elif normalize:
+                out[q, t] = total[t] / (n if n > m else m)
+            else:
+                out[q, t] = total[t]
 
 
 @numba.njit(cache=True)
@@ -483,9 +588,10 @@ def similarity_matrix(queries: SpikeStrings, templates: SpikeStrings,
     if n_q == 0 or n_t == 0:
         return out
     workers = resolve_n_jobs(n_jobs)
-    args = (queries.words, queries.sizes, _signatures(queries.words), queries.offsets,
-            templates.words, templates.sizes, _signatures(templates.words), templates.offsets,
-            theta, bool(normalize))
+    owner = np.repeat(np.arange(n_t, dtype=np.int64), templates.lengths)
+    args = (queries.words, queries.sizes, queries.offsets, templates.words, templates.sizes,
+            templates.offsets, owner, _neuron_columns(templates.words), theta,
+            bool(normalize))
     workers = min(workers, n_q)
     # Each block writes its own rows of `out`; 4 blocks per thread balance uneven rows.
     blocks = chunk_bounds(n_q, 4 * workers if workers > 1 else 1)
