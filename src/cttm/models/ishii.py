@@ -17,7 +17,6 @@ import numba
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import check_fitted, check_labels, check_positive_int
 from cttm.config import PAPER_TAUS, EvaluationConfig, FeatureConfig, PreprocessConfig
@@ -367,8 +366,9 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         searches: list[dict[str, Any]] = []
         inner_labels, inner_proba = [], []
         tested = np.ones(len(events), dtype=bool)
-        for tau in taus:
-            desc = self._descriptors(extractor.transform(truncate_events(events, tau)))
+        # Every τ-prefix encoded from its own samples, each event smoothed and filtered once.
+        for encoded in extractor.transform_prefixes(events, taus):
+            desc = self._descriptors(encoded)
             state, search = fit_rbf_svm(desc, labels, groups_arr, grid=self.grid,
                                         search=self.search, inner_folds=folds, random_state=seed)
             decision = search.pop("oof_decision")

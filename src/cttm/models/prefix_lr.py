@@ -20,7 +20,6 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 
-from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import check_choice, check_fitted, check_labels
 from cttm.config import PAPER_TAUS, FeatureConfig, PreprocessConfig
@@ -239,8 +238,9 @@ class PrefixLogisticClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstima
                             "training events of both classes (1 = give, 0 = keep).")
         extractor = self._extractor(events[0].shape[1]).fit(events, labels)
         models = []
-        for tau in taus:
-            stats = self._statistics(extractor.transform(truncate_events(events, tau)))
+        # Every τ-prefix encoded from its own samples, each event smoothed and filtered once.
+        for encoded in extractor.transform_prefixes(events, taus):
+            stats = self._statistics(encoded)
             model = Pipeline([
                 ("scale", StandardScaler()),
                 ("lr", LogisticRegression(C=C, class_weight="balanced",

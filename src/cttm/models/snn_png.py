@@ -23,7 +23,6 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 from cttm._parallel import resolve_n_jobs
-from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import check_fitted, check_fraction, check_labels, check_positive_int
 from cttm.config import PAPER_TAUS, CTTMConfig
@@ -155,8 +154,8 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
 
         Returns [τ][network] SpikeStrings with one string per event, in event order.
         """
-        per_tau = [self.quantizer_.transform(self.feature_extractor_.transform(
-            truncate_events(events, float(tau)))) for tau in taus]
+        per_tau = [self.quantizer_.transform(encoded)
+                   for encoded in self.feature_extractor_.transform_prefixes(events, taus)]
         prefix_levels = [[per_tau[t][e] for t in range(taus.size)] for e in range(len(events))]
         out: list[list[SpikeStrings]] = [[] for _ in taus]
         for i in range(self.bank_.n_features):
