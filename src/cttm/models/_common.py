@@ -108,7 +108,11 @@ class TemplateVoteMixin:
 
     def _predict_tau(self, X: list[FloatArray], tau: float) -> tuple[np.ndarray, FloatArray]:
         """Nearest-template vote on observed prefixes compared with template prefixes at τ."""
-        e = self._class_evidence(X, tau)
+        return self._vote(self._class_evidence(X, tau))
+
+    @staticmethod
+    def _vote(e: FloatArray) -> tuple[np.ndarray, FloatArray]:
+        """Labels and probabilities from class evidence e (n, 2), the rule above."""
         total = e.sum(axis=1)
         give = np.where(total > 0, e[:, 1] / np.where(total > 0, total, 1.0), 0.5)
         labels = (e[:, 1] > e[:, 0]).astype(np.int64)

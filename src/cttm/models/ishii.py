@@ -412,6 +412,31 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
             self._descriptors(self.feature_extractor_.transform(X)))
         return (decision > 0).astype(np.int64), model.proba_from_decision(decision)
 
+    def predict_with_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> tuple[
+            np.ndarray, np.ndarray]:
+        """Labels and probabilities of every event's τ-prefix for every τ.
+
+        The contract's method (`EarlyPredictionMixin`), overridden only to encode all
+        τ-prefixes of an event in one pass (`FeatureExtractor.transform_prefixes`); the
+        result equals cutting each prefix and calling `predict_proba(X^τ, tau=τ)`.
+
+        Returns
+        -------
+        labels : ndarray of shape (n_taus, n_events), int
+        proba : ndarray of shape (n_taus, n_events, 2)
+        """
+        events = self._checked_events(X)
+        taus_arr = self._checked_taus(taus)
+        labels = np.empty((taus_arr.size, len(events)), dtype=np.int64)
+        proba = np.empty((taus_arr.size, len(events), 2), dtype=np.float64)
+        encoded = self.feature_extractor_.transform_prefixes(events, taus_arr)
+        for t, tau in enumerate(taus_arr):
+            model = self._model(float(tau))
+            decision = model.decision_function(self._descriptors(encoded[t]))
+            labels[t] = (decision > 0).astype(np.int64)
+            proba[t] = model.proba_from_decision(decision)
+        return labels, proba
+
     def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
         """Signed SVM margin at τ (positive = give; τ = 1.0 when None), shape (n_events,)."""
         model = self._model(self._resolve_tau(tau))

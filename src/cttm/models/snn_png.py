@@ -223,11 +223,15 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
             Values in [0, m]; columns follow `template_indices_`.
         """
         check_fitted(self, _FITTED)
-        _, _, theta = self._check_params()
         events = check_raw_events(X, self.n_channels_in_)
-        t = int(np.flatnonzero(self.taus_ == self._resolve_tau(tau))[0])
-        queries = self._strings(events, np.array([1.0]))[0]
-        total = np.zeros((len(events), self.template_indices_.size))
+        return self._similarities(self._strings(events, np.array([1.0]))[0],
+                                  self._resolve_tau(tau))
+
+    def _similarities(self, queries: list[SpikeStrings], tau: float) -> FloatArray:
+        """S(q, t) of query strings ([network] SpikeStrings) against the templates at τ."""
+        _, _, theta = self._check_params()
+        t = int(np.flatnonzero(self.taus_ == tau)[0])
+        total = np.zeros((len(queries[0]), self.template_indices_.size))
         for i, strings in enumerate(queries):
             total += similarity_matrix(strings, self.template_strings_[t][i], theta,
                                        n_jobs=self.n_jobs)
@@ -241,8 +245,10 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
         ndarray of shape (n_events, 2)
             Column c is s_c (0 = keep, 1 = give), in [0, m].
         """
+        return self._class_scores(self.similarities(X, tau))
+
+    def _class_scores(self, S: FloatArray) -> FloatArray:
         _, k, _ = self._check_params()
-        S = self.similarities(X, tau)
         out = np.zeros((S.shape[0], 2))
         for c in (0, 1):
             block = np.sort(S[:, self.template_labels_ == c], axis=1)[:, ::-1]
@@ -252,6 +258,27 @@ class SNNPNGClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin,
     def _fitted_taus(self) -> np.ndarray:
         check_fitted(self, _FITTED)
         return self.taus_
+
+    def predict_with_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> tuple[
+            np.ndarray, np.ndarray]:
+        """Labels and probabilities of every event's τ-prefix for every τ, in one pass.
+
+        The contract's method (`EarlyPredictionMixin`), overridden only to encode and
+        simulate all τ-prefixes of an event together (`_strings`: one transform and one
+        trunk simulation per event, docs/methods.md §6); the result equals cutting each
+        prefix and calling `predict_proba(X^τ, tau=τ)`.
+
+        Returns
+        -------
+        labels : ndarray of shape (n_taus, n_events), int
+        proba : ndarray of shape (n_taus, n_events, 2)
+        """
+        events = self._checked_events(X)
+        taus_arr = self._checked_taus(taus)
+        strings = self._strings(events, taus_arr)
+        votes = [self._vote(self._class_scores(self._similarities(strings[t], float(tau))))
+                 for t, tau in enumerate(taus_arr)]
+        return np.stack([v[0] for v in votes]), np.stack([v[1] for v in votes])
 
     def _class_evidence(self, X: Sequence[Any], tau: float | None) -> FloatArray:
         # P(give) = s_give / (s_keep + s_give), decision = s_give − s_keep.
