@@ -4,6 +4,8 @@ import copy
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from sklearn.base import clone
 
 from cttm._prefix import prefix_length
@@ -126,3 +128,27 @@ def test_fitted_state_comes_from_training_events_only():
     for m0, m1 in zip(before.models_, clf.models_, strict=True):
         np.testing.assert_array_equal(m0.coef, m1.coef)
     np.testing.assert_allclose(clf.feature_extractor_.mean_, np.concatenate(X).mean(axis=0))
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), n_columns=st.sampled_from([1, 2, 3, 7, 50]),
+       lengths=st.lists(st.sampled_from([1, 2, 3, 5, 9, 17, 130, 300, 1000]), min_size=1,
+                        max_size=25))
+def test_batched_statistics_equal_each_prefix_bit_for_bit(seed, n_columns, lengths):
+    # Shapes repeat (stacked together), C- and Fortran-ordered, strided and constant
+    # prefixes: every row must be exactly prefix_statistics of its prefix.
+    rng = np.random.default_rng(seed)
+    encoded = []
+    for n in lengths:
+        z = rng.standard_normal((n, n_columns)) * 10.0 ** rng.integers(-3, 4)
+        kind = rng.integers(0, 4)
+        if kind == 1:
+            z = np.asfortranarray(z)
+        elif kind == 2:
+            z = np.repeat(z[:1], n, axis=0)
+        elif kind == 3:
+            z = np.column_stack([z, z])[:, ::2]
+        encoded.append(z)
+    new = PrefixLogisticClassifier()._statistics(encoded)
+    old = np.vstack([prefix_statistics(z) for z in encoded])
+    np.testing.assert_array_equal(new.view(np.uint64), old.view(np.uint64))

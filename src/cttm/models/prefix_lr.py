@@ -205,7 +205,37 @@ class PrefixLogisticClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstima
         return make_feature_extractor(self.preprocess, identity, None, self.channel_names)
 
     def _statistics(self, encoded: Sequence[FloatArray]) -> FloatArray:
-        return np.vstack([prefix_statistics(z) for z in encoded])
+        """`prefix_statistics` of every prefix, one row each.
+
+        C-contiguous float prefixes of one shape are stacked and reduced together: numpy
+        reduces axis 1 of the (B, L, C) stack in the very order it reduces axis 0 of each
+        (L, C) prefix, so the rows are the same to the bit (tested); any other prefix
+        goes through `prefix_statistics` on its own.
+        """
+        if not encoded:
+            return np.vstack([prefix_statistics(z) for z in encoded])
+        groups: dict[tuple[int, ...], list[int]] = {}
+        single: list[int] = []
+        for k, z in enumerate(encoded):
+            if (isinstance(z, np.ndarray) and z.dtype == np.float64 and z.ndim == 2
+                    and z.shape[0] > 0 and z.flags.c_contiguous):
+                groups.setdefault(z.shape, []).append(k)
+            else:
+                single.append(k)
+        rows: list[tuple[list[int], FloatArray]] = []
+        for idx in groups.values():
+            A = np.stack([encoded[k] for k in idx])
+            rows.append((idx, np.concatenate([A.mean(axis=1), A.std(axis=1), A[:, -1],
+                                              A[:, -1] - A[:, 0]], axis=1)))
+        if single:
+            rows.append((single, np.vstack([prefix_statistics(encoded[k]) for k in single])))
+        width = rows[0][1].shape[1]
+        if any(r.shape[1] != width for _, r in rows):
+            raise DataError("The encoded prefixes do not all have the same columns.")
+        out = np.empty((len(encoded), width))
+        for idx, r in rows:
+            out[idx] = r
+        return out
 
     def fit(self, X: Sequence[Any], y: Any, groups: Any = None) -> PrefixLogisticClassifier:
         """Fit the preprocessing and one logistic regression per τ.
