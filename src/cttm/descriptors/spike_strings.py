@@ -209,7 +209,8 @@ def _similarity_block(q_words, q_sizes, q_off, t_words, t_sizes, t_off, t_owner,
     The same chains as `_lcs_score_sig` (the same matches, chained in the same order, so
     the same scores to the bit), for all templates at once: row i of a query finds its
     candidate template characters, those sharing a neuron with it, as the OR of the
-    inverted index `t_index` over its neurons, and visits them from the last column of
+    inverted index `t_index` over its neurons, keeps those whose size allows J ≥ θ
+    (J ≤ min/max of the set sizes, the pair kernel's skip), and visits them from the last column of
     all templates back to the first, so within each template right to left. Each
     template keeps its own Fenwick tree of prefix maxima (template t's node k at
     ``tree[t_off[t] + t + k]``).
@@ -217,6 +218,19 @@ def _similarity_block(q_words, q_sizes, q_off, t_words, t_sizes, t_off, t_owner,
     n_t = t_off.shape[0] - 1
     n_words = q_words.shape[1]
     n_blocks = t_index.shape[1]
+    # sizes[s]: the template characters whose size passes the size test below against a
+    # query character of size s (the same test, so the same candidates survive).
+    top = 1
+    for i in range(q_off[q_start], q_off[q_stop]):
+        top = max(top, q_sizes[i])
+    sizes = np.zeros((top + 1, n_blocks), dtype=np.uint64)
+    for s in range(1, top + 1):
+        for col in range(t_sizes.shape[0]):
+            sb = t_sizes[col]
+            small = s if s < sb else sb
+            large = sb if s < sb else s
+            if small >= threshold * large:
+                sizes[s, col // 64] |= np.uint64(1) << np.uint64(col % 64)
     tree = np.zeros(t_off[n_t] + n_t + 1)
     total = np.zeros(n_t)
     cand = np.zeros(n_blocks, dtype=np.uint64)
@@ -237,17 +251,12 @@ def _similarity_block(q_words, q_sizes, q_off, t_words, t_sizes, t_off, t_owner,
                         cand[b] |= t_index[row, b]
                     word &= word - one
             for b in range(n_blocks - 1, -1, -1):
-                word = cand[b]
+                word = cand[b] & sizes[sa, b]
                 while word != 0:
                     bit = np.uint64(63) - _leading_zeros(word)
                     word ^= one << bit
                     col = 64 * b + np.int64(bit)
                     sb = t_sizes[col]
-                    # J ≤ min/max of the set sizes: skip the popcounts when even that is below θ.
-                    small = sa if sa < sb else sb
-                    large = sb if sa < sb else sa
-                    if small < threshold * large:
-                        continue
                     inter = 0
                     for k in range(n_words):
                         inter += _popcount(q_words[i, k] & t_words[col, k])
