@@ -216,3 +216,77 @@ def test_threads_do_not_change_the_search():
     b, rb = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3, n_jobs=2)
     np.testing.assert_array_equal(a.dual_coef, b.dual_coef)
     assert ra["grid_f1"] == rb["grid_f1"] and (a.platt_a, a.platt_b) == (b.platt_a, b.platt_b)
+
+
+# -- the 'path' search ---------------------------------------------------------------------
+PATH_GRID = ((-5, -3, -1, 1, 3), (-7, -5, -3, -1, 1))
+
+
+def test_path_without_start_is_the_exhaustive_search():
+    X, y, g = _rows(seed=5, n=120, shift=1.0)
+    a, ra = fit_rbf_svm(X, y, g, grid=PATH_GRID, inner_folds=3, search="path")
+    b, rb = fit_rbf_svm(X, y, g, grid=PATH_GRID, inner_folds=3)
+    np.testing.assert_array_equal(a.dual_coef, b.dual_coef)
+    assert ra["grid_f1"] == rb["grid_f1"] and ra["points_scored"] == 25 == rb["points_scored"]
+    np.testing.assert_array_equal(ra["oof_decision"], rb["oof_decision"])
+
+
+@pytest.mark.parametrize("start", [(2.0 ** -5, 2.0 ** -7), (2.0 ** 3, 2.0 ** 1),
+                                   (2.0 ** -1, 2.0 ** -3)])
+def test_path_climbs_to_a_local_best_scoring_points_as_the_exhaustive_search(start):
+    X, y, g = _rows(seed=6, n=120, shift=0.8)
+    state, rec = fit_rbf_svm(X, y, g, grid=PATH_GRID, inner_folds=3, search="path",
+                             start=start)
+    _, ex = fit_rbf_svm(X, y, g, grid=PATH_GRID, inner_folds=3)
+    scores = np.array([[np.nan if v is None else v for v in row] for row in rec["grid_f1"]])
+    seen = ~np.isnan(scores)
+    assert rec["search"] == "path" and rec["points_scored"] == seen.sum() < 25
+    # every point the path scored has exactly the exhaustive search's score
+    np.testing.assert_array_equal(scores[seen], np.array(ex["grid_f1"])[seen])
+    # it starts at `start` and stops where no neighbour scores better
+    s_gi = int(np.argmin(np.abs(np.log2(rec["gamma_values"]) - np.log2(start[1]))))
+    s_ci = int(np.argmin(np.abs(np.log2(rec["c_values"]) - np.log2(start[0]))))
+    assert seen[s_gi, s_ci]
+    gi, ci = rec["gamma_values"].index(rec["gamma"]), rec["c_values"].index(rec["C"])
+    hood = scores[max(0, gi - 1):gi + 2, max(0, ci - 1):ci + 2]
+    assert np.all(seen[max(0, gi - 1):gi + 2, max(0, ci - 1):ci + 2])
+    assert rec["f1_give_cv"] == np.nanmax(hood) == scores[gi, ci]
+    # the chosen point's SVM is the one the exhaustive search would fit there
+    grid_point = ((int(np.log2(rec["C"])),), (int(np.log2(rec["gamma"])),))
+    same, _ = fit_rbf_svm(X, y, g, grid=grid_point, inner_folds=3)
+    np.testing.assert_array_equal(state.dual_coef, same.dual_coef)
+
+
+def test_path_start_must_be_on_the_grid():
+    X, y, g = _rows()
+    with pytest.raises(ConfigError, match="not on the search grid"):
+        fit_rbf_svm(X, y, g, grid=PATH_GRID, search="path", start=(3.0, 0.5))
+    with pytest.raises(ConfigError, match="'start' parameter"):
+        fit_rbf_svm(X, y, g, grid=PATH_GRID, search="path", start="big")
+
+
+def test_search_order_walks_down_from_the_longest_prefix_for_path_only():
+    from cttm.models.svm import search_order
+
+    taus = np.array([0.1, 0.5, 1.0])
+    assert search_order(taus, "path") == [2, 1, 0]
+    assert search_order(taus, "exhaustive") == [0, 1, 2]
+
+
+def test_ishii_path_fits_each_tau_from_the_next_longer_taus_choice():
+    from cttm._prefix import truncate_events
+    from cttm.data.synthetic import SimulatorConfig, simulate
+    from cttm.models.ishii import IshiiClassifier
+
+    ev = simulate(SimulatorConfig(n_subjects=4, n_trials=2), seed=1).events
+    taus = (0.2, 0.6, 1.0)
+    model = IshiiClassifier(channel_names=ev.channel_names, taus=taus, search="path",
+                            random_state=0).fit(ev.X, ev.y, groups=ev.subjects)
+    start = None
+    for t in (2, 1, 0):
+        desc = model.transform_descriptors(truncate_events(ev.X, taus[t]))
+        state, rec = fit_rbf_svm(desc, ev.y, ev.subjects, search="path", start=start,
+                                 random_state=0, inner_folds=5)
+        start = (rec["C"], rec["gamma"])
+        np.testing.assert_array_equal(model.models_[t].dual_coef, state.dual_coef)
+        assert model.search_[t]["C"] == rec["C"] and model.search_[t]["gamma"] == rec["gamma"]

@@ -31,7 +31,7 @@ from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._contract import EarlyPredictionMixin, resolve_seed
 from cttm.models.snn_bank import SNNBank, fit_snn_front_end, restore_snn_front_end
-from cttm.models.svm import DEFAULT_SEARCH, RBFSVMState, fit_rbf_svm
+from cttm.models.svm import DEFAULT_SEARCH, RBFSVMState, fit_rbf_svm, search_order
 
 __all__ = ["CTTMClassifier"]
 
@@ -50,10 +50,11 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     grid : {'small', 'paper'} or (C exponents, γ exponents)
         SVM grid. 'paper' is §V-C's 11 × 10 grid; 'small' (default) 4 × 4 points of it
         (C ∈ 2^{−5,−3,−1,1}, γ ∈ 2^{−4,−2,0,2} / D; see `cttm.models.svm.SMALL_GRID`).
-    search : {'exhaustive', 'halving'}
+    search : {'exhaustive', 'halving', 'path'}
         How the grid is searched (`cttm.models.svm.fit_rbf_svm`): every point on every
-        inner fold with all training rows, or successive halving; the default is
-        `cttm.models.svm.DEFAULT_SEARCH`.
+        inner fold with all training rows, successive halving, or a path over τ (the
+        full grid at the longest τ, then at each shorter τ a hill-climb from the previous
+        τ's choice); the default is `cttm.models.svm.DEFAULT_SEARCH`.
     per_tau : bool, optional
         One SVM per τ (paper; default from config.evaluation.per_tau_classifier) or one
         SVM trained at τ = 1 for all τ.
@@ -181,30 +182,44 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         search: list[dict[str, Any]] = []
         inner_labels: list[np.ndarray] = []
         inner_proba: list[np.ndarray] = []
-        oof_labels: list[np.ndarray] = []
         oof_tested = np.ones(len(events), dtype=bool)
         B = cfg.descriptor.n_bins
-        for t, tau in enumerate(fit_taus):
+        fitted: dict[int, tuple[list[RBFSVMState], list[dict[str, Any]], np.ndarray,
+                                np.ndarray]] = {}
+        starts: list[tuple[float, float] | None] = []
+        # The 'path' search walks τ from the longest prefix down, each τ starting from the
+        # previous one's (C, γ) (one path per fused block); other searches ignore `start`.
+        for done, t in enumerate(search_order(fit_taus, self.search)):
+            tau = fit_taus[t]
             blocks = [H[t]] if fusion == "concatenate" else [
                 H[t][:, i * B:(i + 1) * B] for i in range(bank.n_features)]
-            states, oof_proba = [], []
-            for block in blocks:
+            states, records, oof_proba, oof_label = [], [], [], None
+            for b, block in enumerate(blocks):
                 state, record = fit_rbf_svm(
                     block, labels, groups_arr, grid=self.grid, search=self.search,
                     inner_folds=cfg.evaluation.inner_folds, random_state=seed,
-                    n_jobs=self.n_jobs)
+                    n_jobs=self.n_jobs, start=starts[b] if b < len(starts) else None)
+                if b < len(starts):
+                    starts[b] = (record["C"], record["gamma"])
+                else:
+                    starts.append((record["C"], record["gamma"]))
                 states.append(state)
-                search.append({"tau": float(tau), **{k: record[k] for k in
-                                                     ("C", "gamma", "cv", "f1_give_cv",
-                                                      "search")}})
+                records.append({"tau": float(tau), **{k: record[k] for k in
+                                                      ("C", "gamma", "cv", "f1_give_cv",
+                                                       "search")}})
                 oof_proba.append(state.proba_from_decision(record["oof_decision"]))
-                oof_labels.append(record["oof_decision"] > 0)
+                oof_label = record["oof_decision"] > 0
                 oof_tested &= record["oof_tested"]
+            proba = np.mean(oof_proba, axis=0)
+            label = oof_label if len(states) == 1 else proba[:, 1] > proba[:, 0]
+            fitted[t] = (states, records, proba, label)
+            self._report("SVM search", done + 1, fit_taus.size)
+        for t in range(fit_taus.size):
+            states, records, proba, label = fitted[t]
             svms.append(states)
-            inner_proba.append(np.mean(oof_proba, axis=0))
-            inner_labels.append(oof_labels[-1] if len(states) == 1 else
-                                inner_proba[-1][:, 1] > inner_proba[-1][:, 0])
-            self._report("SVM search", t + 1, fit_taus.size)
+            search.extend(records)
+            inner_proba.append(proba)
+            inner_labels.append(label)
         # The grid search's out-of-fold predictions: this model's own inner validation.
         self._store_inner_predictions(fit_taus, np.array(inner_labels), np.array(inner_proba),
                                       oof_tested)

@@ -23,7 +23,7 @@ from cttm.config import PAPER_TAUS, EvaluationConfig, FeatureConfig, PreprocessC
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
 from cttm.models._contract import EarlyPredictionMixin, resolve_seed
-from cttm.models.svm import DEFAULT_SEARCH, RBFSVMState, fit_rbf_svm
+from cttm.models.svm import DEFAULT_SEARCH, RBFSVMState, fit_rbf_svm, search_order
 
 __all__ = ["IshiiClassifier", "ishii_features"]
 
@@ -254,7 +254,7 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     grid : {'small', 'paper'} or (C exponents, γ exponents), default 'small'
         SVM grid C = 2^c, γ = 2^g, as CTTMClassifier's: 'paper' is §V-C's 11 × 10 grid,
         'small' (default) 4 × 4 points of it with γ relative to the descriptor size.
-    search : {'exhaustive', 'halving'}
+    search : {'exhaustive', 'halving', 'path'}
         How the grid is searched, as CTTMClassifier's (`cttm.models.svm.fit_rbf_svm`).
     inner_folds : int, optional
         Inner CV folds; default `EvaluationConfig.inner_folds` (5).
@@ -362,21 +362,25 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         self.clip_mean_ = frames.mean(axis=0)
         self.clip_scale_ = np.where(scale > 0, scale, 1.0)  # a constant encoding maps to 0
 
-        models: list[RBFSVMState] = []
-        searches: list[dict[str, Any]] = []
-        inner_labels, inner_proba = [], []
         tested = np.ones(len(events), dtype=bool)
         # Every τ-prefix encoded from its own samples, each event smoothed and filtered once.
-        for encoded in extractor.transform_prefixes(events, taus):
-            desc = self._descriptors(encoded)
+        prefixes = extractor.transform_prefixes(events, taus)
+        fitted: dict[int, tuple[RBFSVMState, dict[str, Any], np.ndarray]] = {}
+        start = None
+        # The 'path' search walks τ from the longest prefix down (`search_order`).
+        for t in search_order(taus, self.search):
+            desc = self._descriptors(prefixes[t])
             state, search = fit_rbf_svm(desc, labels, groups_arr, grid=self.grid,
-                                        search=self.search, inner_folds=folds, random_state=seed)
+                                        search=self.search, inner_folds=folds,
+                                        random_state=seed, start=start)
+            start = (search["C"], search["gamma"])
             decision = search.pop("oof_decision")
             tested &= search.pop("oof_tested")
-            inner_labels.append((decision > 0).astype(np.int64))
-            inner_proba.append(state.proba_from_decision(decision))
-            models.append(state)
-            searches.append(search)
+            fitted[t] = (state, search, decision)
+        models = [fitted[t][0] for t in range(taus.size)]
+        searches = [fitted[t][1] for t in range(taus.size)]
+        inner_labels = [(fitted[t][2] > 0).astype(np.int64) for t in range(taus.size)]
+        inner_proba = [models[t].proba_from_decision(fitted[t][2]) for t in range(taus.size)]
         # The grid search's out-of-fold predictions: this model's own inner validation.
         self._store_inner_predictions(taus, np.array(inner_labels), np.array(inner_proba),
                                       tested)

@@ -42,6 +42,7 @@ from cttm.models.dtw import DTWClassifier
 from cttm.models.ishii import IshiiClassifier
 from cttm.models.prefix_lr import PrefixLogisticClassifier
 from cttm.models.snn_png import SNNPNGClassifier
+from cttm.models.svm import SEARCHES
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "METHOD_OF", "ModelFile", "decode_params",
            "load_model", "load_model_file", "save_model"]
@@ -248,7 +249,7 @@ _PARAM_CHECKS: dict[str, Callable[[Any], bool]] = {
     "features": _is_config(FeatureConfig),
     "taus": _taus,
     "grid": _grid,
-    "search": _choice("exhaustive", "halving"),
+    "search": _choice(*SEARCHES),
     "per_tau": _choice(None, True, False),
     "fusion": _choice(None, "concatenate", "average"),
     "channel_names": _names,

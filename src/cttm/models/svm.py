@@ -30,7 +30,7 @@ from cttm._parallel import resolve_n_jobs, thread_map
 from cttm.exceptions import ConfigError, DataError
 
 __all__ = ["DEFAULT_SEARCH", "PAPER_GRID", "SEARCHES", "SMALL_GRID", "RBFSVMState", "fit_rbf_svm",
-           "grid_values"]
+           "grid_values", "search_order"]
 
 # §V-C: C ∈ 2^{−5,−3,…,15}, γ ∈ 2^{−15,−13,…,3} (the LIBSVM guide's grid).
 PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
@@ -41,7 +41,7 @@ PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
 # at C ≥ 2 lost about 0.1 F1 at τ ≤ 0.2 against the paper grid.
 SMALL_GRID = ((-5, -3, -1, 1), (-4, -2, 0, 2))
 # Searches over a grid: every point on all rows, or successive halving (see fit_rbf_svm).
-SEARCHES = ("exhaustive", "halving")
+SEARCHES = ("exhaustive", "halving", "path")
 DEFAULT_SEARCH = "exhaustive"
 HALVING_FACTOR = 3
 HALVING_MIN_TRAIN = 100
@@ -212,6 +212,7 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
                 points: list[tuple[int, int]], c_values: np.ndarray,
                 gamma_values: np.ndarray, class_weight: str | None,
                 n_jobs: int, score: Any = _f1_give,
+                kernel_cache: dict[int, np.ndarray] | None = None,
                 ) -> dict[tuple[int, int], list[tuple[np.ndarray, float]]]:
     """Fit every (γ index, C index) point on every inner fold: its (decisions, F1) per fold.
 
@@ -228,7 +229,7 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
     for gi, cis in by_gamma.items():
         gamma = gamma_values[gi]
         if n_rows == y.size:
-            K = np.exp(-gamma * D)
+            K = _kernel(D, gamma, gi, kernel_cache)
             kernels = [(_take2(K, tr, tr), _take2(K, te, tr)) for tr, te in folds]
             del K
         else:
@@ -250,6 +251,16 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
         for (ci, f), res in zip(tasks, out, strict=True):
             results.setdefault((gi, ci), [None] * len(folds))[f] = res  # type: ignore[list-item]
     return results
+
+
+def _kernel(D: np.ndarray, gamma: float, gi: int,
+            cache: dict[int, np.ndarray] | None) -> np.ndarray:
+    """exp(−γ·D), kept in `cache` (by γ index) when one is given."""
+    if cache is None:
+        return np.exp(-gamma * D)
+    if gi not in cache:
+        cache[gi] = np.exp(-gamma * D)
+    return cache[gi]
 
 
 def _subsample(rows: np.ndarray, y: np.ndarray, fraction: float,
@@ -289,6 +300,7 @@ def fit_rbf_svm(
     class_weight: str | None = "balanced",
     n_jobs: int = 1,
     scoring: str = "f1_give",
+    start: tuple[float, float] | None = None,
 ) -> tuple[RBFSVMState, dict[str, Any]]:
     """Standardise, grid-search (C, γ) by grouped inner CV on F1(give), refit, calibrate.
 
@@ -301,7 +313,7 @@ def fit_rbf_svm(
         Subjects: inner folds never split a subject (GroupKFold); without groups, or with
         one subject only, stratified folds are used and the search record says so.
     grid : {'small', 'paper'} or (C exponents, γ exponents)
-    search : {'exhaustive', 'halving'}
+    search : {'exhaustive', 'halving', 'path'}
         'exhaustive' scores every grid point on every inner fold with all training rows.
         'halving' is successive halving (as scikit-learn's HalvingGridSearchCV, factor 3,
         resource = training rows): every point is scored on the same inner folds with a
@@ -310,6 +322,11 @@ def fit_rbf_svm(
         round uses all rows; rounds under `HALVING_MIN_TRAIN` rows are skipped. The chosen
         point's decisions of the last round calibrate the sigmoid as in the exhaustive
         search. Far fewer fits; the choice can differ (see benchmarks/bench_grid.py).
+        'path' is a hill-climb on the grid from `start` (the choice of a neighbouring τ):
+        score the current point and its up to 8 grid neighbours on every inner fold with
+        all rows, move to the best, and stop when the current point is the best of its
+        neighbourhood; every point it scores is scored exactly as in the exhaustive search.
+        Without `start` it is the exhaustive search (the first τ of a path).
     class_weight : {'balanced', None}
         'balanced' (default) weighs each class's errors by the inverse of its frequency, so
         that where the descriptors carry little information (early τ) the SVM does not
@@ -321,6 +338,9 @@ def fit_rbf_svm(
         What the inner folds score: F1 of the turn-giving class (§V-C, default), or the
         mean F1 of both classes, which an all-"give" model cannot win. The record's score
         key is ``f1_give_cv`` or ``macro_f1_cv`` accordingly.
+    start : (C, γ), optional
+        Where the 'path' search starts: a point of the grid (e.g. the previous τ's ``C``
+        and ``gamma``). Ignored by the other searches.
 
     Returns
     -------
@@ -358,12 +378,15 @@ def fit_rbf_svm(
         raise ConfigError(f"The 'search' parameter must be one of {', '.join(SEARCHES)}. "
                           f"Got {search!r}.")
     threads = resolve_n_jobs(n_jobs)
+    c_values, gamma_values = grid_values(grid, X.shape[1])
+    start_point = None
+    if search == "path" and start is not None:
+        start_point = _grid_point(start, c_values, gamma_values)
     mean = X.mean(axis=0)
     scale = X.std(axis=0)
     scale[scale == 0] = 1.0  # constant descriptor dimensions carry no information
     Z = (X - mean) / scale
     D = euclidean_distances(Z, squared=True)
-    c_values, gamma_values = grid_values(grid, X.shape[1])
     splits, scheme = _inner_splits(y, groups, inner_folds, random_state)
     usable = [(tr, te) for tr, te in splits if np.unique(y[tr]).size == 2]
     scores = np.zeros((gamma_values.size, c_values.size))
@@ -381,6 +404,15 @@ def fit_rbf_svm(
                                   HALVING_FACTOR, HALVING_MIN_TRAIN)
     rng = np.random.default_rng(random_state)
     fold_results: dict[tuple[int, int], list[tuple[np.ndarray, float]]] = {}
+    scored = np.ones((gamma_values.size, c_values.size), dtype=bool)
+    if start_point is not None:
+        fold_results, points = _climb(start_point, D, y, usable, scores, c_values,
+                                      gamma_values, class_weight, threads, SCORERS[scoring],
+                                      rank)
+        scored = np.zeros_like(scored)
+        for p in fold_results:
+            scored[p] = True
+        fractions = []
     for r, fraction in enumerate(fractions):
         if r > 0:
             keep = int(np.ceil(len(points) / HALVING_FACTOR))
@@ -409,7 +441,11 @@ def fit_rbf_svm(
     record = {
         "C": float(C), "gamma": float(gamma), "cv": scheme,
         f"{scoring}_cv": float(scores[gi, ci]),
-        "search": search, "grid_f1": [[float(s) for s in row] for row in scores],
+        "search": search,
+        # Mean inner-CV score of every grid point the search scored (None: not scored).
+        "grid_f1": [[float(v) if ok else None for v, ok in zip(row, seen, strict=True)]
+                    for row, seen in zip(scores, scored, strict=True)],
+        "points_scored": int(scored.sum()),
         "c_values": c_values.tolist(), "gamma_values": gamma_values.tolist(),
         # Out-of-fold decisions of the chosen (C, γ) on the training rows (0 where an
         # inner fold was unusable): the model's own inner validation, e.g. for choosing an
@@ -422,6 +458,61 @@ def fit_rbf_svm(
         record["grid_rows"] = rows_used.tolist()
         record["rounds"] = len(fractions)
     return state, record
+
+
+def search_order(taus: np.ndarray, search: str) -> list[int]:
+    """The order in which a per-τ model fits its τ: longest prefix first for 'path'.
+
+    The 'path' search starts each τ's hill-climb at the previous τ's choice, and the
+    whole events (τ = 1) are where the descriptors carry the most information, so the
+    path begins there with the full grid. Other searches are independent per τ.
+    """
+    order = list(range(len(taus)))
+    return sorted(order, key=lambda t: -float(taus[t])) if search == "path" else order
+
+
+def _grid_point(start: tuple[float, float], c_values: np.ndarray,
+                gamma_values: np.ndarray) -> tuple[int, int]:
+    """(γ index, C index) of a (C, γ) pair on the grid, or a ConfigError."""
+    try:
+        C, gamma = (float(v) for v in start)
+    except (TypeError, ValueError):
+        raise ConfigError(f"The 'start' parameter must be a (C, gamma) pair. Got {start!r}.") \
+            from None
+    ci = np.flatnonzero(np.isclose(c_values, C, rtol=1e-9, atol=0.0))
+    gi = np.flatnonzero(np.isclose(gamma_values, gamma, rtol=1e-9, atol=0.0))
+    if ci.size != 1 or gi.size != 1:
+        raise ConfigError(f"The 'start' point (C={C:g}, gamma={gamma:g}) is not on the search "
+                          f"grid (C {c_values.tolist()}, gamma {gamma_values.tolist()}).")
+    return int(gi[0]), int(ci[0])
+
+
+def _climb(start: tuple[int, int], D: np.ndarray, y: np.ndarray,
+           folds: list[tuple[np.ndarray, np.ndarray]], scores: np.ndarray,
+           c_values: np.ndarray, gamma_values: np.ndarray, class_weight: str | None,
+           threads: int, score: Any, rank: Any,
+           ) -> tuple[dict[tuple[int, int], list[tuple[np.ndarray, float]]],
+                      list[tuple[int, int]]]:
+    """The 'path' search: hill-climb on the (γ, C) grid from `start`; fills `scores`."""
+    results: dict[tuple[int, int], list[tuple[np.ndarray, float]]] = {}
+    kernels: dict[int, np.ndarray] = {}  # each γ's kernel once per climb (≤ 4 of them live)
+    current = start
+    while True:
+        hood = [(current[0] + dg, current[1] + dc) for dg in (-1, 0, 1) for dc in (-1, 0, 1)]
+        hood = [p for p in hood if 0 <= p[0] < gamma_values.size and 0 <= p[1] < c_values.size]
+        for g in [g for g in kernels if abs(g - current[0]) > 1]:
+            del kernels[g]
+        new = [p for p in hood if p not in results]
+        if new and folds:
+            results.update(_fold_tasks(D, y, folds, new, c_values, gamma_values,
+                                       class_weight, threads, score, kernels))
+        for p in new:
+            scores[p] = float(np.mean([f1 for _, f1 in results[p]])) if folds else 0.0
+            results.setdefault(p, [])
+        best = rank(hood)[0]
+        if best == current:
+            return results, hood
+        current = best
 
 
 def _platt(decision: np.ndarray, y: np.ndarray) -> tuple[float, float]:
