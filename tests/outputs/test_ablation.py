@@ -37,8 +37,9 @@ def ablation(info, tmp_path_factory):
 def test_paper_row_is_cttm(info, ablation):
     res, _ = ablation
     ev = info.events
-    cttm = evaluate_early(CTTMClassifier(FAST, random_state=0), list(ev.X), ev.y, ev.groups,
-                          taus=TAUS)
+    # The ablation's rows search each τ's grid exhaustively (the paper's search).
+    cttm = evaluate_early(CTTMClassifier(FAST, random_state=0, search="exhaustive"),
+                          list(ev.X), ev.y, ev.groups, taus=TAUS)
     rows = cttm.per_tau()
     np.testing.assert_allclose(res["rows"]["paper"]["macro_f1"], [r["macro_f1"] for r in rows])
     np.testing.assert_allclose(res["rows"]["paper"]["f1_give"], [r["f1_give"] for r in rows])

@@ -40,9 +40,12 @@ PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
 # one default serves descriptors of any size (Ishii's are 3·m = 30-d). A first 3 × 3 choice
 # at C ≥ 2 lost about 0.1 F1 at τ ≤ 0.2 against the paper grid.
 SMALL_GRID = ((-5, -3, -1, 1), (-4, -2, 0, 2))
-# Searches over a grid: every point on all rows, or successive halving (see fit_rbf_svm).
+# Searches over a grid (see fit_rbf_svm): every point on all rows, successive halving, or a
+# path over τ. The estimators' default is the path: on the simulated data (4 LOSO folds,
+# benchmarks/bench_grid.py) it lands where the paper's 11 × 10 grid lands (mean F1(give)
+# over τ +0.009, worst τ −0.006) scoring 0.59 of the 4 × 4 grid's points.
 SEARCHES = ("exhaustive", "halving", "path")
-DEFAULT_SEARCH = "exhaustive"
+DEFAULT_SEARCH = "path"
 HALVING_FACTOR = 3
 HALVING_MIN_TRAIN = 100
 
