@@ -31,7 +31,7 @@ from cttm._types import FloatArray
 from cttm._validation import check_events, check_fitted, check_fraction, check_taus
 from cttm.exceptions import ConfigError, DataError
 
-__all__ = ["EarlyPredictionMixin", "check_random_state", "resolve_seed"]
+__all__ = ["EarlyPredictionMixin", "EncodedPrefixMixin", "check_random_state", "resolve_seed"]
 
 _FIT_HINT = "Pass the same raw channels, in the same order, as in fit."
 # Grouped folds of the inner validation of methods without an inner CV of their own.
@@ -369,3 +369,39 @@ class EarlyPredictionMixin:
     def predict_proba(self, X: Any, tau: float | None = None) -> FloatArray:
         """P(keep), P(give) of observed events, shape (n_events, 2); `tau` as in `predict`."""
         return self._scores(X, tau)[1]
+
+
+class EncodedPrefixMixin:
+    """The contract for methods whose per-τ readout sees only `feature_extractor_`'s output.
+
+    Such a method implements `_predict_encoded(encoded, tau)` (the τ-prefixes' encodings →
+    labels, P) instead of `_predict_tau`; `predict_with_proba_taus` then encodes every
+    τ-prefix of an event in one pass (`FeatureExtractor.transform_prefixes`, bit-identical
+    to encoding each cut prefix on its own), so its result equals cutting each prefix and
+    calling `predict_proba(X^τ, tau=τ)`. Put it before `EarlyPredictionMixin` in the bases.
+    """
+
+    def _predict_encoded(self, encoded: list[FloatArray], tau: float) -> tuple[np.ndarray,
+                                                                               FloatArray]:
+        raise NotImplementedError  # pragma: no cover - each method implements it
+
+    def _predict_tau(self, X: list[FloatArray], tau: float) -> tuple[np.ndarray, FloatArray]:
+        return self._predict_encoded(self.feature_extractor_.transform(X), tau)
+
+    def predict_with_proba_taus(self, X: Any, taus: Sequence[float]) -> tuple[np.ndarray,
+                                                                               FloatArray]:
+        """Labels and probabilities of every event's τ-prefix for every τ.
+
+        Returns
+        -------
+        labels : ndarray of shape (n_taus, n_events), int
+        proba : ndarray of shape (n_taus, n_events, 2)
+        """
+        events = self._checked_events(X)
+        taus_arr = self._checked_taus(taus)
+        labels = np.empty((taus_arr.size, len(events)), dtype=np.int64)
+        proba = np.empty((taus_arr.size, len(events), 2), dtype=np.float64)
+        encoded = self.feature_extractor_.transform_prefixes(events, taus_arr)
+        for t, tau in enumerate(taus_arr):
+            labels[t], proba[t] = self._predict_encoded(encoded[t], float(tau))
+        return labels, proba

@@ -22,7 +22,7 @@ from cttm._validation import check_fitted, check_labels, check_positive_int
 from cttm.config import PAPER_TAUS, EvaluationConfig, FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
-from cttm.models._contract import EarlyPredictionMixin, resolve_seed
+from cttm.models._contract import EarlyPredictionMixin, EncodedPrefixMixin, resolve_seed
 from cttm.models.svm import DEFAULT_SEARCH, RBFSVMState, fit_rbf_svm, search_order
 
 __all__ = ["IshiiClassifier", "ishii_features"]
@@ -233,7 +233,7 @@ def ishii_features(Z: Any, sample_rate_hz: float) -> FloatArray:
     return _batch_features(np.ascontiguousarray(arr), np.array([0, arr.shape[0]]), rate)[0]
 
 
-class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
+class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     """Ishii baseline (§V-C): per-feature movement, amplitude, frequency and an RBF SVM.
 
     `fit` learns the FeatureExtractor (z-score statistics, χ² selection of m encodings) and
@@ -405,41 +405,16 @@ class IshiiClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     def _model(self, tau: float) -> RBFSVMState:
         return self.models_[int(np.flatnonzero(self.taus_ == tau)[0])]
 
-    def _predict_tau(self, X: list[FloatArray], tau: float) -> tuple[np.ndarray, FloatArray]:
+    def _predict_encoded(self, encoded: list[FloatArray], tau: float) -> tuple[np.ndarray,
+                                                                               FloatArray]:
         """The SVM trained at τ: labels by the sign of its margin, Platt probabilities.
 
         The sign, not the probability, decides: the two can disagree for events near the
         margin, so labels need not equal the argmax of the probabilities.
         """
         model = self._model(tau)
-        decision = model.decision_function(
-            self._descriptors(self.feature_extractor_.transform(X)))
+        decision = model.decision_function(self._descriptors(encoded))
         return (decision > 0).astype(np.int64), model.proba_from_decision(decision)
-
-    def predict_with_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> tuple[
-            np.ndarray, np.ndarray]:
-        """Labels and probabilities of every event's τ-prefix for every τ.
-
-        The contract's method (`EarlyPredictionMixin`), overridden only to encode all
-        τ-prefixes of an event in one pass (`FeatureExtractor.transform_prefixes`); the
-        result equals cutting each prefix and calling `predict_proba(X^τ, tau=τ)`.
-
-        Returns
-        -------
-        labels : ndarray of shape (n_taus, n_events), int
-        proba : ndarray of shape (n_taus, n_events, 2)
-        """
-        events = self._checked_events(X)
-        taus_arr = self._checked_taus(taus)
-        labels = np.empty((taus_arr.size, len(events)), dtype=np.int64)
-        proba = np.empty((taus_arr.size, len(events), 2), dtype=np.float64)
-        encoded = self.feature_extractor_.transform_prefixes(events, taus_arr)
-        for t, tau in enumerate(taus_arr):
-            model = self._model(float(tau))
-            decision = model.decision_function(self._descriptors(encoded[t]))
-            labels[t] = (decision > 0).astype(np.int64)
-            proba[t] = model.proba_from_decision(decision)
-        return labels, proba
 
     def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
         """Signed SVM margin at τ (positive = give; τ = 1.0 when None), shape (n_events,)."""

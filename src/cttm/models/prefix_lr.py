@@ -25,7 +25,7 @@ from cttm._validation import check_choice, check_fitted, check_labels
 from cttm.config import PAPER_TAUS, FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
-from cttm.models._contract import EarlyPredictionMixin
+from cttm.models._contract import EarlyPredictionMixin, EncodedPrefixMixin
 
 __all__ = ["LogisticState", "PrefixLogisticClassifier", "prefix_statistics"]
 
@@ -117,7 +117,8 @@ class LogisticState:
         return cls(mean=mean, scale=scale, coef=coef, intercept=float(b[0]))
 
 
-class PrefixLogisticClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
+class PrefixLogisticClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
+                               BaseEstimator):
     """Prefix statistics and a balanced logistic regression per τ.
 
     Parameters
@@ -299,35 +300,12 @@ class PrefixLogisticClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstima
     def _model(self, tau: float) -> LogisticState:
         return self.models_[int(np.flatnonzero(self.taus_ == tau)[0])]
 
-    def _predict_tau(self, X: list[FloatArray], tau: float) -> tuple[np.ndarray, FloatArray]:
+    def _predict_encoded(self, encoded: list[FloatArray], tau: float) -> tuple[np.ndarray,
+                                                                               FloatArray]:
         """The regression fitted at τ on the prefix statistics: its labels and probabilities."""
         model = self._model(tau)
-        stats = self._statistics(self.feature_extractor_.transform(X))
+        stats = self._statistics(encoded)
         return model.predict(stats).astype(np.int64), model.predict_proba(stats)
-
-    def predict_with_proba_taus(self, X: Sequence[Any], taus: Sequence[float]) -> tuple[
-            np.ndarray, np.ndarray]:
-        """Labels and probabilities of every event's τ-prefix for every τ.
-
-        The contract's method (`EarlyPredictionMixin`), overridden only to encode all
-        τ-prefixes of an event in one pass (`FeatureExtractor.transform_prefixes`); the
-        result equals cutting each prefix and calling `predict_proba(X^τ, tau=τ)`.
-
-        Returns
-        -------
-        labels : ndarray of shape (n_taus, n_events), int
-        proba : ndarray of shape (n_taus, n_events, 2)
-        """
-        events = self._checked_events(X)
-        taus_arr = self._checked_taus(taus)
-        labels = np.empty((taus_arr.size, len(events)), dtype=np.int64)
-        proba = np.empty((taus_arr.size, len(events), 2), dtype=np.float64)
-        encoded = self.feature_extractor_.transform_prefixes(events, taus_arr)
-        for t, tau in enumerate(taus_arr):
-            model = self._model(float(tau))
-            stats = self._statistics(encoded[t])
-            labels[t], proba[t] = model.predict(stats), model.predict_proba(stats)
-        return labels, proba
 
     def decision_function(self, X: Sequence[Any], tau: float | None = None) -> FloatArray:
         """Log-odds of give of observed events at τ (τ = 1.0 when None), shape (n_events,)."""
