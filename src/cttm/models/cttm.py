@@ -186,7 +186,8 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         B = cfg.descriptor.n_bins
         fitted: dict[int, tuple[list[RBFSVMState], list[dict[str, Any]], np.ndarray,
                                 np.ndarray]] = {}
-        starts: list[tuple[float, float] | None] = []
+        n_blocks = 1 if fusion == "concatenate" else bank.n_features
+        starts: list[tuple[float, float] | None] = [None] * n_blocks
         # The 'path' search walks τ from the longest prefix down, each τ starting from the
         # previous one's (C, γ) (one path per fused block); other searches ignore `start`.
         for done, t in enumerate(search_order(fit_taus, self.search)):
@@ -198,11 +199,8 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
                 state, record = fit_rbf_svm(
                     block, labels, groups_arr, grid=self.grid, search=self.search,
                     inner_folds=cfg.evaluation.inner_folds, random_state=seed,
-                    n_jobs=self.n_jobs, start=starts[b] if b < len(starts) else None)
-                if b < len(starts):
-                    starts[b] = (record["C"], record["gamma"])
-                else:
-                    starts.append((record["C"], record["gamma"]))
+                    n_jobs=self.n_jobs, start=starts[b])
+                starts[b] = (record["C"], record["gamma"])
                 states.append(state)
                 records.append({"tau": float(tau), **{k: record[k] for k in
                                                       ("C", "gamma", "cv", "f1_give_cv",

@@ -30,7 +30,6 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import f1_score
-from sklearn.model_selection import GroupKFold, StratifiedKFold
 
 from cttm._prefix import truncate_events
 from cttm._validation import check_events, check_fitted, check_labels, check_taus
@@ -42,7 +41,7 @@ from cttm.features.extractor import FeatureExtractor
 from cttm.models._contract import EarlyPredictionMixin, resolve_seed
 from cttm.models.prefix_lr import LogisticState
 from cttm.models.snn_bank import SNNBank, restore_snn_front_end, train_snn_bank
-from cttm.models.svm import RBFSVMState, fit_rbf_svm
+from cttm.models.svm import RBFSVMState, fit_rbf_svm, inner_splits
 
 __all__ = [
     "DESCRIPTORS",
@@ -246,16 +245,6 @@ def descriptor_views(
 
 
 # -- readouts ----------------------------------------------------------------------------
-def _inner_splits(y: np.ndarray, groups: np.ndarray | None, n_folds: int,
-                  random_state: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    if groups is not None and np.unique(groups).size >= 2:
-        k = min(n_folds, np.unique(groups).size)
-        return list(GroupKFold(n_splits=k).split(y, y, groups))
-    k = max(2, min(n_folds, int(np.bincount(y).min())))
-    return list(StratifiedKFold(n_splits=k, shuffle=True, random_state=random_state)
-                .split(y, y))
-
-
 def _fit_logistic(Z: np.ndarray, y: np.ndarray, C: float) -> LogisticRegression:
     return LogisticRegression(C=C, class_weight="balanced", max_iter=2000).fit(Z, y)
 
@@ -267,7 +256,7 @@ def _logistic_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None,
     scale = H.std(axis=0)
     scale[scale == 0] = 1.0
     Z = (H - mean) / scale
-    splits = [(tr, te) for tr, te in _inner_splits(y, groups, inner_folds, random_state)
+    splits = [(tr, te) for tr, te in inner_splits(y, groups, inner_folds, random_state)[0]
               if np.unique(y[tr]).size == 2]
     scores = []
     oof = np.zeros((len(LR_C_VALUES), y.size))

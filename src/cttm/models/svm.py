@@ -30,7 +30,7 @@ from cttm._parallel import resolve_n_jobs, thread_map
 from cttm.exceptions import ConfigError, DataError
 
 __all__ = ["DEFAULT_SEARCH", "PAPER_GRID", "SEARCHES", "SMALL_GRID", "RBFSVMState", "fit_rbf_svm",
-           "grid_values", "search_order"]
+           "grid_values", "inner_splits", "search_order"]
 
 # §V-C: C ∈ 2^{−5,−3,…,15}, γ ∈ 2^{−15,−13,…,3} (the LIBSVM guide's grid).
 PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
@@ -200,8 +200,14 @@ def _macro_f1(y_true: np.ndarray, give: np.ndarray) -> float:
 SCORERS = {"f1_give": _f1_give, "macro_f1": _macro_f1}
 
 
-def _inner_splits(y: np.ndarray, groups: np.ndarray | None, n_folds: int,
-                  random_state: int) -> tuple[list[tuple[np.ndarray, np.ndarray]], str]:
+def inner_splits(y: np.ndarray, groups: np.ndarray | None, n_folds: int,
+                 random_state: int) -> tuple[list[tuple[np.ndarray, np.ndarray]], str]:
+    """The inner folds of a readout's search and their name (e.g. "GroupKFold(5)").
+
+    GroupKFold over `groups` (never splitting a subject) when there are two or more;
+    otherwise seeded, shuffled StratifiedKFold with at most as many folds as the rarer
+    class has events.
+    """
     n_groups = 0 if groups is None else np.unique(groups).size
     if groups is not None and n_groups >= 2:
         k = min(n_folds, n_groups)
@@ -390,7 +396,7 @@ def fit_rbf_svm(
     scale[scale == 0] = 1.0  # constant descriptor dimensions carry no information
     Z = (X - mean) / scale
     D = euclidean_distances(Z, squared=True)
-    splits, scheme = _inner_splits(y, groups, inner_folds, random_state)
+    splits, scheme = inner_splits(y, groups, inner_folds, random_state)
     usable = [(tr, te) for tr, te in splits if np.unique(y[tr]).size == 2]
     scores = np.zeros((gamma_values.size, c_values.size))
     rows_used = np.zeros((gamma_values.size, c_values.size), dtype=np.int64)
