@@ -5,6 +5,8 @@ import copy
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from sklearn.base import clone
 
 from cttm.config import FeatureConfig, PreprocessConfig
@@ -203,3 +205,74 @@ def test_all_filters_are_used_by_default():
     X, y = _events(m=1)
     fe = FeatureExtractor(features=FeatureConfig(n_selected=6)).fit(X, y)
     assert sorted(fe.ranking_["filter"]) == sorted(FILTER_NAMES)
+
+
+# -- fit_prefixes: the pooled τ-prefix fit, bit for bit ----------------------------------
+def _pooled_fit_oracle(X, y, taus, pre, feat):
+    """The pooled-prefix fit as it was computed before `fit_prefixes`: every prefix
+    smoothed, z-scored and filtered on its own, frames stacked, χ² counted on the stack."""
+    from cttm._prefix import truncate_events
+    from cttm.features.filterbank import filter_bank
+    from cttm.features.selection import _chi2_from_counts, binarize_median, binarize_two_means
+    from cttm.features.smoothing import fit_standardizer, standardize
+
+    pooled = [p for tau in taus for p in truncate_events(X, tau)]
+    labels = np.tile(y, len(taus))
+    smoothed = [ewma(p, pre.ewma_weight) for p in pooled]
+    if pre.standardize:
+        mean, scale = fit_standardizer(np.concatenate(smoothed, axis=0))
+    else:
+        mean, scale = np.zeros(X[0].shape[1]), np.ones(X[0].shape[1])
+    enc = np.concatenate([filter_bank(standardize(x, mean, scale), feat.filters,
+                                      alignment=feat.filter_alignment) for x in smoothed])
+    frame_y = np.repeat(labels, [p.shape[0] for p in pooled])
+    binarize = binarize_two_means if feat.binning == "kmeans" else binarize_median
+    binary = np.column_stack([binarize(enc[:, e]) for e in range(enc.shape[1])])
+    give = (frame_y == 1)[:, None]
+    a11 = np.count_nonzero(binary & give, axis=0)
+    a10 = np.count_nonzero(binary & ~give, axis=0)
+    a01 = np.count_nonzero(~binary & give, axis=0)
+    chi2 = _chi2_from_counts(a11, a10, a01, frame_y.size - a11 - a10 - a01)
+    return mean, scale, chi2
+
+
+@settings(max_examples=40, deadline=None)
+@given(lengths=st.lists(st.integers(1, 30), min_size=2, max_size=8),
+       taus=st.lists(st.sampled_from([0.05, 0.1, 0.2, 0.35, 0.5, 0.7, 0.9, 1.0]), min_size=1,
+                     max_size=5, unique=True).map(sorted),
+       filters=st.sampled_from([FILTER_NAMES, ("identity",), ("sobel", "identity"),
+                                ("canny", "identity")]),
+       alignment=st.sampled_from(["centred", "causal"]),
+       binning=st.sampled_from(["kmeans", "quantile"]),
+       weight=st.sampled_from([0.2, 1.0]), z_score=st.booleans(), seed=st.integers(0, 99))
+def test_fit_prefixes_equals_the_fit_on_pooled_prefixes_bit_for_bit(
+        lengths, taus, filters, alignment, binning, weight, z_score, seed):
+    from cttm._prefix import truncate_events
+
+    rng = np.random.default_rng(seed)
+    X = [rng.normal(size=(n, 3)) + (k % 2) for k, n in enumerate(lengths)]
+    y = np.arange(len(X)) % 2
+    pre = PreprocessConfig(ewma_weight=weight, standardize=z_score)
+    feat = FeatureConfig(n_selected=2, filters=filters, filter_alignment=alignment,
+                         binning=binning)
+    fast = FeatureExtractor(pre, feat).fit_prefixes(X, y, taus)
+    pooled = FeatureExtractor(pre, feat).fit(
+        [p for tau in taus for p in truncate_events(X, tau)], np.tile(y, len(taus)))
+    mean, scale, chi2 = _pooled_fit_oracle(X, y, taus, pre, feat)
+    for got in (fast, pooled):
+        assert got.mean_.tobytes() == mean.tobytes()
+        assert got.scale_.tobytes() == scale.tobytes()
+        by_name = dict(zip(got.ranking_["name"], got.ranking_["chi2"], strict=True))
+        assert np.array([by_name[n] for n in got.encoding_names_]).tobytes() == \
+            np.asarray(chi2, dtype=np.float64).tobytes()
+    assert fast.selected_names_ == pooled.selected_names_
+    pd.testing.assert_frame_equal(fast.ranking_, pooled.ranking_)
+
+
+def test_fit_prefixes_checks_its_taus_and_names_the_event_of_an_overflow():
+    X, y = _events()
+    with pytest.raises(ConfigError, match="tau"):
+        FeatureExtractor().fit_prefixes(X, y, [0.0])
+    X[3][0, 2] = 1e300
+    with pytest.raises(DataError, match="event 3, sample 0"):
+        FeatureExtractor().fit_prefixes(X, y, [0.5, 1.0])

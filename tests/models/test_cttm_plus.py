@@ -66,6 +66,18 @@ def test_prefix_selection_differs_from_event_selection_only_in_fitting(data):
     b = fit_front_end(X, y, FAST, n_features=3)
     assert len(a.extractor.selected_names_) == len(b.extractor.selected_names_) == 3
     assert not np.allclose(a.extractor.mean_, b.extractor.mean_)
+    # The pooled-prefix front end is the extractor fitted on the pooled prefixes, bit for bit.
+    from cttm._prefix import truncate_events
+    from cttm.features.extractor import FeatureExtractor
+
+    taus = (0.1, 0.3)
+    pooled = FeatureExtractor(FAST.preprocess, FAST.features).fit(
+        [p for t in taus for p in truncate_events(X, t)], np.tile(y, 2))
+    assert a.extractor.mean_.tobytes() == pooled.mean_.tobytes()
+    assert a.extractor.scale_.tobytes() == pooled.scale_.tobytes()
+    assert a.extractor.ranking_["chi2"].to_numpy().tobytes() == \
+        pooled.ranking_["chi2"].to_numpy().tobytes()
+    assert a.extractor.selected_names_ == pooled.selected_names_
 
 
 def test_inner_cv_choice_and_contract(data):

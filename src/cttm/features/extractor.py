@@ -151,8 +151,37 @@ class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=No
         -------
         self
         """
-        pre, feat = self._configs()
         events = check_events(X)
+        return self._fit_pieces(events, y, [(k, x.shape[0]) for k, x in enumerate(events)])
+
+    def fit_prefixes(self, X: Sequence[Any], y: Any, taus: Sequence[float]) -> FeatureExtractor:
+        """Fit on the τ-prefixes of the training events pooled over `taus`.
+
+        Equal bit for bit to ``fit([p for τ in taus for p in truncate_events(X, τ)],
+        np.tile(y, len(taus)))``, the pooled-prefix statistics and χ² ranking of
+        `cttm.models.cttm_plus`, but each event is smoothed, z-scored and filtered once:
+        as in `transform_prefixes`, only the last rows of a prefix whose filter outputs
+        read its cut are filtered again from the prefix's own samples.
+
+        Parameters
+        ----------
+        X : sequence of ndarray of shape (L_k, M)
+            Full training events, training subjects only.
+        y : array-like of int, shape (n_events,)
+            Event labels (optional only with ``FeatureConfig.fixed_features``).
+        taus : sequence of float in (0, 1]
+            Observation fractions; the prefix rule is `cttm._prefix.prefix_length`.
+        """
+        events = check_events(X)
+        taus_arr = check_taus(taus)
+        pieces = [(k, prefix_length(x.shape[0], float(tau)))
+                  for tau in taus_arr for k, x in enumerate(events)]
+        return self._fit_pieces(events, y, pieces)
+
+    def _fit_pieces(self, events: list[FloatArray], y: Any,
+                    pieces: list[tuple[int, int]]) -> FeatureExtractor:
+        """Fit on the prefixes (event k, first `cut` samples) listed, in that order."""
+        pre, feat = self._configs()
         n_channels = events[0].shape[1]
         channels = self._channel_names(n_channels)
         labels = None if y is None else check_labels(y, len(events))
@@ -168,17 +197,20 @@ class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=No
                 f"encodings of {n_channels} channel(s) × {len(feat.filters)} filter(s)."
             )
 
+        # EWMA is causal: a prefix's smoothed samples are the full event's first ones.
         smoothed = self._smooth(events, pre.ewma_weight)
         if pre.standardize:
-            starts = np.cumsum([0] + [x.shape[0] for x in smoothed])
+            piece_of = [k for k, _ in pieces]
+            starts = np.cumsum([0] + [cut for _, cut in pieces])
 
             def locate(i: int, m: int) -> str:
-                k = int(np.searchsorted(starts, i, side="right")) - 1
-                j = i - int(starts[k])
+                p = int(np.searchsorted(starts, i, side="right")) - 1
+                k, j = piece_of[p], i - int(starts[p])
                 return f"event {k}, sample {j} (value {events[k][j, m]:.6g})"
 
-            mean, scale = fit_standardizer(np.concatenate(smoothed, axis=0),
-                                           channel_names=channels, locate=locate)
+            mean, scale = fit_standardizer(
+                np.concatenate([smoothed[k][:cut] for k, cut in pieces], axis=0),
+                channel_names=channels, locate=locate)
         else:
             mean, scale = np.zeros(n_channels), np.ones(n_channels)
 
@@ -189,15 +221,8 @@ class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=No
                     f"y holds only class {int(labels[0])}; χ² selection needs events of both "
                     "classes (1 = give, 0 = keep)."
                 )
-            encoded = np.concatenate(
-                [
-                    filter_bank(standardize(x, mean, scale), feat.filters,
-                                alignment=feat.filter_alignment)
-                    for x in smoothed
-                ],
-                axis=0,
-            )
-            frame_labels = np.repeat(labels, [x.shape[0] for x in events])
+            encoded = self._encoded_pieces(smoothed, pieces, mean, scale, feat)
+            frame_labels = np.repeat(labels[[k for k, _ in pieces]], [c for _, c in pieces])
             ranking = rank_encodings(encoded, frame_labels, names, binning=feat.binning)
 
         if feat.fixed_features is not None:
@@ -216,6 +241,55 @@ class FeatureExtractor(TransformerMixin, BaseEstimator, auto_wrap_output_keys=No
         self.selected_names_ = selected
         self.selected_indices_ = np.array([index[n] for n in selected], dtype=np.int64)
         return self
+
+    @staticmethod
+    def _encoded_pieces(smoothed: list[FloatArray], pieces: list[tuple[int, int]],
+                        mean: FloatArray, scale: FloatArray,
+                        feat: FeatureConfig) -> FloatArray:
+        """All encodings of every listed prefix, stacked in order: (Σ cut, M·F).
+
+        Equal bit for bit to stacking ``filter_bank(standardize(smoothed[k][:cut]))``, but
+        each event is filtered once: filter outputs that read no sample at or past a cut
+        are the full event's, and only the last `after` rows of a prefix (the reach past
+        t of the widest filter) are filtered again, batched over prefixes of equal window.
+        Column-major, so the χ² binarisation reads each encoding contiguously.
+        """
+        filters, alignment = feat.filters, feat.filter_alignment
+        reach = [filter_reach(f, alignment=alignment) for f in filters]
+        before, after = max(r[0] for r in reach), max(r[1] for r in reach)
+        window = before + after
+        n_enc = smoothed[0].shape[1] * len(filters)
+        offsets = np.cumsum([0] + [cut for _, cut in pieces])
+        out = np.empty((n_enc, int(offsets[-1])))  # transposed: returned as out.T
+        by_event: dict[int, list[int]] = {}
+        for p, (k, _) in enumerate(pieces):
+            by_event.setdefault(k, []).append(p)
+        windows: list[FloatArray] = []  # equal-length windows ending at a cut
+        ends: list[int] = []  # the out row each window's tail ends at
+        for k, ps in by_event.items():
+            z = standardize(smoothed[k], mean, scale)
+            full = filter_bank(z, filters, alignment=alignment)
+            n = z.shape[0]
+            for p in ps:
+                cut, start = pieces[p][1], int(offsets[p])
+                out[:, start:start + cut] = full[:cut].T
+                if cut == n or after == 0:
+                    continue
+                if cut >= window:
+                    windows.append(z[cut - window:cut])
+                    ends.append(start + cut)
+                else:  # a prefix shorter than the window: filtered on its own
+                    out[:, start:start + cut] = filter_bank(z[:cut], filters,
+                                                            alignment=alignment).T
+        chunk = 2048  # windows filtered per call (bounds the batch's memory)
+        for b0 in range(0, len(windows), chunk):
+            batch = np.stack(windows[b0:b0 + chunk], axis=1)  # (window, B, M)
+            # filter_bank's column order (channel-major: m · F + f), for a batch.
+            tails = np.stack([apply_filter(batch, f, alignment=alignment)[window - after:]
+                              for f in filters], axis=3).reshape(after, batch.shape[1], n_enc)
+            for b, end in enumerate(ends[b0:b0 + chunk]):
+                out[:, end - after:end] = tails[:, b].T
+        return out.T
 
     @staticmethod
     def _check_fixed(fixed: Sequence[str], names: list[str]) -> list[str]:

@@ -173,11 +173,16 @@ def chi2_scores(encodings: FloatArray, labels: IntArray, *, binning: str = "kmea
             f"{enc.shape} and {y.size} labels."
         )
     binarize = binarize_two_means if binning == "kmeans" else binarize_median
-    binary = np.column_stack([binarize(enc[:, e]) for e in range(enc.shape[1])])
-    give = (y == 1)[:, None]
-    a11 = np.count_nonzero(binary & give, axis=0)
-    a10 = np.count_nonzero(binary & ~give, axis=0)
-    a01 = np.count_nonzero(~binary & give, axis=0)
+    give = y == 1
+    # Counted column by column (a column-major `encodings` is read without copies).
+    upper = np.zeros(enc.shape[1], dtype=np.int64)
+    a11 = np.zeros(enc.shape[1], dtype=np.int64)
+    for e in range(enc.shape[1]):
+        binary = binarize(enc[:, e])
+        upper[e] = np.count_nonzero(binary)
+        a11[e] = np.count_nonzero(binary & give)
+    a10 = upper - a11
+    a01 = np.count_nonzero(give) - a11
     a00 = y.size - a11 - a10 - a01
     return np.atleast_1d(_chi2_from_counts(a11, a10, a01, a00))
 

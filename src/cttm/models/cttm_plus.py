@@ -31,7 +31,6 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import f1_score
 
-from cttm._prefix import truncate_events
 from cttm._validation import check_events, check_fitted, check_labels, check_taus
 from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.descriptors.nhnf import nhnf_from_counts
@@ -135,8 +134,8 @@ def fit_front_end(
     if selection_taus is None:
         extractor.fit(events, labels)
     else:
-        pooled = [p for tau in selection_taus for p in truncate_events(events, float(tau))]
-        extractor.fit(pooled, np.tile(labels, len(selection_taus)))
+        # The pooled τ-prefixes' fit, without filtering each prefix from scratch.
+        extractor.fit_prefixes(events, labels, selection_taus)
     features = extractor.transform(events)
     quantizer = PercentileQuantizer.from_config(
         config.quantize, feature_names=list(extractor.selected_names_))
