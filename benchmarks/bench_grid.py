@@ -4,6 +4,7 @@
     python benchmarks/bench_grid.py --searches small:halving,small:exhaustive,paper:exhaustive
     python benchmarks/bench_grid.py --searches small:path,small:exhaustive,paper:exhaustive
     python benchmarks/bench_grid.py --method ishii --searches small:path,paper:exhaustive
+    python benchmarks/bench_grid.py --neighbourhoods 8,4,c,stay --searches small:path
 
 On the built-in simulated dataset, for the first `--folds` leave-one-subject-out folds:
 fit CTTM once (its descriptors do not depend on the SVM search), then fit each τ's SVM
@@ -15,6 +16,14 @@ SVM search CPU seconds of each, and, against the reference (the last search give
 `paper:exhaustive` by default), the difference of the mean over τ and the worst τ. The
 project's acceptance rule for a default search: mean within 0.01 of the paper grid's and
 no τ worse by more than 0.03, on at least 4 folds.
+
+With --neighbourhoods, also: could the path climb score fewer points? Every 'small' grid
+point is scored once per (fold, τ) by the exhaustive search's inner CV and refitted on all
+training rows to predict the held-out subject; climbs with smaller neighbourhoods are then
+replayed on those scores with the library's ranking rule ('8': the 8 neighbours, which is
+`search="path"` and is checked to choose exactly what it chose; '4': the 4 along the axes;
+'c': the 2 neighbours in C; 'stay': the previous τ's point, rescored). Each variant's F1 is
+compared with the reference search (the last of --searches) by the same rule.
 """
 
 from __future__ import annotations
@@ -33,6 +42,79 @@ from cttm.models.cttm import CTTMClassifier
 from cttm.models.ishii import IshiiClassifier
 from cttm.models.svm import fit_rbf_svm, search_order
 
+# Offsets (Δγ index, Δ C index) a replayed climb scores around its current point.
+NEIGHBOURHOODS = {
+    "8": [(dg, dc) for dg in (-1, 0, 1) for dc in (-1, 0, 1)],
+    "4": [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)],
+    "c": [(0, 0), (0, -1), (0, 1)],
+    "stay": [(0, 0)],
+}
+
+
+def _rank(points: list[tuple[int, int]], scores: np.ndarray, c_values: np.ndarray,
+          gamma_values: np.ndarray) -> list[tuple[int, int]]:
+    """fit_rbf_svm's order: best mean score, ties to the smaller C, then the smaller γ."""
+    return sorted(points, key=lambda p: (-scores[p], c_values[p[1]], gamma_values[p[0]]))
+
+
+def replay_climb(scores: np.ndarray, start: tuple[int, int], offsets: list[tuple[int, int]],
+                 c_values: np.ndarray, gamma_values: np.ndarray) -> tuple[tuple[int, int], int]:
+    """(chosen point, points scored) of a hill-climb on known scores from `start`."""
+    seen: set[tuple[int, int]] = set()
+    current = start
+    while True:
+        hood = [(current[0] + dg, current[1] + dc) for dg, dc in offsets]
+        hood = [p for p in hood if 0 <= p[0] < gamma_values.size and 0 <= p[1] < c_values.size]
+        seen.update(hood)
+        best = _rank(hood, scores, c_values, gamma_values)[0]
+        if best == current:
+            return current, len(seen)
+        current = best
+
+
+def replay_fold(H_train, H_test, y, groups, taus, hoods, seed, held, preds, points,
+                chosen) -> None:
+    """Score every 'small' grid point of one fold, predict with each, replay the climbs."""
+    from sklearn.metrics.pairwise import euclidean_distances
+    from sklearn.svm import SVC
+
+    n_tau = taus.size
+    point_preds, point_scores = [], []
+    for t in range(n_tau):
+        _, record = fit_rbf_svm(H_train[t], y, groups, grid="small", search="exhaustive",
+                                random_state=seed)
+        point_scores.append(np.array(record["grid_f1"], dtype=float))
+        c_values, gamma_values = (np.array(record["c_values"]),
+                                  np.array(record["gamma_values"]))
+        X = H_train[t]
+        mean, scale = X.mean(axis=0), X.std(axis=0)
+        scale[scale == 0] = 1.0
+        Z, Zt = (X - mean) / scale, (H_test[t] - mean) / scale
+        D, Dt = euclidean_distances(Z, squared=True), euclidean_distances(Zt, Z, squared=True)
+        by_point = {}
+        for gi, gamma in enumerate(gamma_values):
+            K, Kt = np.exp(-gamma * D), np.exp(-gamma * Dt)
+            for ci, C in enumerate(c_values):
+                svc = SVC(kernel="precomputed", C=C, class_weight="balanced").fit(K, y)
+                by_point[gi, ci] = (svc.decision_function(Kt) > 0).astype(np.int64)
+        point_preds.append(by_point)
+    for h in hoods:
+        fold_preds: list = [None] * n_tau
+        current = None
+        for t in search_order(taus, "path"):
+            S = point_scores[t]
+            if current is None:  # the longest τ: the whole grid, as the path search
+                grid = [(g, c) for g in range(S.shape[0]) for c in range(S.shape[1])]
+                current, n = _rank(grid, S, c_values, gamma_values)[0], len(grid)
+            else:
+                current, n = replay_climb(S, current, NEIGHBOURHOODS[h], c_values,
+                                          gamma_values)
+            points[f"climb-{h}"] += n
+            chosen[f"climb-{h}"].append((held, float(taus[t]), float(c_values[current[1]]),
+                                         float(gamma_values[current[0]])))
+            fold_preds[t] = point_preds[t][current]
+        preds[f"climb-{h}"].append(fold_preds)
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -45,6 +127,9 @@ def main() -> None:
     parser.add_argument("--n-jobs", type=int, default=1, help="threads for the SVM fits")
     parser.add_argument("--method", choices=("cttm", "ishii"), default="cttm",
                         help="whose descriptors the searches are run on")
+    parser.add_argument("--neighbourhoods", default="",
+                        help="climb neighbourhoods to replay on the 'small' grid's scores, "
+                             "e.g. 8,4,c,stay (see above)")
     parser.add_argument("--halving-min-train", type=int, default=None,
                         help="rows below which a halving round is skipped (default "
                              "cttm.models.svm.HALVING_MIN_TRAIN; 400 starts at a third of "
@@ -61,6 +146,13 @@ def main() -> None:
     seconds = dict.fromkeys(specs, 0.0)
     chosen: dict[str, list] = {s: [] for s in specs}
     points = dict.fromkeys(specs, 0)
+    hoods = [h for h in args.neighbourhoods.split(",") if h]
+    unknown = [h for h in hoods if h not in NEIGHBOURHOODS]
+    if unknown:
+        parser.error(f"unknown neighbourhood(s) {unknown}; known: {', '.join(NEIGHBOURHOODS)}")
+    replay_preds: dict[str, list[list[np.ndarray]]] = {f"climb-{h}": [] for h in hoods}
+    replay_points = dict.fromkeys(replay_preds, 0)
+    replay_chosen: dict[str, list] = {k: [] for k in replay_preds}
     for held in subjects:
         test = ev.subjects == held
         X_train = [x for x, t in zip(ev.X, test, strict=True) if not t]
@@ -93,6 +185,17 @@ def main() -> None:
                 chosen[spec].append((str(held), float(taus[t]), record["C"], record["gamma"]))
                 fold_preds[t] = state.predict(H_test[t])
             preds[spec].append(fold_preds)
+        if hoods:
+            replay_fold(H_train, H_test, ev.y[~test], ev.subjects[~test], taus, hoods,
+                        args.seed, str(held), replay_preds, replay_points, replay_chosen)
+    if hoods and "small:path" in chosen and "climb-8" in replay_chosen:
+        # The replayed 8-neighbour climb is the library's path search: same choices.
+        assert replay_chosen["climb-8"] == chosen["small:path"], "replay != path search"
+    for name in replay_preds:
+        preds[name], points[name], chosen[name] = (replay_preds[name], replay_points[name],
+                                                   replay_chosen[name])
+        seconds[name] = float("nan")
+        specs.insert(len(specs) - 1, name)
     y = np.concatenate(y_true)
     out: dict = {"folds": [str(s) for s in subjects], "taus": taus.tolist(),
                  "halving_min_train": svm.HALVING_MIN_TRAIN,
@@ -125,7 +228,8 @@ def main() -> None:
     for spec in specs:
         f1 = out["f1_give"][spec]
         table.add_row(spec, *[f"{v:.3f}" for v in f1], f"{np.mean(f1):.3f}",
-                      f"{seconds[spec]:.0f}", str(points[spec]))
+                      "—" if np.isnan(seconds[spec]) else f"{seconds[spec]:.0f}",
+                      str(points[spec]))
     Console().print(table)
     for spec, v in out["vs_reference"].items():
         Console().print(f"{spec} vs {v['reference']}: mean {v['mean_diff']:+.3f}, worst τ "
