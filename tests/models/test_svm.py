@@ -290,3 +290,49 @@ def test_ishii_path_fits_each_tau_from_the_next_longer_taus_choice():
         start = (rec["C"], rec["gamma"])
         np.testing.assert_array_equal(model.models_[t].dual_coef, state.dual_coef)
         assert model.search_[t]["C"] == rec["C"] and model.search_[t]["gamma"] == rec["gamma"]
+
+
+@pytest.mark.parametrize("n_give", [13, 30, 47])
+def test_resolved_balanced_weights_fit_exactly_as_scikit_learns(n_give):
+    # The search hands libsvm 'balanced' already resolved: the weights, and so every fit,
+    # must be bit-identical to SVC(class_weight="balanced") on imbalanced labels too.
+    from sklearn.utils.class_weight import compute_class_weight
+
+    from cttm.models.svm import _libsvm_class_weight
+
+    rng = np.random.default_rng(n_give)
+    y = np.zeros(60, dtype=np.int64)
+    y[rng.choice(60, n_give, replace=False)] = 1
+    X = rng.normal(size=(60, 4)) + 0.8 * y[:, None]
+    weights = _libsvm_class_weight(y, "balanced")
+    np.testing.assert_array_equal([weights[0], weights[1]],
+                                  compute_class_weight("balanced", classes=np.array([0, 1]), y=y))
+    assert _libsvm_class_weight(y, None) is None
+    K = np.exp(-0.3 * ((X[:, None, :] - X[None, :, :]) ** 2).sum(-1))
+    ours = SVC(kernel="precomputed", C=2.0, class_weight=weights).fit(K, y)
+    theirs = SVC(kernel="precomputed", C=2.0, class_weight="balanced").fit(K, y)
+    np.testing.assert_array_equal(ours.support_, theirs.support_)
+    np.testing.assert_array_equal(ours.dual_coef_, theirs.dual_coef_)
+    np.testing.assert_array_equal(ours.intercept_, theirs.intercept_)
+
+
+@pytest.mark.parametrize("search", ["exhaustive", "halving", "path"])
+def test_search_unchanged_by_resolving_the_weights(monkeypatch, search):
+    # The whole search with the weights resolved per fit equals the search that lets SVC
+    # resolve 'balanced' itself: same choice, scores, out-of-fold decisions and state.
+    import cttm.models.svm as svm_module
+
+    X, y, g = _rows(seed=3, n=80, groups=8, d=5, shift=1.0)
+    y = y.copy()
+    y[:14] = 0  # imbalanced classes: the weights differ from 1
+    kw = dict(grid=GRID, search=search, random_state=0,
+              start=(2.0 ** 1, 2.0 ** -1) if search == "path" else None)
+    state, record = fit_rbf_svm(X, y, g, **kw)
+    monkeypatch.setattr(svm_module, "_libsvm_class_weight", lambda y, cw: cw)
+    state_ref, record_ref = fit_rbf_svm(X, y, g, **kw)
+    assert record["grid_f1"] == record_ref["grid_f1"]
+    np.testing.assert_array_equal(record["oof_decision"], record_ref["oof_decision"])
+    np.testing.assert_array_equal(state.dual_coef, state_ref.dual_coef)
+    np.testing.assert_array_equal(state.support_vectors, state_ref.support_vectors)
+    assert (state.intercept, state.platt_a, state.platt_b) == (
+        state_ref.intercept, state_ref.platt_a, state_ref.platt_b)

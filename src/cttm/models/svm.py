@@ -251,7 +251,8 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
             # re-checks (its config is per thread, hence here).
             with config_context(assume_finite=True, skip_parameter_validation=True):
                 svc = SVC(kernel="precomputed", C=c_values[ci],
-                          class_weight=class_weight).fit(k_train, y[train])
+                          class_weight=_libsvm_class_weight(y[train], class_weight)
+                          ).fit(k_train, y[train])
                 dec = svc.decision_function(k_test)
             return dec, score(y[test], dec > 0)
 
@@ -260,6 +261,19 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
         for (ci, f), res in zip(tasks, out, strict=True):
             results.setdefault((gi, ci), [None] * len(folds))[f] = res  # type: ignore[list-item]
     return results
+
+
+def _libsvm_class_weight(y: np.ndarray, class_weight: str | None) -> dict[int, float] | None:
+    """`class_weight` as SVC receives it per fit: 'balanced' resolved here to {0: w0, 1: w1}.
+
+    w_c = n / (2 · n_c), scikit-learn's own 'balanced' arithmetic, so libsvm gets the same
+    weights bit for bit and the fit is identical; resolving it here skips the LabelEncoder
+    that SVC would run on every one of a search's hundreds of fits.
+    """
+    if class_weight != "balanced":
+        return None
+    weights = y.size / (2 * np.bincount(y, minlength=2).astype(np.float64))
+    return {0: float(weights[0]), 1: float(weights[1])}
 
 
 def _kernel(D: np.ndarray, gamma: float, gi: int,
@@ -439,7 +453,8 @@ def fit_rbf_svm(
         oof[test] = dec
     K = np.exp(-gamma * D)
     with config_context(assume_finite=True, skip_parameter_validation=True):
-        svc = SVC(kernel="precomputed", C=C, class_weight=class_weight).fit(K, y)
+        svc = SVC(kernel="precomputed", C=C,
+                  class_weight=_libsvm_class_weight(y, class_weight)).fit(K, y)
     platt_a, platt_b = _platt(oof, y)
     state = RBFSVMState(
         mean=mean, scale=scale, support_vectors=Z[svc.support_].copy(),
