@@ -16,6 +16,9 @@ from rich.table import Table
 from cttm._cli_common import app, clean_errors, console, output_path, progress_bar
 
 FORCE_HELP = "Write even if the output exists (files of the same name are replaced)."
+SVM_SEARCH_HELP = ("Grid search of the SVM readouts (cttm, ishii): 'path' (default: full grid "
+                   "at τ = 1, a hill-climb from the previous τ's choice below), 'exhaustive' "
+                   "(the paper's: every point at every τ) or 'halving'.")
 
 
 def _summary_table(summary, title: str) -> Table:
@@ -176,7 +179,8 @@ def _evaluate(dataset: str, methods: list[str], out: Path, taus: tuple[float, ..
 
     check_taus(taus)
     check_experiment_options(methods=methods, n_jobs=n_jobs, **{
-        k: v for k, v in options.items() if k in ("n_boot", "repeats", "nan_policy")})
+        k: v for k, v in options.items()
+        if k in ("n_boot", "repeats", "nan_policy", "svm_search")})
 
     with progress_bar() as bar:
         tasks: dict[str, Any] = {}
@@ -235,6 +239,8 @@ def evaluate(
              "LocalCluster on this machine.")] = None,
     nan_policy: Annotated[str, typer.Option(
         "--nan-policy", help="'raise' on a non-finite sample, or 'interpolate' it.")] = "raise",
+    svm_search: Annotated[str | None, typer.Option("--svm-search", help=SVM_SEARCH_HELP)]
+    = None,
     force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
 ) -> None:
     """Leave-one-subject-out early evaluation: results.json, report.md and figures."""
@@ -249,7 +255,7 @@ def evaluate(
     output_path(out, force=force)
     _evaluate(dataset, names, out, parsed_taus, seed, n_jobs, figures, n_boot=n_boot,
               reference=reference, repeats=repeats, data_seed=data_seed,
-              scheduler=scheduler, nan_policy=nan_policy)
+              scheduler=scheduler, nan_policy=nan_policy, svm_search=svm_search)
 
 
 @app.command()
@@ -260,12 +266,14 @@ def demo(
     data_seed: Annotated[int, typer.Option("--data-seed", help="Seed of the simulated data.")]
     = 0,
     n_jobs: Annotated[int, typer.Option("--n-jobs", help="Folds in parallel.")] = -1,
+    svm_search: Annotated[str | None, typer.Option("--svm-search", help=SVM_SEARCH_HELP)]
+    = None,
     force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
 ) -> None:
     """The main job: every method, leave-one-subject-out, on the built-in simulated dataset."""
     output_path(out, force=force)
     _evaluate("synthetic", _available_methods(), out, _parse_taus(None), seed, n_jobs,
-              data_seed=data_seed)
+              data_seed=data_seed, svm_search=svm_search)
 
 
 @app.command()

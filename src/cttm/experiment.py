@@ -90,8 +90,34 @@ def resolve_dataset(spec: str, *, seed: int = 0, nan_policy: str = "raise") -> D
 
 
 def make_estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: int,
-                   config: CTTMConfig | None = None, sample_rate_hz: float = 20.0) -> Any:
-    """The estimator of one method name, with the experiment's seed, channels and rate."""
+                   config: CTTMConfig | None = None, sample_rate_hz: float = 20.0,
+                   svm_search: str | None = None) -> Any:
+    """The estimator of one method name, with the experiment's seed, channels and rate.
+
+    `svm_search` ('exhaustive', 'halving' or 'path'; see `cttm.models.svm.fit_rbf_svm`)
+    replaces the default search of the methods whose readout is a searched RBF SVM (their
+    estimators take a `search` parameter); the others ignore it. None keeps each default.
+    """
+    estimator = _estimator(method, channel_names=channel_names, seed=seed, n_jobs=n_jobs,
+                           config=config, sample_rate_hz=sample_rate_hz)
+    if svm_search is not None:
+        check_svm_search(svm_search)
+        if "search" in estimator.get_params(deep=False):
+            estimator.set_params(search=svm_search)
+    return estimator
+
+
+def check_svm_search(svm_search: str | None) -> None:
+    """ConfigError unless `svm_search` is None or one of the SVM searches."""
+    from cttm.models.svm import SEARCHES
+
+    if svm_search is not None and svm_search not in SEARCHES:
+        raise ConfigError(f"The SVM search must be one of {', '.join(SEARCHES)}. Got "
+                          f"{svm_search!r}.")
+
+
+def _estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: int,
+               config: CTTMConfig | None, sample_rate_hz: float) -> Any:
     names = list(channel_names)
     if method == "cttm":
         from cttm.models.cttm import CTTMClassifier
@@ -177,8 +203,10 @@ def svm_search_record(estimator_params: dict[str, dict[str, Any]]) -> dict[str, 
 
 
 def check_experiment_options(*, methods: Sequence[str], n_jobs: int = -1, n_boot: int = 2000,
-                             repeats: int = 1, nan_policy: str = "raise") -> None:
+                             repeats: int = 1, nan_policy: str = "raise",
+                             svm_search: str | None = None) -> None:
     """The checks `run_experiment` makes before any work; the CLI calls it up front too."""
+    check_svm_search(svm_search)
     if isinstance(methods, str) or not methods:
         raise ConfigError(f"The 'methods' parameter must name at least one method of "
                           f"{', '.join(METHODS)}. Got {methods!r}.")
@@ -214,6 +242,7 @@ def run_experiment(
     repeats: int = 1,
     scheduler: str | None = None,
     nan_policy: str = "raise",
+    svm_search: str | None = None,
 ) -> dict[str, Any]:
     """Evaluate `methods` on `dataset` and write results.json, report.md and figures.
 
@@ -244,6 +273,10 @@ def run_experiment(
         Run the outer folds on a dask.distributed cluster: 'local' (a LocalCluster on
         127.0.0.1) or a scheduler address (`cttm.evaluation.cluster`). Folds then use every
         worker whatever `n_jobs` says; the results are those of a local run.
+    svm_search : {'exhaustive', 'halving', 'path'}, optional
+        The grid search of every method with a searched SVM readout (CTTM, Ishii); None
+        keeps each method's default (the τ path). results.json's ``config.svm_search``
+        records what ran, e.g. 'exhaustive' for the paper's search at every τ.
 
     Returns
     -------
@@ -251,7 +284,7 @@ def run_experiment(
         The results object written to results.json.
     """
     check_experiment_options(methods=methods, n_jobs=n_jobs, n_boot=n_boot, repeats=repeats,
-                             nan_policy=nan_policy)
+                             nan_policy=nan_policy, svm_search=svm_search)
     t_start = time.perf_counter()
     info = dataset if isinstance(dataset, DatasetInfo) else resolve_dataset(
         dataset, seed=data_seed, nan_policy=nan_policy)
@@ -276,7 +309,8 @@ def run_experiment(
             for k in range(repeats):
                 est = make_estimator(method, channel_names=events.channel_names, seed=seed + k,
                                      n_jobs=inner_jobs, config=config,
-                                     sample_rate_hz=events.sample_rate_hz)
+                                     sample_rate_hz=events.sample_rate_hz,
+                                     svm_search=svm_search)
                 runs.append(evaluate_early(
                     est, list(events.X), events.y, events.groups, taus=taus, method=method,
                     n_jobs=-1 if scheduler is not None else n_jobs,
@@ -290,7 +324,7 @@ def run_experiment(
             evaluations[method] = runs[0]
             recorded = describe_params(make_estimator(
                 method, channel_names=events.channel_names, seed=seed, n_jobs=inner_jobs,
-                config=config, sample_rate_hz=events.sample_rate_hz))
+                config=config, sample_rate_hz=events.sample_rate_hz, svm_search=svm_search))
             if "taus" in recorded:  # the runner sets the evaluation's τ on every estimator
                 recorded["taus"] = [float(t) for t in taus]
             estimator_params[method] = recorded

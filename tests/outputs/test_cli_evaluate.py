@@ -78,3 +78,43 @@ def test_demo_runs_every_method_on_the_built_in_dataset(dataset, tmp_path, monke
     for name in METHODS:
         assert name in result.output
         assert len(results["methods"][name]["f1_give"]) == 2
+
+
+def test_evaluate_svm_search_option_runs_and_records_the_search(dataset, tmp_path):
+    # --svm-search reaches every method with a searched SVM (here Ishii), is recorded in
+    # results.json, and gives what the estimator with that search gives; other methods
+    # ignore it.
+    from cttm.evaluation import evaluate_early
+    from cttm.experiment import make_estimator
+
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["evaluate", str(dataset), "--methods", "ishii,dtw",
+                                 "--taus", "0.5,1.0", "--n-boot", "0", "--n-jobs", "1",
+                                 "--svm-search", "exhaustive", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    results = json.loads((out / "results.json").read_text())
+    assert results["config"]["svm_search"]["ishii"]["search"] == "exhaustive"
+    assert results["config"]["estimators"]["ishii"]["search"] == "exhaustive"
+    assert "dtw" not in results["config"]["svm_search"]
+    ds = resolve_dataset(str(dataset))
+    ev = ds.events
+    est = make_estimator("ishii", channel_names=ev.channel_names, seed=0, n_jobs=1,
+                         sample_rate_hz=ev.sample_rate_hz)
+    assert est.get_params()["search"] == "path"  # the default the option replaced
+    direct = evaluate_early(est.set_params(search="exhaustive"), list(ev.X), ev.y, ev.groups,
+                            taus=(0.5, 1.0))
+    np.testing.assert_array_equal(results["methods"]["ishii"]["f1_give"],
+                                  [row["f1_give"] for row in direct.per_tau()])
+    assert make_estimator("dtw", channel_names=ev.channel_names, seed=0, n_jobs=1,
+                          svm_search="exhaustive").get_params().get("search") is None
+
+
+@pytest.mark.parametrize("command", ["evaluate", "demo"])
+def test_unknown_svm_search_is_a_one_line_error_before_any_work(dataset, tmp_path, command):
+    args = ([command, str(dataset)] if command == "evaluate" else [command]) + [
+        "--svm-search", "grid", "--out", str(tmp_path / "run")]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 1, result.output
+    assert "The SVM search must be one of exhaustive, halving, path. Got 'grid'." in \
+        result.output
+    assert "Traceback" not in result.output and not (tmp_path / "run" / "results.json").exists()
