@@ -20,7 +20,7 @@ from cttm._validation import check_n_jobs
 from cttm.config import PAPER_TAUS, CTTMConfig, config_to_dict
 from cttm.data.events import EventSet
 from cttm.evaluation.cluster import scheduler_context
-from cttm.evaluation.loso import EarlyEvaluation, evaluate_early
+from cttm.evaluation.loso import EarlyEvaluation, EvaluationTask, evaluate_early, evaluate_many
 from cttm.evaluation.results import DEFAULT_REFERENCE, build_results, write_results
 from cttm.exceptions import ConfigError
 
@@ -302,34 +302,45 @@ def run_experiment(
     seconds: dict[str, float] = {"dataset": t_data - t_start}
     repeat_runs: dict[str, list[EarlyEvaluation]] = {}
     estimator_params: dict[str, dict[str, Any]] = {}
+    def estimator(method: str, k: int) -> Any:
+        return make_estimator(method, channel_names=events.channel_names, seed=seed + k,
+                              n_jobs=inner_jobs, config=config,
+                              sample_rate_hz=events.sample_rate_hz, svm_search=svm_search)
+
+    def keep(method: str, k: int) -> str:
+        return "last" if (k == 0 and figures and method == "cttm") else "none"
+
     with scheduler_context(scheduler):
-        for method in methods:
-            runs = []
-            t0 = time.perf_counter()
-            for k in range(repeats):
-                est = make_estimator(method, channel_names=events.channel_names, seed=seed + k,
-                                     n_jobs=inner_jobs, config=config,
-                                     sample_rate_hz=events.sample_rate_hz,
-                                     svm_search=svm_search)
-                runs.append(evaluate_early(
-                    est, list(events.X), events.y, events.groups, taus=taus, method=method,
-                    n_jobs=-1 if scheduler is not None else n_jobs,
-                    progress=None if on_fold is None else (lambda d, t, m=method: on_fold(m, d, t)),
+        if scheduler is not None:
+            # On a cluster every (method, seed, fold) is one task, all submitted at once.
+            tasks = [EvaluationTask(method, estimator(method, k), keep(method, k))
+                     for method in methods for k in range(repeats)]
+            done, finished = evaluate_many(
+                tasks, list(events.X), events.y, events.groups, taus=taus, n_jobs=-1,
+                splits=splits, progress=None if on_fold is None else (
+                    lambda i, d, t: on_fold(tasks[i].method, d, t)))
+            for j, method in enumerate(methods):
+                repeat_runs[method] = done[j * repeats:(j + 1) * repeats]
+                seconds[method] = finished[(j + 1) * repeats - 1]
+        else:
+            for method in methods:
+                t0 = time.perf_counter()
+                repeat_runs[method] = [evaluate_early(
+                    estimator(method, k), list(events.X), events.y, events.groups,
+                    taus=taus, method=method, n_jobs=n_jobs,
+                    progress=None if on_fold is None else (
+                        lambda d, t, m=method: on_fold(m, d, t)),
                     stage_hook=None if on_stage is None else
                     (lambda s, d, t, m=method: on_stage(m, s, d, t)),
-                    keep_estimators="last" if (k == 0 and figures and method == "cttm")
-                    else "none",
-                    splits=splits,
-                ))
-            evaluations[method] = runs[0]
-            recorded = describe_params(make_estimator(
-                method, channel_names=events.channel_names, seed=seed, n_jobs=inner_jobs,
-                config=config, sample_rate_hz=events.sample_rate_hz, svm_search=svm_search))
-            if "taus" in recorded:  # the runner sets the evaluation's τ on every estimator
-                recorded["taus"] = [float(t) for t in taus]
-            estimator_params[method] = recorded
-            repeat_runs[method] = runs
-            seconds[method] = time.perf_counter() - t0
+                    keep_estimators=keep(method, k), splits=splits,
+                ) for k in range(repeats)]
+                seconds[method] = time.perf_counter() - t0
+    for method in methods:
+        evaluations[method] = repeat_runs[method][0]
+        recorded = describe_params(estimator(method, 0))
+        if "taus" in recorded:  # the runner sets the evaluation's τ on every estimator
+            recorded["taus"] = [float(t) for t in taus]
+        estimator_params[method] = recorded
     counts = events.counts()
     dataset_block = {
         "name": info.name, "n_events": len(events),

@@ -19,8 +19,10 @@ FAST = CTTMConfig(features=FeatureConfig(n_selected=3), training=TrainingConfig(
 def test_local_cluster_results_equal_the_local_run(tmp_path):
     info = DatasetInfo(name="tiny", events=simulate(SimulatorConfig(n_subjects=3, n_trials=1),
                                                     seed=5).events)
+    # two seeds per method: on the cluster all (method, seed, fold) tasks go out at once
+    # (evaluate_many) and must come back to the right method and seed
     kwargs = dict(methods=("ishii", "prefix-lr"), taus=(0.5, 1.0), seed=2, n_jobs=1,
-                  config=FAST, figures=False)
+                  config=FAST, figures=False, repeats=2)
     local = run_experiment(info, out=tmp_path / "local", **kwargs)
     cluster = run_experiment(info, out=tmp_path / "cluster", scheduler="local", **kwargs)
     assert strip_timing(cluster) == strip_timing(local)
@@ -28,6 +30,10 @@ def test_local_cluster_results_equal_the_local_run(tmp_path):
                for d in ("local", "cluster")]
     assert strip_timing(on_disk[0]) == strip_timing(on_disk[1])
     assert len(local["methods"]["ishii"]["folds"]) == 3
+    assert local["repeats"]["seeds"] == [2, 3] and set(local["repeats"]["methods"]) == {
+        "ishii", "prefix-lr"}
+    spread = local["repeats"]["methods"]["ishii"]["f1_give"]["values"]
+    assert spread[0] == local["methods"]["ishii"]["f1_give"]  # the tables are seed 2's
 
 
 def test_scheduler_context_hands_joblib_to_dask():

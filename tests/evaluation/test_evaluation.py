@@ -248,3 +248,58 @@ def test_a_failing_fold_names_the_fold_its_held_out_subject_and_the_method(error
                                         r"method 'FailsOnOneTrainingSet': Event 3"):
         evaluate_early(FailsOnOneTrainingSet(fails_on=("S2", "S3")), X, y, g, taus=[1.0],
                        splits=[(np.flatnonzero(g >= "S2"), np.flatnonzero(g < "S2"))])
+
+
+class PrefixMeanLRTaus(PrefixMeanLR):
+    """The same with a `taus` parameter, which the runners set to the evaluation's τ."""
+
+    def __init__(self, C=1.0, taus=(1.0,)):
+        super().__init__(C)
+        self.taus = taus
+
+
+@pytest.mark.parametrize("n_jobs", [1, 2])
+def test_evaluate_many_equals_one_evaluate_early_per_task(n_jobs):
+    # Every (task, fold) in one pool gives each task exactly its own evaluation, in task
+    # order, whatever the pool's size; the seconds are those of each task's last fold.
+    from cttm.evaluation import EvaluationTask, evaluate_many
+
+    X, y, g = toy(n_subjects=3)
+    tasks = [EvaluationTask("strong", PrefixMeanLR(C=1.0)),
+             EvaluationTask("weak", PrefixMeanLRTaus(C=1e-3), keep_estimators="last"),
+             EvaluationTask("strong-again", PrefixMeanLR(C=1.0), keep_estimators="all")]
+    calls = []
+    evs, seconds = evaluate_many(tasks, X, y, g, taus=[0.5, 1.0], n_jobs=n_jobs,
+                                 progress=lambda i, d, t: calls.append((i, d, t)))
+    assert [ev.method for ev in evs] == ["strong", "weak", "strong-again"]
+    assert calls == [(i, d, 3) for i in range(3) for d in (1, 2, 3)]
+    assert len(seconds) == 3 and 0 < seconds[0] <= seconds[1] <= seconds[2]
+    for task, ev in zip(tasks, evs, strict=True):
+        alone = evaluate_early(task.estimator, X, y, g, taus=[0.5, 1.0], method=task.method,
+                               keep_estimators=task.keep_estimators)
+        got = build_results(dataset={}, evaluations={task.method: ev}, config={}, seed=0,
+                            seconds={})
+        ref = build_results(dataset={}, evaluations={task.method: alone}, config={}, seed=0,
+                            seconds={})
+        assert strip_timing(got) == strip_timing(ref)
+        assert [f.estimator is not None for f in ev.folds] == [
+            f.estimator is not None for f in alone.folds]
+    # the τ of the evaluation reached the estimator with a `taus` parameter
+    assert evs[1].folds[-1].estimator.taus == (0.5, 1.0)
+    assert evs[0].y is evs[1].y  # one checked copy of the inputs serves every task
+    # the tasks differ, so a mix-up of their folds would show
+    assert not np.allclose(evs[0].pooled_predictions()[1], evs[1].pooled_predictions()[1])
+
+
+def test_evaluate_many_checks_before_any_fold_runs():
+    from cttm.evaluation import EvaluationTask, evaluate_many
+
+    X, y, g = toy(n_subjects=3)
+    PrefixMeanLR.seen_fit.clear()
+    with pytest.raises(ConfigError, match="keep_estimators"):
+        evaluate_many([EvaluationTask("a", PrefixMeanLR()),
+                       EvaluationTask("b", PrefixMeanLR(), keep_estimators="some")],
+                      X, y, g, taus=[1.0])
+    with pytest.raises(DataError, match="at least 2 subjects"):
+        evaluate_many([EvaluationTask("a", PrefixMeanLR())], X, y, np.zeros(len(y)))
+    assert PrefixMeanLR.seen_fit == []

@@ -1,6 +1,13 @@
 """Early evaluation: τ truncation, F1 and earliness metrics, the LOSO runner, results files."""
 
-from cttm.evaluation.loso import EarlyEvaluation, FoldOutput, evaluate_early, predict_all_taus
+from cttm.evaluation.loso import (
+    EarlyEvaluation,
+    EvaluationTask,
+    FoldOutput,
+    evaluate_early,
+    evaluate_many,
+    predict_all_taus,
+)
 from cttm.evaluation.metrics import (
     all_give_f1,
     choose_early_threshold,
@@ -14,6 +21,7 @@ from cttm.evaluation.results import build_results, read_results, strip_timing, w
 
 __all__ = [
     "EarlyEvaluation",
+    "EvaluationTask",
     "FoldOutput",
     "all_give_f1",
     "build_results",
@@ -22,6 +30,7 @@ __all__ = [
     "early_decision_sweep",
     "early_decisions",
     "evaluate_early",
+    "evaluate_many",
     "harmonic_mean_accuracy_earliness",
     "predict_all_taus",
     "prefix_lengths",

@@ -37,7 +37,8 @@ from cttm.evaluation.metrics import (
 )
 from cttm.exceptions import ConfigError, CTTMError, DataError
 
-__all__ = ["EarlyEvaluation", "FoldOutput", "evaluate_early", "predict_all_taus"]
+__all__ = ["EarlyEvaluation", "EvaluationTask", "FoldOutput", "evaluate_early",
+           "evaluate_many", "predict_all_taus"]
 
 
 @dataclass
@@ -244,6 +245,74 @@ def _fit_and_predict_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray,
                       early_label=early_label, early_tau=early_tau, n_inner=int(inner.size))
 
 
+@dataclass(frozen=True)
+class EvaluationTask:
+    """One method's leave-one-group-out evaluation, as `evaluate_many` takes it.
+
+    estimator : scikit-learn-style classifier meeting the early-prediction contract.
+    method : its name in the results.
+    keep_estimators : {'none', 'last', 'all'}, as in `evaluate_early`.
+    """
+
+    method: str
+    estimator: Any
+    keep_estimators: str = "none"
+
+
+@dataclass
+class _Plan:
+    """Checked inputs and outer splits shared by every task of a run."""
+
+    X: list[np.ndarray]
+    y: np.ndarray
+    groups: np.ndarray
+    taus: np.ndarray
+    splits: list[tuple[np.ndarray, np.ndarray]]
+
+
+def _plan(X: Sequence[Any], y: Any, groups: Any, taus: Sequence[float],
+          splits: Sequence[tuple[np.ndarray, np.ndarray]] | None) -> _Plan:
+    taus_arr = check_taus(taus)
+    X_checked = check_events(X)
+    y_arr = check_labels(y, len(X_checked))
+    groups_arr = check_groups(groups, len(X_checked))
+    if splits is None and np.unique(groups_arr).size < 2:
+        raise DataError("Leave-one-subject-out needs events from at least 2 subjects.")
+    if splits is None:
+        outer = list(LeaveOneGroupOut().split(X_checked, y_arr, groups_arr))
+    else:
+        outer = [(np.asarray(tr, dtype=np.int64), np.asarray(te, dtype=np.int64))
+                 for tr, te in splits]
+        for k, (tr, te) in enumerate(outer):
+            if tr.size == 0 or te.size == 0:
+                raise DataError(f"Outer split {k} has an empty training or test part.")
+            if np.intersect1d(tr, te).size:
+                raise DataError(f"Outer split {k} tests on events it also trains on.")
+    return _Plan(X=X_checked, y=y_arr, groups=groups_arr, taus=taus_arr, splits=outer)
+
+
+def _fold_jobs(task: EvaluationTask, plan: _Plan,
+               hook: Callable[[str, int, int], None] | None) -> list[Any]:
+    """The joblib jobs of one task's outer folds, in fold order."""
+    est = task.estimator
+    if "taus" in est.get_params(deep=False):
+        est = clone(est).set_params(taus=tuple(float(t) for t in plan.taus))
+    if task.keep_estimators not in ("none", "last", "all"):
+        raise ConfigError(f"The 'keep_estimators' parameter must be one of 'none', 'last', "
+                          f"'all'. Got {task.keep_estimators!r}.")
+    n = len(plan.splits)
+    keep = [task.keep_estimators == "all" or (task.keep_estimators == "last" and i == n - 1)
+            for i in range(n)]
+    return [delayed(_run_fold)(est, plan.X, plan.y, plan.groups, tr, te, plan.taus, hook, k,
+                               fold=i, method=task.method)
+            for i, ((tr, te), k) in enumerate(zip(plan.splits, keep, strict=True))]
+
+
+def _evaluation(task: EvaluationTask, plan: _Plan, folds: list[FoldOutput]) -> EarlyEvaluation:
+    return EarlyEvaluation(method=task.method, taus=plan.taus, y=plan.y, groups=plan.groups,
+                           folds=folds)
+
+
 def evaluate_early(
     estimator: Any,
     X: Sequence[Any],
@@ -290,40 +359,67 @@ def evaluate_early(
     -------
     EarlyEvaluation
     """
-    taus_arr = check_taus(taus)
-    X_checked = check_events(X)
-    y_arr = check_labels(y, len(X_checked))
-    groups_arr = check_groups(groups, len(X_checked))
-    if splits is None and np.unique(groups_arr).size < 2:
-        raise DataError("Leave-one-subject-out needs events from at least 2 subjects.")
-    est = estimator
-    if "taus" in est.get_params(deep=False):
-        est = clone(est).set_params(taus=tuple(float(t) for t in taus_arr))
-    if splits is None:
-        splits = list(LeaveOneGroupOut().split(X_checked, y_arr, groups_arr))
-    else:
-        splits = [(np.asarray(tr, dtype=np.int64), np.asarray(te, dtype=np.int64))
-                  for tr, te in splits]
-        for k, (tr, te) in enumerate(splits):
-            if tr.size == 0 or te.size == 0:
-                raise DataError(f"Outer split {k} has an empty training or test part.")
-            if np.intersect1d(tr, te).size:
-                raise DataError(f"Outer split {k} tests on events it also trains on.")
+    plan = _plan(X, y, groups, taus, splits)
     sequential = n_jobs in (None, 1)
-    hook = stage_hook if sequential else None
-    if keep_estimators not in ("none", "last", "all"):
-        raise ConfigError(f"The 'keep_estimators' parameter must be one of 'none', 'last', "
-                          f"'all'. Got {keep_estimators!r}.")
-    keep = [keep_estimators == "all" or (keep_estimators == "last" and i == len(splits) - 1)
-            for i in range(len(splits))]
-    name = method or type(estimator).__name__
-    jobs = (delayed(_run_fold)(est, X_checked, y_arr, groups_arr, tr, te, taus_arr, hook, k,
-                               fold=i, method=name)
-            for i, ((tr, te), k) in enumerate(zip(splits, keep, strict=True)))
+    task = EvaluationTask(method or type(estimator).__name__, estimator, keep_estimators)
+    jobs = _fold_jobs(task, plan, stage_hook if sequential else None)
     folds = []
     for i, fold in enumerate(Parallel(n_jobs=n_jobs, return_as="generator")(jobs)):
         folds.append(fold)
         if progress is not None:
-            progress(i + 1, len(splits))
-    return EarlyEvaluation(method=name, taus=taus_arr, y=y_arr,
-                           groups=groups_arr, folds=folds)
+            progress(i + 1, len(jobs))
+    return _evaluation(task, plan, folds)
+
+
+def evaluate_many(
+    tasks: Sequence[EvaluationTask],
+    X: Sequence[Any],
+    y: Any,
+    groups: Any,
+    *,
+    taus: Sequence[float] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0),
+    n_jobs: int | None = -1,
+    progress: Callable[[int, int, int], None] | None = None,
+    splits: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
+) -> tuple[list[EarlyEvaluation], list[float]]:
+    """Several evaluations on the same data with every (task, outer fold) in one pool.
+
+    What a cluster wants: `evaluate_early` per method leaves workers idle while one
+    method's last folds finish, and never has more tasks in flight than folds; here all
+    methods' (and seeds') folds are submitted at once, so a cluster with as many workers as
+    (task, fold) pairs finishes in about the time of the slowest fold. Each fold is
+    computed exactly as `evaluate_early` computes it (same clone, inputs and seeds), so
+    every evaluation equals the one `evaluate_early` gives (timings aside).
+
+    Parameters
+    ----------
+    tasks : sequence of EvaluationTask
+    X, y, groups, taus, splits
+        As in `evaluate_early`, shared by every task.
+    n_jobs : int
+        Workers of the joblib pool (−1: all cores; inside `cluster.scheduler_context`,
+        the cluster's workers).
+    progress : callable, optional
+        progress(task index, folds of that task done, its folds), as results arrive.
+
+    Returns
+    -------
+    evaluations : list of EarlyEvaluation, one per task, in task order
+    seconds : list of float
+        Per task, wall seconds from the start until its last fold's result arrived
+        (results arrive in submission order: task by task, fold by fold).
+    """
+    plan = _plan(X, y, groups, taus, splits)
+    jobs = [_fold_jobs(task, plan, None) for task in tasks]
+    owners = [(i, k) for i, task_jobs in enumerate(jobs) for k in range(len(task_jobs))]
+    folds: list[list[FoldOutput]] = [[] for _ in tasks]
+    seconds = [0.0] * len(tasks)
+    t0 = time.perf_counter()
+    flat = [job for task_jobs in jobs for job in task_jobs]
+    for (i, _), fold in zip(owners, Parallel(n_jobs=n_jobs, return_as="generator")(flat),
+                            strict=True):
+        folds[i].append(fold)
+        seconds[i] = time.perf_counter() - t0
+        if progress is not None:
+            progress(i, len(folds[i]), len(jobs[i]))
+    return [_evaluation(task, plan, f) for task, f in zip(tasks, folds, strict=True)], seconds
