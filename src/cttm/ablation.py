@@ -141,7 +141,10 @@ def _group_fold(rows: list[AblationRow], X: list[np.ndarray], y: np.ndarray,
             choice, state, _ = choose_readout(
                 {row.descriptor: train_views[row.descriptor][t]}, y_train, g_train,
                 ms=row.ms, readouts=(row.readout,), n_bank=n_bank,
-                inner_folds=cfg.evaluation.inner_folds, random_state=seed)
+                inner_folds=cfg.evaluation.inner_folds, random_state=seed,
+                # Every τ's grid searched in full: the paper's search, which the published
+                # rows (docs/ablation.md) ran.
+                search="exhaustive")
             H = test_views[row.descriptor][t]
             D = H.shape[1] // n_bank
             pred[t], proba[t] = readout_labels_proba(state, H[:, : choice["m"] * D])

@@ -74,11 +74,12 @@ def _encodings(ex: Any) -> list[dict[str, Any]]:
 
 
 def _choices(model: Any) -> list[dict[str, Any]] | None:
-    """CTTM+'s choice per τ (descriptor, m, readout, its setting and inner-CV score)."""
+    """CTTM+'s choice per τ (descriptor, m, readout, its setting and inner-CV score, and
+    the SVM candidates' grid search)."""
     choices = getattr(model, "choices_", None)
     if choices is None:
         return None
-    keys = ("tau", "descriptor", "m", "readout", "C", "gamma", "score_cv")
+    keys = ("tau", "descriptor", "m", "readout", "C", "gamma", "score_cv", "search")
     return [{k: c[k] for k in keys if k in c} for c in choices]
 
 

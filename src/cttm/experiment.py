@@ -274,8 +274,8 @@ def run_experiment(
         127.0.0.1) or a scheduler address (`cttm.evaluation.cluster`). Folds then use every
         worker whatever `n_jobs` says; the results are those of a local run.
     svm_search : {'exhaustive', 'halving', 'path'}, optional
-        The grid search of every method with a searched SVM readout (CTTM, Ishii); None
-        keeps each method's default (the τ path). results.json's ``config.svm_search``
+        The grid search of every method with a searched SVM readout (CTTM, CTTM+,
+        Ishii); None keeps each method's default (the τ path). results.json's ``config.svm_search``
         records what ran, e.g. 'exhaustive' for the paper's search at every τ.
 
     Returns

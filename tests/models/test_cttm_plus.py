@@ -142,3 +142,67 @@ def test_front_end_per_tau_is_the_one_that_encodes_that_tau(data):
     one = CTTMPlusClassifier(FAST, taus=TAUS, n_features=2, descriptor="input", readout="lr",
                              random_state=0).fit(X, y, g)
     assert one.front_end(0.5) is one.fronts_[0]
+
+
+# -- the SVM candidates' grid search -------------------------------------------------------
+PATH_TAUS = (0.3, 0.6, 1.0)
+PATH_KW = dict(taus=PATH_TAUS, n_features=(2, 3), descriptor=("nhnf", "windowed"),
+               readout=("svm-macro", "lr"), random_state=0)
+
+
+def _svm_tried(choice):
+    return [t for t in choice["tried"] if t["readout"] != "lr"]
+
+
+def test_default_search_is_the_svm_modules_default(data):
+    from cttm.models.svm import DEFAULT_SEARCH
+
+    X, y, *_ = data
+    assert CTTMPlusClassifier().search == DEFAULT_SEARCH
+    with pytest.raises(ConfigError, match="'search' parameter"):
+        CTTMPlusClassifier(FAST, search="random").fit(X, y)
+
+
+def test_exhaustive_search_scores_every_point_as_the_svm_modules_exhaustive_search(data):
+    from cttm.models.svm import fit_rbf_svm
+
+    X, y, g, *_ = data
+    model = CTTMPlusClassifier(FAST, search="exhaustive", **PATH_KW).fit(X, y, groups=g)
+    views = descriptor_views(model.fronts_[0], X, np.array(PATH_TAUS), ["nhnf", "windowed"])
+    for t, choice in enumerate(model.choices_):
+        assert choice["search"] == "exhaustive" and choice["tau"] == PATH_TAUS[t]
+        for entry in _svm_tried(choice):
+            assert entry["start"] is None and entry["points_scored"] == 16
+            H = views[entry["descriptor"]][t]
+            H = H[:, : entry["m"] * (H.shape[1] // 3)]
+            # fit_rbf_svm's own default search: the one every τ ran before the option
+            _, rec = fit_rbf_svm(H, y, g, scoring="macro_f1", random_state=0)
+            assert (entry["C"], entry["gamma"], entry["score_cv"]) == \
+                (rec["C"], rec["gamma"], rec["macro_f1_cv"])
+
+
+def test_path_starts_each_svm_candidate_from_its_own_choice_at_the_longer_tau(data):
+    from cttm.models.cttm_plus import fit_readout
+
+    X, y, g, Xt, _ = data
+    model = CTTMPlusClassifier(FAST, search="path", **PATH_KW).fit(X, y, groups=g)
+    views = descriptor_views(model.fronts_[0], X, np.array(PATH_TAUS), ["nhnf", "windowed"])
+    longest = model.choices_[-1]
+    assert all(e["start"] is None and e["points_scored"] == 16 for e in _svm_tried(longest))
+    scored = 0
+    for t in (1, 0):  # τ = 0.6 from τ = 1.0, then τ = 0.3 from τ = 0.6
+        choice, before = model.choices_[t], model.choices_[t + 1]
+        assert choice["search"] == "path"
+        previous = {(e["descriptor"], e["m"]): (e["C"], e["gamma"]) for e in _svm_tried(before)}
+        for entry in _svm_tried(choice):
+            start = previous[(entry["descriptor"], entry["m"])]
+            assert entry["start"] == list(start)
+            H = views[entry["descriptor"]][t]
+            H = H[:, : entry["m"] * (H.shape[1] // 3)]
+            _, rec = fit_readout(H, y, g, "svm-macro", search="path", start=start)
+            assert (entry["C"], entry["gamma"], entry["score_cv"], entry["points_scored"]) == \
+                (rec["C"], rec["gamma"], rec["score_cv"], rec["points_scored"])
+            scored += entry["points_scored"]
+    assert scored < 16 * 2 * len(_svm_tried(longest))  # the path scores fewer points
+    labels, proba = model.predict_with_proba_taus(Xt, PATH_TAUS)
+    assert labels.shape == (3, len(Xt)) and np.all(np.isfinite(proba))

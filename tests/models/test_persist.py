@@ -478,3 +478,28 @@ def test_garbage_inside_a_stored_member_is_refused(tmp_path):
     (tmp_path / "g.npz").write_bytes(buf.getvalue())
     with pytest.raises(ModelFileError, match="header cannot be read.*corrupt"):
         load_model(tmp_path / "g.npz")
+
+
+def test_cttm_plus_files_keep_their_search_and_old_files_load_as_exhaustive(tmp_path, fitted,
+                                                                             events):
+    """A file records the SVM search the model ran; files written before CTTM+ had the
+    option (no 'search' parameter, no search in its choices) ran the exhaustive search
+    and load as such, predicting as written."""
+    model = fitted["cttm-plus"]
+    path = save_model(model, tmp_path / "new.cttm.npz")
+    back = load_model(path)
+    assert back.search == model.search == "path"
+    assert [c["search"] for c in back.choices_] == ["path", "path"]
+    header = _header(path)
+    del header["params"]["search"]
+    for choice in header["fitted"]["choices"]:
+        del choice["search"]
+        for entry in choice["tried"]:
+            for key in ("start", "points_scored", "C", "gamma"):
+                entry.pop(key, None)
+    old = load_model(_rewrite(path, tmp_path / "old.npz", header=header, resign=True))
+    assert old.search == "exhaustive" and "search" not in old.choices_[0]
+    queries = list(events.X[:12])
+    for got, want in zip(old.predict_with_proba_taus(queries, TAUS),
+                         model.predict_with_proba_taus(queries, TAUS), strict=True):
+        np.testing.assert_array_equal(got, want)

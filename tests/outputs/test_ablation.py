@@ -99,3 +99,20 @@ def test_smaller_simulator_spec():
     assert len(set(info.events.groups)) == 3
     with pytest.raises(ConfigError, match="SUBJECTSxTRIALS"):
         resolve_dataset("synthetic:three")
+
+
+def test_an_svm_row_is_cttm_plus_with_the_exhaustive_search(info, ablation):
+    """Rows other than the paper's keep the search their published numbers ran: the
+    no-network row is CTTMPlusClassifier with that one candidate and search="exhaustive"."""
+    from cttm.models.cttm_plus import CTTMPlusClassifier
+
+    res, _ = ablation
+    ev = info.events
+    plus = CTTMPlusClassifier(FAST, taus=TAUS, selection="events", n_features=10,
+                              descriptor="input", readout="svm", search="exhaustive",
+                              channel_names=list(ev.channel_names), random_state=0)
+    rows = evaluate_early(plus, list(ev.X), ev.y, ev.groups, taus=TAUS).per_tau()
+    np.testing.assert_allclose(res["rows"]["no-network"]["macro_f1"],
+                               [r["macro_f1"] for r in rows])
+    np.testing.assert_allclose(res["rows"]["no-network"]["f1_give"],
+                               [r["f1_give"] for r in rows])

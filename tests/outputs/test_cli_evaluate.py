@@ -107,6 +107,9 @@ def test_evaluate_svm_search_option_runs_and_records_the_search(dataset, tmp_pat
                                   [row["f1_give"] for row in direct.per_tau()])
     assert make_estimator("dtw", channel_names=ev.channel_names, seed=0, n_jobs=1,
                           svm_search="exhaustive").get_params().get("search") is None
+    # cttm-plus's SVM candidates take it too
+    assert make_estimator("cttm-plus", channel_names=ev.channel_names, seed=0, n_jobs=1,
+                          svm_search="exhaustive").get_params()["search"] == "exhaustive"
 
 
 @pytest.mark.parametrize("command", ["evaluate", "demo"])

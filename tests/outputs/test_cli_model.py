@@ -100,6 +100,8 @@ def test_the_card_of_cttm_plus_lists_its_choice_per_tau(trained):
     card = load_model_file(trained["cttm-plus"]).extra["card"]
     assert [(c["tau"], c["descriptor"], c["m"], c["readout"]) for c in card["inner_choice"]] \
         == [(c["tau"], c["descriptor"], c["m"], c["readout"]) for c in model.choices_]
+    # the card says which grid search each τ's SVM candidates ran
+    assert [c["search"] for c in card["inner_choice"]] == [model.search] * len(model.choices_)
     assert [s["name"] for s in card["selected_encodings"]] == list(
         model.front_end().extractor.selected_names_)
     text = trained["cttm-plus"].with_suffix(".md").read_text(encoding="utf-8")

@@ -40,7 +40,14 @@ from cttm.features.extractor import FeatureExtractor
 from cttm.models._contract import EarlyPredictionMixin, resolve_seed
 from cttm.models.prefix_lr import LogisticState
 from cttm.models.snn_bank import SNNBank, restore_snn_front_end, train_snn_bank
-from cttm.models.svm import RBFSVMState, fit_rbf_svm, inner_splits
+from cttm.models.svm import (
+    DEFAULT_SEARCH,
+    SEARCHES,
+    RBFSVMState,
+    fit_rbf_svm,
+    inner_splits,
+    search_order,
+)
 
 __all__ = [
     "DESCRIPTORS",
@@ -55,6 +62,7 @@ __all__ = [
     "front_config",
     "fit_readout",
     "labels_proba_from_decision",
+    "path_starts",
     "readout_labels_proba",
 ]
 
@@ -279,21 +287,25 @@ def _logistic_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None,
 
 
 def fit_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None, readout: str, *,
-                grid: Any = "small", inner_folds: int = 5,
-                random_state: int = 0) -> tuple[Any, dict[str, Any]]:
+                grid: Any = "small", inner_folds: int = 5, random_state: int = 0,
+                search: str = "exhaustive",
+                start: tuple[float, float] | None = None) -> tuple[Any, dict[str, Any]]:
     """Fit one readout on descriptors H; the record holds its inner-CV choice and score.
 
     ``score_cv`` is the inner-CV macro-F1 of the readouts scored by it ("svm-macro",
     "lr") and the inner-CV F1(give) of the paper's "svm"; ``oof_decision`` and
     ``oof_tested`` are the chosen setting's out-of-fold decision values on the given
-    events (arrays, not JSON).
+    events (arrays, not JSON). `search` and `start` are the SVM readouts' grid search
+    (`cttm.models.svm.fit_rbf_svm`; their record says which ran and how many grid points
+    it scored); the logistic readout ignores them.
     """
     if readout in ("svm", "svm-macro"):
         scoring = "f1_give" if readout == "svm" else "macro_f1"
         state, record = fit_rbf_svm(H, y, groups, grid=grid, inner_folds=inner_folds,
-                                    random_state=random_state, scoring=scoring)
-        keep = {k: record[k] for k in ("C", "gamma", f"{scoring}_cv", "oof_decision",
-                                       "oof_tested")}
+                                    random_state=random_state, scoring=scoring,
+                                    search=search, start=start)
+        keep = {k: record[k] for k in ("C", "gamma", f"{scoring}_cv", "search",
+                                       "points_scored", "oof_decision", "oof_tested")}
         return state, {**keep, "score_cv": record[f"{scoring}_cv"]}
     if readout == "lr":
         state, record = _logistic_readout(H, y, groups, inner_folds, random_state)
@@ -328,6 +340,8 @@ def choose_readout(
     grid: Any = "small",
     inner_folds: int = 5,
     random_state: int = 0,
+    search: str = "exhaustive",
+    starts: dict[tuple[str, int, str], tuple[float, float]] | None = None,
 ) -> tuple[dict[str, Any], Any]:
     """The best (descriptor, m, readout) by inner-CV score, refitted on all given events.
 
@@ -336,6 +350,12 @@ def choose_readout(
     views : dict kind → ndarray of shape (n, n_bank · D_kind)
         Descriptors of the training events at one τ.
     ms : candidates for m (≤ n_bank); the first m networks' blocks are used.
+    search : {'exhaustive', 'halving', 'path'}
+        The SVM candidates' grid search (`cttm.models.svm.fit_rbf_svm`).
+    starts : dict (descriptor, m, readout) → (C, γ), optional
+        Where each SVM candidate's 'path' search starts (that candidate's choice at the
+        previous τ); a candidate without an entry searches its whole grid. Only the
+        'path' search reads them.
 
     Candidates are tried descriptor by descriptor, m ascending, readouts in the given
     order; a later candidate must score strictly higher to win, so ties go to the
@@ -344,7 +364,9 @@ def choose_readout(
     Returns
     -------
     choice : dict
-        descriptor, m, readout, the inner-CV record and every candidate tried.
+        descriptor, m, readout, the inner-CV record, the SVM candidates' ``search`` and
+        every candidate tried (an SVM candidate with its C, γ, ``start`` and
+        ``points_scored``).
     state : the refitted readout
     oof : (decision values (n,), tested (n,) bool)
         The chosen candidate's out-of-fold decisions on the given events.
@@ -355,17 +377,33 @@ def choose_readout(
         D = V.shape[1] // n_bank
         for m in ms:
             for readout in readouts:
+                start = None if starts is None or search != "path" else \
+                    starts.get((kind, int(m), readout))
                 state, record = fit_readout(V[:, : m * D], labels, groups, readout, grid=grid,
-                                            inner_folds=inner_folds, random_state=random_state)
-                tried.append({"descriptor": kind, "m": int(m), "readout": readout,
-                              "score_cv": record["score_cv"]})
+                                            inner_folds=inner_folds, random_state=random_state,
+                                            search=search, start=start)
+                entry = {"descriptor": kind, "m": int(m), "readout": readout,
+                         "score_cv": record["score_cv"]}
+                if readout in ("svm", "svm-macro"):
+                    entry.update(C=record["C"], gamma=record["gamma"],
+                                 start=None if start is None else [float(v) for v in start],
+                                 points_scored=record["points_scored"])
+                tried.append(entry)
                 if best is None or record["score_cv"] > best[0]["score_cv"]:
                     arrays = (record.pop("oof_decision"), record.pop("oof_tested"))
                     best = ({"descriptor": kind, "m": int(m), "readout": readout, **record},
                             state, arrays)
     if best is None:
         raise ConfigError("No readout candidate to choose from.")
-    return {**best[0], "tried": tried}, best[1], best[2]
+    return {**best[0], "search": search, "tried": tried}, best[1], best[2]
+
+
+def path_starts(tried: Sequence[dict[str, Any]]) -> dict[tuple[str, int, str],
+                                                         tuple[float, float]]:
+    """Each SVM candidate's (C, γ) at one τ, keyed (descriptor, m, readout): where that
+    same candidate's 'path' search starts at the next τ (`choose_readout`'s ``starts``)."""
+    return {(t["descriptor"], int(t["m"]), t["readout"]): (float(t["C"]), float(t["gamma"]))
+            for t in tried if t["readout"] in ("svm", "svm-macro")}
 
 
 # -- the estimator -----------------------------------------------------------------------
@@ -406,6 +444,13 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     sample_period_ms : int, optional
         Input clock (ms per sample; paper 5). Presentations lengthen to fit.
     grid : SVM grid (see `cttm.models.svm.grid_values`).
+    search : {'exhaustive', 'halving', 'path'}
+        How the SVM candidates search the grid (`cttm.models.svm.fit_rbf_svm`); default
+        `cttm.models.svm.DEFAULT_SEARCH`. With 'path' the τ are fitted longest first: the
+        longest τ searches the whole grid, and at each shorter τ every SVM candidate
+        (descriptor, m, readout) climbs from that same candidate's (C, γ) at the previous τ.
+        Each τ's choice records the search. 'exhaustive' is the search of model files
+        written before this option.
     channel_names : sequence of str, optional
     sample_rate_hz : float, optional
         Rate of the training data, recorded as `sample_rate_hz_` (checked by
@@ -432,6 +477,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         n_windows: int = 4,
         sample_period_ms: int | None = None,
         grid: Any = "small",
+        search: str = DEFAULT_SEARCH,
         channel_names: Sequence[str] | None = None,
         sample_rate_hz: float | None = None,
         random_state: int | None = None,
@@ -446,6 +492,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         self.n_windows = n_windows
         self.sample_period_ms = sample_period_ms
         self.grid = grid
+        self.search = search
         self.channel_names = channel_names
         self.sample_rate_hz = sample_rate_hz
         self.random_state = random_state
@@ -468,6 +515,9 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         return cfg
 
     def _candidates(self) -> tuple[tuple[int, ...], tuple[str, ...], tuple[str, ...]]:
+        if self.search not in SEARCHES:
+            raise ConfigError(f"The 'search' parameter must be one of {', '.join(SEARCHES)}. "
+                              f"Got {self.search!r}.")
         ms = _as_tuple(self.n_features, "n_features")
         if any(isinstance(m, bool) or not isinstance(m, int | np.integer) or m < 1 for m in ms):
             raise ConfigError(f"The 'n_features' parameter must hold ints >= 1. Got {ms!r}.")
@@ -519,20 +569,26 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
             fronts = [front(None if selection == "events" else taus)]
         self._report("features + STDP", 1, 1)
         views = self._views(fronts, events, taus, kinds, n_windows)
-        choices, readout_states, inner_labels, inner_proba = [], [], [], []
+        n_tau = taus.size
+        choices: list[Any] = [None] * n_tau
+        readout_states: list[Any] = [None] * n_tau
+        inner_labels: list[Any] = [None] * n_tau
+        inner_proba: list[Any] = [None] * n_tau
         inner_tested = np.ones(len(events), dtype=bool)
-        for t, tau in enumerate(taus):
+        # The 'path' search walks τ from the longest prefix down, each SVM candidate
+        # starting from its own (C, γ) at the previous τ; other searches ignore the starts.
+        starts: dict[tuple[str, int, str], tuple[float, float]] = {}
+        for done, t in enumerate(search_order(taus, self.search)):
             choice, state, (oof, tested) = choose_readout(
                 {k: views[k][t] for k in kinds}, labels, groups_arr, ms=ms, readouts=readouts,
                 n_bank=ms[-1], grid=self.grid, inner_folds=cfg.evaluation.inner_folds,
-                random_state=seed)
-            choices.append({"tau": float(tau), **choice})
-            readout_states.append(state)
-            lab, prob = labels_proba_from_decision(state, oof)
-            inner_labels.append(lab)
-            inner_proba.append(prob)
+                random_state=seed, search=self.search, starts=starts)
+            starts = path_starts(choice["tried"])
+            choices[t] = {"tau": float(taus[t]), **choice}
+            readout_states[t] = state
+            inner_labels[t], inner_proba[t] = labels_proba_from_decision(state, oof)
             inner_tested &= tested
-            self._report("readout choice", t + 1, taus.size)
+            self._report("readout choice", done + 1, n_tau)
         self.fronts_ = fronts
         self.choices_ = choices
         self.readouts_ = readout_states
