@@ -197,4 +197,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from cttm._parallel import single_thread_blas
+
+    with single_thread_blas():  # as the `cttm` commands run (see cttm._parallel)
+        main()

@@ -1,16 +1,26 @@
-"""One thread-pool helper for the compiled kernels and the SVM fits (foundation layer).
+"""Thread pools: one helper for the compiled kernels and the SVM fits, and the BLAS limit.
 
 The simulator's and the spike-string matcher's numba kernels run with ``nogil=True`` and
 libsvm's fit releases the GIL too, so plain threads use every core without copying
 networks or kernel matrices into worker processes. Results never depend on the number of
 threads: every task writes its own output, and results come back in task order.
+
+BLAS (OpenBLAS, MKL) is held at one thread while models are fitted and run
+(`single_thread_blas`, through threadpoolctl). The matrices here are small (a logistic
+regression on 10³ rows × 10² statistics, an SVM's decision on a few hundred support
+vectors), and a multi-threaded BLAS spends more on waking and syncing its threads than on
+the arithmetic: on this project's 2-core machine one fold of prefix-lr on the hri dataset
+took 36 s with OpenBLAS's 2 threads and 3 s with one (L-BFGS-B's many tiny BLAS calls).
+Worker processes of joblib's loky backend already run BLAS single-threaded; the limit
+makes a sequential run (`--n-jobs 1`, `cttm train`, the live loop) behave the same way.
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, TypeVar
 
@@ -18,7 +28,7 @@ import numpy as np
 
 from cttm._validation import check_positive_int
 
-__all__ = ["chunk_bounds", "resolve_n_jobs", "thread_map"]
+__all__ = ["chunk_bounds", "resolve_n_jobs", "single_thread_blas", "thread_map"]
 
 T = TypeVar("T")
 
@@ -47,3 +57,16 @@ def thread_map(fn: Callable[..., T], args_list: Sequence[tuple[Any, ...]],
         return [fn(*args) for args in args_list]
     with ThreadPoolExecutor(max_workers=min(n_jobs, len(args_list))) as pool:
         return list(pool.map(lambda args: fn(*args), args_list))
+
+
+@contextlib.contextmanager
+def single_thread_blas() -> Iterator[None]:
+    """Hold every loaded BLAS library at one thread while the block runs (module docstring).
+
+    Nested uses are harmless; the previous limits come back on exit. Other thread pools
+    (numba's, OpenMP's, the ones `thread_map` starts) are left as they are.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield

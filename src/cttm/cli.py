@@ -318,7 +318,11 @@ import cttm.cli_study  # noqa: E402, F401
 
 
 def main() -> None:  # the console-script entry point
-    app()
+    from cttm._parallel import single_thread_blas
+
+    # Every command fits or runs small models: BLAS at one thread (see cttm._parallel).
+    with single_thread_blas():
+        app()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -303,3 +303,33 @@ def test_evaluate_many_checks_before_any_fold_runs():
     with pytest.raises(DataError, match="at least 2 subjects"):
         evaluate_many([EvaluationTask("a", PrefixMeanLR())], X, y, np.zeros(len(y)))
     assert PrefixMeanLR.seen_fit == []
+
+
+class RecordsBLASThreads(PrefixMeanLR):
+    """Records how many threads BLAS may use while it is fitted."""
+
+    blas_threads: ClassVar[list] = []
+
+    def fit(self, X, y, groups=None):
+        from threadpoolctl import threadpool_info
+
+        RecordsBLASThreads.blas_threads.append(
+            [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"])
+        return super().fit(X, y, groups)
+
+
+def test_folds_run_with_single_threaded_blas_and_the_limit_is_lifted_after():
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    X, y, g = toy(n_subjects=3)
+    RecordsBLASThreads.blas_threads.clear()
+    with threadpool_limits(limits=2, user_api="blas"):  # as a 2-core machine starts
+        before = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+        evaluate_early(RecordsBLASThreads(), X, y, g, taus=[1.0], n_jobs=1)
+        after = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+    assert before and all(n == 2 for n in before) and after == before
+    # every outer fit and every inner refit of the nested validation (2 training
+    # subjects per fold: 2 inner folds)
+    assert len(RecordsBLASThreads.blas_threads) == 3 * (1 + 2)
+    assert all(threads and all(n == 1 for n in threads)
+               for threads in RecordsBLASThreads.blas_threads)

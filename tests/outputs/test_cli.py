@@ -39,3 +39,18 @@ def test_plot_trial_writes_png(tmp_path):
     result = runner.invoke(app, ["plot-trial", "synthetic", "--out", str(out), "--stop-s", "10"])
     assert result.exit_code == 0, result.output
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_console_script_runs_every_command_with_single_threaded_blas(monkeypatch):
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import cttm.cli
+
+    seen = []
+    monkeypatch.setattr(cttm.cli, "app", lambda: seen.append(
+        [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]))
+    with threadpool_limits(limits=2, user_api="blas"):
+        cttm.cli.main()
+        after = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+    assert seen and seen[0] and all(n == 1 for n in seen[0])
+    assert after and all(n == 2 for n in after)

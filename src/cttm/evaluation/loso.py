@@ -26,6 +26,7 @@ from joblib import Parallel, delayed
 from sklearn.base import clone
 from sklearn.model_selection import LeaveOneGroupOut
 
+from cttm._parallel import single_thread_blas
 from cttm._validation import check_events, check_groups, check_labels, check_taus
 from cttm.evaluation.metrics import (
     all_give_f1,
@@ -223,6 +224,14 @@ def _fit_and_predict_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray,
                           groups: np.ndarray, train: np.ndarray, test: np.ndarray,
                           taus: np.ndarray, hook: Callable[[str, int, int], None] | None,
                           keep: bool) -> FoldOutput:
+    # BLAS at one thread, as in a loky worker, whether folds run in workers or in turn.
+    with single_thread_blas():
+        return _fold(estimator, X, y, groups, train, test, taus, hook, keep)
+
+
+def _fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.ndarray,
+          train: np.ndarray, test: np.ndarray, taus: np.ndarray,
+          hook: Callable[[str, int, int], None] | None, keep: bool) -> FoldOutput:
     est = clone(estimator)
     est.set_progress_hook(hook)
     X_train = [X[i] for i in train]
