@@ -275,8 +275,8 @@ def run_experiment(
         worker whatever `n_jobs` says; the results are those of a local run.
     svm_search : {'exhaustive', 'halving', 'path'}, optional
         The grid search of every method with a searched SVM readout (CTTM, CTTM+,
-        Ishii); None keeps each method's default (the τ path). results.json's ``config.svm_search``
-        records what ran, e.g. 'exhaustive' for the paper's search at every τ.
+        Ishii); None keeps each method's default (exhaustive for CTTM and CTTM+, the τ
+        path for Ishii). results.json's ``config.svm_search`` records what ran.
 
     Returns
     -------

@@ -64,7 +64,7 @@ MAKERS = {
     "cttm-plus": lambda ev: CTTMPlusClassifier(
         FAST, taus=TAUS, n_features=(2, 3), descriptor=("nhnf", "windowed"),
         readout=("svm-macro", "lr"), channel_names=ev.channel_names, sample_rate_hz=20.0,
-        random_state=0),
+        search="path", random_state=0),
     "cttm-plus-per-tau-lr": lambda ev: CTTMPlusClassifier(
         FAST, taus=TAUS, selection="per-tau", n_features=2, descriptor="input", readout="lr",
         random_state=0),

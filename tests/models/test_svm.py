@@ -336,3 +336,14 @@ def test_search_unchanged_by_resolving_the_weights(monkeypatch, search):
     np.testing.assert_array_equal(state.support_vectors, state_ref.support_vectors)
     assert (state.intercept, state.platt_a, state.platt_b) == (
         state_ref.intercept, state_ref.platt_a, state_ref.platt_b)
+
+
+def test_default_searches_are_the_ones_the_published_results_ran():
+    # CTTM and CTTM+ search exhaustively (the path lost on blink and watch with their
+    # descriptors); Ishii's descriptors passed the path's check on every dataset.
+    from cttm.models.cttm import CTTMClassifier
+    from cttm.models.cttm_plus import CTTMPlusClassifier
+    from cttm.models.ishii import IshiiClassifier
+
+    assert CTTMClassifier().search == CTTMPlusClassifier().search == "exhaustive"
+    assert IshiiClassifier().search == "path"

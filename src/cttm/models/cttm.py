@@ -54,7 +54,8 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         How the grid is searched (`cttm.models.svm.fit_rbf_svm`): every point on every
         inner fold with all training rows, successive halving, or a path over τ (the
         full grid at the longest τ, then at each shorter τ a hill-climb from the previous
-        τ's choice); the default is `cttm.models.svm.DEFAULT_SEARCH`.
+        τ's choice); the default is `cttm.models.svm.DEFAULT_SEARCH`, the exhaustive search
+        of the paper (the path loses on real data with CTTM's descriptors; see there).
     per_tau : bool, optional
         One SVM per τ (paper; default from config.evaluation.per_tau_classifier) or one
         SVM trained at τ = 1 for all τ.

@@ -23,7 +23,7 @@ from cttm.config import PAPER_TAUS, EvaluationConfig, FeatureConfig, PreprocessC
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
 from cttm.models._contract import EarlyPredictionMixin, EncodedPrefixMixin, resolve_seed
-from cttm.models.svm import DEFAULT_SEARCH, RBFSVMState, fit_rbf_svm, search_order
+from cttm.models.svm import ISHII_SEARCH, RBFSVMState, fit_rbf_svm, search_order
 
 __all__ = ["IshiiClassifier", "ishii_features"]
 
@@ -255,7 +255,9 @@ class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
         SVM grid C = 2^c, γ = 2^g, as CTTMClassifier's: 'paper' is §V-C's 11 × 10 grid,
         'small' (default) 4 × 4 points of it with γ relative to the descriptor size.
     search : {'exhaustive', 'halving', 'path'}
-        How the grid is searched, as CTTMClassifier's (`cttm.models.svm.fit_rbf_svm`).
+        How the grid is searched, as CTTMClassifier's (`cttm.models.svm.fit_rbf_svm`);
+        default 'path' (`cttm.models.svm.ISHII_SEARCH`: on Ishii's descriptors it lands
+        where the exhaustive search lands on the simulator and on hri, watch and blink).
     inner_folds : int, optional
         Inner CV folds; default `EvaluationConfig.inner_folds` (5).
     n_features : int or None, default None
@@ -292,7 +294,7 @@ class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
         taus: Sequence[float] = PAPER_TAUS,
         sample_rate_hz: float = 20.0,
         grid: Any = "small",
-        search: str = DEFAULT_SEARCH,
+        search: str = ISHII_SEARCH,
         inner_folds: int | None = None,
         n_features: int | None = None,
         preprocess: PreprocessConfig | None = None,

@@ -29,8 +29,8 @@ from sklearn.svm import SVC
 from cttm._parallel import resolve_n_jobs, thread_map
 from cttm.exceptions import ConfigError, DataError
 
-__all__ = ["DEFAULT_SEARCH", "PAPER_GRID", "SEARCHES", "SMALL_GRID", "RBFSVMState", "fit_rbf_svm",
-           "grid_values", "inner_splits", "search_order"]
+__all__ = ["DEFAULT_SEARCH", "ISHII_SEARCH", "PAPER_GRID", "SEARCHES", "SMALL_GRID",
+           "RBFSVMState", "fit_rbf_svm", "grid_values", "inner_splits", "search_order"]
 
 # §V-C: C ∈ 2^{−5,−3,…,15}, γ ∈ 2^{−15,−13,…,3} (the LIBSVM guide's grid).
 PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
@@ -41,11 +41,16 @@ PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
 # at C ≥ 2 lost about 0.1 F1 at τ ≤ 0.2 against the paper grid.
 SMALL_GRID = ((-5, -3, -1, 1), (-4, -2, 0, 2))
 # Searches over a grid (see fit_rbf_svm): every point on all rows, successive halving, or a
-# path over τ. The estimators' default is the path: on the simulated data (4 LOSO folds,
-# benchmarks/bench_grid.py) it lands where the paper's 11 × 10 grid lands (mean F1(give)
-# over τ +0.009, worst τ −0.006) scoring 0.59 of the 4 × 4 grid's points.
+# path over τ. The spiking methods (CTTM, CTTM+) search exhaustively by default, as the
+# paper does. The path lands where the paper's 11 × 10 grid lands on the simulated data
+# (4 LOSO folds, benchmarks/bench_grid.py: mean F1(give) over τ +0.009, worst τ −0.006,
+# 0.59 of the points), but on real data CTTM lost with it against the exhaustive search on
+# blink (mean F1(give) over τ −0.019, τ = 0.4 −0.137) and watch (τ = 0.7 −0.064): the
+# project's rule (mean ≥ −0.01, no τ below −0.03) fails there. Ishii's descriptors pass it
+# on all three real datasets and the simulator, so Ishii keeps the path (ISHII_SEARCH).
 SEARCHES = ("exhaustive", "halving", "path")
-DEFAULT_SEARCH = "path"
+DEFAULT_SEARCH = "exhaustive"
+ISHII_SEARCH = "path"
 HALVING_FACTOR = 3
 HALVING_MIN_TRAIN = 100
 
