@@ -12,7 +12,10 @@ vectors), and a multi-threaded BLAS spends more on waking and syncing its thread
 the arithmetic: on this project's 2-core machine one fold of prefix-lr on the hri dataset
 took 36 s with OpenBLAS's 2 threads and 3 s with one (L-BFGS-B's many tiny BLAS calls).
 Worker processes of joblib's loky backend already run BLAS single-threaded; the limit
-makes a sequential run (`--n-jobs 1`, `cttm train`, the live loop) behave the same way.
+makes a sequential run (`--n-jobs 1`, `cttm train`, the live loop) behave the same way. A
+limit reaches only libraries already loaded, so the `cttm` console script also sets
+OPENBLAS_NUM_THREADS, MKL_NUM_THREADS and BLIS_NUM_THREADS to 1 (unless set) before numpy
+and scipy load theirs.
 """
 
 from __future__ import annotations

@@ -316,11 +316,20 @@ import cttm.cli_live  # noqa: E402
 import cttm.cli_model  # noqa: E402
 import cttm.cli_study  # noqa: E402, F401
 
+# Read by OpenBLAS, MKL and BLIS when they load (numpy and scipy load them lazily, after
+# `main` starts): one thread unless the user set a count (see cttm._parallel).
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")
+
 
 def main() -> None:  # the console-script entry point
+    import os
+
+    # Every command fits or runs small models: BLAS at one thread (see cttm._parallel),
+    # set before any BLAS loads, and held for any library already loaded.
+    for name in BLAS_THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
     from cttm._parallel import single_thread_blas
 
-    # Every command fits or runs small models: BLAS at one thread (see cttm._parallel).
     with single_thread_blas():
         app()
 
