@@ -22,9 +22,15 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from cttm._version import __version__
 from cttm.exceptions import ConfigError, CTTMError
 
-__all__ = ["app", "clean_errors", "console", "err_console", "output_path", "progress_bar"]
+__all__ = ["SVM_SEARCH_HELP", "app", "clean_errors", "console", "err_console", "output_path",
+           "progress_bar"]
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+SVM_SEARCH_HELP = ("Grid search of the SVM readouts (cttm, cttm-plus, ishii): 'exhaustive' "
+                   "(the paper's: every point at every τ; default of cttm and cttm-plus), "
+                   "'path' (full grid at τ = 1, a hill-climb from the previous τ's choice "
+                   "below; default of ishii) or 'halving'. Default: each method's own.")
 
 app = typer.Typer(
     name="cttm",

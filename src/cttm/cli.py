@@ -13,14 +13,16 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
-from cttm._cli_common import app, clean_errors, console, output_path, progress_bar
+from cttm._cli_common import (
+    SVM_SEARCH_HELP,
+    app,
+    clean_errors,
+    console,
+    output_path,
+    progress_bar,
+)
 
 FORCE_HELP = "Write even if the output exists (files of the same name are replaced)."
-SVM_SEARCH_HELP = ("Grid search of the SVM readouts (cttm, cttm-plus, ishii): 'exhaustive' "
-                   "(the paper's: every point at every τ; default of cttm and cttm-plus), "
-                   "'path' (full grid at τ = 1, a hill-climb from the previous τ's choice "
-                   "below; default of ishii) or 'halving'. Default: each method's own.")
-
 
 def _summary_table(summary, title: str) -> Table:
     table = Table(title=title)

@@ -14,7 +14,14 @@ from typing import Annotated, Any
 
 import typer
 
-from cttm._cli_common import app, clean_errors, console, output_path, progress_bar
+from cttm._cli_common import (
+    SVM_SEARCH_HELP,
+    app,
+    clean_errors,
+    console,
+    output_path,
+    progress_bar,
+)
 from cttm.exceptions import ConfigError
 
 __all__ = ["inspect_command", "predict_command", "raster_command", "train_command"]
@@ -53,6 +60,8 @@ def train_command(
                          "default: the paper's).")] = None,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     n_jobs: Annotated[int, typer.Option("--n-jobs", help="Threads (-1: all cores).")] = -1,
+    svm_search: Annotated[str | None, typer.Option("--svm-search", help=SVM_SEARCH_HELP)]
+    = None,
 ) -> None:
     """Fit a method on every event of a dataset; write the safe model file and its card."""
     from cttm.config import PAPER_TAUS, CTTMConfig, from_toml
@@ -71,6 +80,9 @@ def train_command(
 
     if n_jobs == 0 or n_jobs < -1:
         raise ConfigError(f"--n-jobs must be -1 (all cores) or a positive number. Got {n_jobs}.")
+    from cttm.experiment import check_svm_search
+
+    check_svm_search(svm_search)
     output_path(out, force=False, kind="file")
     with progress_bar() as bar:
         tasks: dict[str, Any] = {}
@@ -82,6 +94,7 @@ def train_command(
 
         result = train_model(dataset, method, out, taus=_taus(taus, PAPER_TAUS), seed=seed,
                              n_jobs=n_jobs, cv=cv, config=cfg, on_stage=on_stage,
+                             svm_search=svm_search,
                              on_fold=lambda d, t: on_stage("cross-validation folds", d, t))
     td = result.card["training_data"]
     selected = [s["name"] for s in result.card["selected_encodings"]]

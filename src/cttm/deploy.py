@@ -86,7 +86,7 @@ def _choices(model: Any) -> list[dict[str, Any]] | None:
 def _search(model: Any) -> list[dict[str, Any]]:
     rows = []
     for record in getattr(model, "search_", []) or []:
-        rows.append({k: record[k] for k in ("tau", "C", "gamma", "cv", "f1_give_cv")
+        rows.append({k: record[k] for k in ("tau", "C", "gamma", "cv", "f1_give_cv", "search")
                      if k in record})
     return rows
 
@@ -123,6 +123,7 @@ def train_model(
     extra: dict[str, Any] | None = None,
     on_stage: Callable[[str, int, int], None] | None = None,
     on_fold: Callable[[int, int], None] | None = None,
+    svm_search: str | None = None,
 ) -> TrainedModel:
     """Fit `method` on every event of `dataset` and write the model file and its card.
 
@@ -144,6 +145,9 @@ def train_model(
         them). Without it the card says that no cross-validated score was computed.
     extra : dict, optional
         More JSON sections for the file's ``extra`` (e.g. streaming settings).
+    svm_search : {'exhaustive', 'halving', 'path'}, optional
+        The SVM readouts' grid search (as `cttm evaluate --svm-search`); None keeps the
+        method's default. The card's ``inner_search`` rows say which ran.
     """
     from sklearn.base import clone
 
@@ -162,7 +166,8 @@ def train_model(
                                                                             seed=seed)
     ev = info.events
     estimator = make_estimator(method, channel_names=ev.channel_names, seed=seed,
-                               n_jobs=n_jobs, config=config, sample_rate_hz=ev.sample_rate_hz)
+                               n_jobs=n_jobs, config=config, sample_rate_hz=ev.sample_rate_hz,
+                               svm_search=svm_search)
     if "taus" in estimator.get_params():
         estimator.set_params(taus=tuple(float(t) for t in taus))
     cv_block = None
@@ -313,10 +318,12 @@ def card_markdown(header: dict[str, Any], card: dict[str, Any] | None, sha256: s
     if search:
         lines += ["", "## Readout chosen by the inner grid search", "",
                   "Inner-CV F1 is the score the grid point was chosen on (optimistic).", "",
-                  "| τ | C | γ | inner CV | inner-CV F1(give) |", "|---|---|---|---|---|"]
+                  "| τ | C | γ | inner CV | search | inner-CV F1(give) |",
+                  "|---|---|---|---|---|---|"]
         for r in search:
             lines.append(f"| {r.get('tau', 1.0):g} | {_fmt(r.get('C'))} | {_fmt(r.get('gamma'))} "
-                         f"| {r.get('cv')} | {_fmt(r.get('f1_give_cv'))} |")
+                         f"| {r.get('cv')} | {r.get('search', 'exhaustive')} | "
+                         f"{_fmt(r.get('f1_give_cv'))} |")
     choice = card.get("inner_choice") or []
     if choice:
         lines += ["", "## Readout chosen per τ by inner cross-validation", "",

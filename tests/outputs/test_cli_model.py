@@ -230,3 +230,24 @@ def test_inspect_a_model_saved_without_a_card_lists_its_other_sections(workspace
     assert "further sections stored with the model: streaming" in result.output
     info = json.loads(runner.invoke(app, ["inspect", str(path), "--json"]).output)
     assert info["card"] is None and info["extra_sections"] == ["streaming"]
+
+
+def test_train_svm_search_option_reaches_the_model_and_its_card(workspace, tmp_path):
+    # --svm-search as in `cttm evaluate`: Ishii trained with the paper's exhaustive search
+    # (its default is the path) records it in the model, the card and the card's table.
+    out = tmp_path / "ishii.cttm.npz"
+    result = runner.invoke(app, ["train", str(workspace / "ds"), "--method", "ishii",
+                                 "--out", str(out), "--taus", TAUS, "--n-jobs", "1",
+                                 "--svm-search", "exhaustive"])
+    assert result.exit_code == 0, result.output
+    model = load_model(out)
+    assert model.search == "exhaustive"
+    from cttm.deploy import card_path_for, model_card
+
+    rows = model_card(out)["card"]["inner_search"]
+    assert len(rows) == 2 and {r["search"] for r in rows} == {"exhaustive"}
+    assert "| exhaustive |" in card_path_for(out).read_text(encoding="utf-8")
+    bad = runner.invoke(app, ["train", str(workspace / "ds"), "--method", "ishii", "--out",
+                              str(tmp_path / "x.cttm.npz"), "--svm-search", "grid"])
+    assert bad.exit_code == 1 and "The SVM search must be one of" in bad.output
+    assert not (tmp_path / "x.cttm.npz").exists()
