@@ -73,16 +73,20 @@ def replay_climb(scores: np.ndarray, start: tuple[int, int], offsets: list[tuple
 
 
 def replay_fold(H_train, H_test, y, groups, taus, hoods, seed, held, preds, points,
-                chosen) -> None:
-    """Score every 'small' grid point of one fold, predict with each, replay the climbs."""
+                chosen, records=None) -> None:
+    """Score every 'small' grid point of one fold, predict with each, replay the climbs.
+
+    `records` are this fold's 'small:exhaustive' search records per τ when that search
+    already ran (their scores are reused); otherwise each τ is searched here.
+    """
     from sklearn.metrics.pairwise import euclidean_distances
     from sklearn.svm import SVC
 
     n_tau = taus.size
     point_preds, point_scores = [], []
     for t in range(n_tau):
-        _, record = fit_rbf_svm(H_train[t], y, groups, grid="small", search="exhaustive",
-                                random_state=seed)
+        record = records[t] if records is not None else fit_rbf_svm(
+            H_train[t], y, groups, grid="small", search="exhaustive", random_state=seed)[1]
         point_scores.append(np.array(record["grid_f1"], dtype=float))
         c_values, gamma_values = (np.array(record["c_values"]),
                                   np.array(record["gamma_values"]))
@@ -170,6 +174,7 @@ def main() -> None:
             H_train = [model.transform_descriptors(truncate_events(X_train, t)) for t in taus]
             H_test = [model.transform_descriptors(truncate_events(X_test, t)) for t in taus]
         y_true.append(ev.y[test])
+        exhaustive_records: list = [None] * taus.size
         for spec in specs:
             grid, search = spec.split(":")
             fold_preds: list = [None] * taus.size
@@ -184,10 +189,13 @@ def main() -> None:
                 points[spec] += record["points_scored"]
                 chosen[spec].append((str(held), float(taus[t]), record["C"], record["gamma"]))
                 fold_preds[t] = state.predict(H_test[t])
+                if spec == "small:exhaustive":
+                    exhaustive_records[t] = record
             preds[spec].append(fold_preds)
         if hoods:
             replay_fold(H_train, H_test, ev.y[~test], ev.subjects[~test], taus, hoods,
-                        args.seed, str(held), replay_preds, replay_points, replay_chosen)
+                        args.seed, str(held), replay_preds, replay_points, replay_chosen,
+                        records=exhaustive_records if "small:exhaustive" in specs else None)
     if hoods and "small:path" in chosen and "climb-8" in replay_chosen:
         # The replayed 8-neighbour climb is the library's path search: same choices.
         assert replay_chosen["climb-8"] == chosen["small:path"], "replay != path search"

@@ -302,6 +302,7 @@ def run_experiment(
     seconds: dict[str, float] = {"dataset": t_data - t_start}
     repeat_runs: dict[str, list[EarlyEvaluation]] = {}
     estimator_params: dict[str, dict[str, Any]] = {}
+
     def estimator(method: str, k: int) -> Any:
         return make_estimator(method, channel_names=events.channel_names, seed=seed + k,
                               n_jobs=inner_jobs, config=config,

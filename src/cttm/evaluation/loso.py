@@ -420,13 +420,13 @@ def evaluate_many(
     """
     plan = _plan(X, y, groups, taus, splits)
     jobs = [_fold_jobs(task, plan, None) for task in tasks]
-    owners = [(i, k) for i, task_jobs in enumerate(jobs) for k in range(len(task_jobs))]
+    owner = [i for i, task_jobs in enumerate(jobs) for _ in task_jobs]  # task of each job
     folds: list[list[FoldOutput]] = [[] for _ in tasks]
     seconds = [0.0] * len(tasks)
     t0 = time.perf_counter()
     flat = [job for task_jobs in jobs for job in task_jobs]
-    for (i, _), fold in zip(owners, Parallel(n_jobs=n_jobs, return_as="generator")(flat),
-                            strict=True):
+    for i, fold in zip(owner, Parallel(n_jobs=n_jobs, return_as="generator")(flat),
+                       strict=True):
         folds[i].append(fold)
         seconds[i] = time.perf_counter() - t0
         if progress is not None:
