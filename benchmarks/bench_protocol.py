@@ -5,6 +5,7 @@
     python benchmarks/bench_protocol.py --json         # one JSON object on stdout
     python benchmarks/bench_protocol.py --scaling      # seconds vs number of events
     python benchmarks/bench_protocol.py --scaling --sizes 3,6,12,24 --methods cttm,ishii
+    python benchmarks/bench_protocol.py --pieces --methods cttm,cttm-plus   # one fold in parts
 
 Two measurements, both on the built-in simulated dataset:
 1. the whole protocol per method (every outer fold, folds in parallel over all cores), as
@@ -14,6 +15,10 @@ Two measurements, both on the built-in simulated dataset:
 3. with --scaling, instead: the whole protocol per method on simulated datasets of 3, 6,
    12 and 24 subjects (5 trials each: about 530 → 4200 events, one fold per subject), and
    the exponent b of seconds ≈ a · n_events^b fitted by least squares on the log-log points.
+4. with --pieces, instead: one fold (first subject held out) of each method fitted in parts
+   (`start_fit`, each independent piece, `finish_fit`) on one core, each part timed: the
+   fold's seconds on one core, and on a cluster with a worker per piece (`--scheduler`
+   with split fits): front part + slowest piece + finish + prediction.
 Numbers depend on the machine; the script prints it and its load average (a loaded
 machine inflates every figure: compare ratios within one run).
 """
@@ -84,6 +89,34 @@ def scaling(methods: list[str], sizes: list[int], seed: int) -> dict[str, object
             "exponent": exponent}
 
 
+def fold_in_pieces(events, method: str, seed: int) -> dict[str, object]:
+    """One fold of `method` fitted in parts on one core, every part timed."""
+    held = events.subjects == np.unique(events.subjects)[0]
+    X_train = [x for x, h in zip(events.X, held, strict=True) if not h]
+    X_test = [x for x, h in zip(events.X, held, strict=True) if h]
+    model = make_estimator(method, channel_names=events.channel_names, seed=seed, n_jobs=1)
+    t0 = time.perf_counter()
+    pieces = model.start_fit(X_train, events.y[~held], groups=events.subjects[~held])
+    front = time.perf_counter() - t0
+    results, piece_s = [], []
+    for piece in pieces:
+        t = time.perf_counter()
+        results.append(piece.run())
+        piece_s.append(time.perf_counter() - t)
+    t = time.perf_counter()
+    model.finish_fit(results)
+    finish = time.perf_counter() - t
+    t = time.perf_counter()
+    model.predict_with_proba_taus(X_test, model.taus if "taus" in model.get_params() else
+                                  (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0))
+    predict = time.perf_counter() - t
+    one_core = front + sum(piece_s) + finish + predict
+    split = front + max(piece_s, default=0.0) + finish + predict
+    return {"front_s": front, "pieces_s": piece_s, "finish_s": finish, "predict_s": predict,
+            "one_core_s": one_core, "worker_per_piece_s": split,
+            "speedup": one_core / split if split > 0 else float("nan")}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="4 subjects × 2 trials")
@@ -93,6 +126,8 @@ def main() -> None:
     parser.add_argument("--scaling", action="store_true",
                         help="seconds vs number of events, with the fitted exponent")
     parser.add_argument("--sizes", default="3,6,12,24", help="subjects per --scaling run")
+    parser.add_argument("--pieces", action="store_true",
+                        help="one fold per method fitted in parts, each part timed")
     args = parser.parse_args()
     methods = [m for m in args.methods.split(",") if m]
     machine = {"cpus": os.cpu_count(), "platform": platform.platform(),
@@ -119,6 +154,28 @@ def main() -> None:
         return
     cfg = SimulatorConfig(n_subjects=4, n_trials=2) if args.quick else SimulatorConfig()
     events = simulate(cfg, seed=args.seed).events
+    if args.pieces:
+        parts = {"machine": machine, "n_events": len(events),
+                 "methods": {m: fold_in_pieces(events, m, args.seed) for m in methods}}
+        if args.json:
+            print(json.dumps(parts, indent=2))
+            return
+        from rich.console import Console
+        from rich.table import Table
+
+        table = Table(title=f"One fold in parts, one core ({len(events)} events, load "
+                            f"{machine['load_average'][0]:.1f})")
+        for col in ("method", "front s", "pieces", "piece s (min–max)", "finish + predict s",
+                    "one core s", "worker per piece s", "ratio"):
+            table.add_column(col, justify="left" if col == "method" else "right")
+        for m, r in parts["methods"].items():
+            ps = r["pieces_s"]
+            table.add_row(m, f"{r['front_s']:.1f}", str(len(ps)),
+                          f"{min(ps):.1f}–{max(ps):.1f}" if ps else "–",
+                          f"{r['finish_s'] + r['predict_s']:.1f}", f"{r['one_core_s']:.1f}",
+                          f"{r['worker_per_piece_s']:.1f}", f"{r['speedup']:.2f}×")
+        Console().print(table)
+        return
     out: dict[str, object] = {
         "machine": machine,
         "dataset": {"n_events": len(events), "n_subjects": int(np.unique(events.groups).size)},

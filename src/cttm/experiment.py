@@ -313,12 +313,13 @@ def run_experiment(
 
     with scheduler_context(scheduler):
         if scheduler is not None:
-            # On a cluster every (method, seed, fold) is one task, all submitted at once.
+            # On a cluster every (method, seed, fold) is one task, all submitted at once,
+            # and a fold's independent fit parts (per-τ readout searches) tasks of their own.
             tasks = [EvaluationTask(method, estimator(method, k), keep(method, k))
                      for method in methods for k in range(repeats)]
             done, finished = evaluate_many(
                 tasks, list(events.X), events.y, events.groups, taus=taus, n_jobs=-1,
-                splits=splits, progress=None if on_fold is None else (
+                splits=splits, split_fits=True, progress=None if on_fold is None else (
                     lambda i, d, t: on_fold(tasks[i].method, d, t)))
             for j, method in enumerate(methods):
                 repeat_runs[method] = done[j * repeats:(j + 1) * repeats]

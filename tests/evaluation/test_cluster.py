@@ -52,3 +52,28 @@ def test_bad_scheduler_is_a_config_error():
     with pytest.raises(ConfigError, match="Cannot reach the dask scheduler"), \
             scheduler_context("tcp://127.0.0.1:9", timeout_s=2):
         pass
+
+
+def test_split_fits_send_the_per_tau_searches_out_and_change_nothing():
+    from dask.distributed import get_task_stream
+
+    from cttm.evaluation import EvaluationTask, evaluate_early, evaluate_many
+    from cttm.experiment import make_estimator
+
+    events = simulate(SimulatorConfig(n_subjects=3, n_trials=1), seed=5).events
+    taus = (0.5, 1.0)
+    tasks = [EvaluationTask(m, make_estimator(m, channel_names=events.channel_names, seed=1,
+                                              n_jobs=1, config=FAST))
+             for m in ("cttm", "cttm-plus")]
+    local = [evaluate_early(t.estimator, list(events.X), events.y, events.groups, taus=taus,
+                            method=t.method) for t in tasks]
+    with scheduler_context("local", n_workers=2) as client, get_task_stream(client) as stream:
+        split, _ = evaluate_many(tasks, list(events.X), events.y, events.groups, taus=taus,
+                                 split_fits=True)
+    for a, b in zip(local, split, strict=True):
+        assert strip_timing(a.to_dict()) == strip_timing(b.to_dict())
+        for fa, fb in zip(a.folds, b.folds, strict=True):
+            assert (fa.proba == fb.proba).all() and fa.early_threshold == fb.early_threshold
+    # one piece per τ of each method's 3 folds went out as a task of its own
+    pieces = [t for t in stream.data if t["key"].startswith("_run_piece")]
+    assert len(pieces) == 2 * 3 * len(taus)

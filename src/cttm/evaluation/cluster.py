@@ -8,6 +8,10 @@ the results are the same as a local run (timings aside).
     cttm evaluate DATASET --scheduler tcp://HOST:8786   # an existing scheduler
     cttm evaluate DATASET --scheduler local            # a LocalCluster on 127.0.0.1
 
+Under `--scheduler` a fold's fit is split further where the estimator offers independent
+parts (`start_fit` pieces, e.g. CTTM's per-τ SVM searches): the fold's task sends them out as
+tasks of their own from its worker (`run_pieces`) and completes the fit with their results.
+
 dask is an optional dependency (`pip install 'cttm[dask]'`), imported only here.
 """
 
@@ -15,12 +19,49 @@ from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from typing import Any
 
+from cttm._parallel import single_thread_blas
 from cttm.exceptions import ConfigError, OptionalDependencyError
 
-__all__ = ["scheduler_context"]
+__all__ = ["run_pieces", "scheduler_context"]
+
+
+def _run_piece(piece: Any) -> Any:
+    with single_thread_blas():  # one thread per task, as the fold itself runs
+        return piece.run()
+
+
+def _current_worker() -> Any:
+    """The dask worker running this code, or None (not on a worker, or no dask)."""
+    try:
+        from dask.distributed import get_worker
+    except ImportError:  # pragma: no cover - depends on the environment
+        return None
+    try:
+        return get_worker()
+    except ValueError:
+        return None
+
+
+def run_pieces(pieces: Sequence[Any]) -> list[Any]:
+    """The results of a fit's pieces (`FitPiece`), in their order.
+
+    On a dask worker (a fold sent out under `scheduler_context`), each piece becomes a
+    task of its own on the same cluster: the fold's task leaves its worker slot while it
+    waits (`worker_client`), so the pieces can run there and on every other worker.
+    Anywhere else, or for a single piece, they run here in turn. A piece is a pure
+    function of its arguments, so where it runs does not change its result.
+    """
+    pieces = list(pieces)
+    if len(pieces) <= 1 or _current_worker() is None:
+        return [piece.run() for piece in pieces]
+    from dask.distributed import worker_client
+
+    with worker_client() as client:
+        futures = client.map(_run_piece, client.scatter(pieces), pure=False)
+        return client.gather(futures)
 
 
 def _client(scheduler: str, n_workers: int | None, timeout_s: float) -> tuple[Any, Any]:

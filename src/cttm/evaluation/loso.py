@@ -28,6 +28,7 @@ from sklearn.model_selection import LeaveOneGroupOut
 
 from cttm._parallel import single_thread_blas
 from cttm._validation import check_events, check_groups, check_labels, check_taus
+from cttm.evaluation.cluster import run_pieces
 from cttm.evaluation.metrics import (
     all_give_f1,
     choose_early_threshold,
@@ -190,7 +191,7 @@ def predict_all_taus(estimator: Any, X: Sequence[np.ndarray], taus: np.ndarray) 
 def _run_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.ndarray,
               train: np.ndarray, test: np.ndarray, taus: np.ndarray,
               hook: Callable[[str, int, int], None] | None, keep: bool, *, fold: int = 0,
-              method: str = "") -> FoldOutput:
+              method: str = "", split_fit: bool = False) -> FoldOutput:
     """One outer fold; an error says which fold, held-out subject(s) and method failed.
 
     A CTTMError keeps its type and message behind that prefix (the original is its
@@ -200,7 +201,8 @@ def _run_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.nda
     where = (f"Outer fold {fold} (held-out subject{'s' if ',' in held_out else ''} "
              f"{held_out}) of method {method!r}")
     try:
-        return _fit_and_predict_fold(estimator, X, y, groups, train, test, taus, hook, keep)
+        return _fit_and_predict_fold(estimator, X, y, groups, train, test, taus, hook, keep,
+                                     split_fit)
     except CTTMError as exc:
         wrapped = _prefixed(exc, where)
         if wrapped is None:
@@ -223,20 +225,27 @@ def _prefixed(exc: CTTMError, where: str) -> CTTMError | None:
 def _fit_and_predict_fold(estimator: Any, X: list[np.ndarray], y: np.ndarray,
                           groups: np.ndarray, train: np.ndarray, test: np.ndarray,
                           taus: np.ndarray, hook: Callable[[str, int, int], None] | None,
-                          keep: bool) -> FoldOutput:
+                          keep: bool, split_fit: bool = False) -> FoldOutput:
     # BLAS at one thread, as in a loky worker, whether folds run in workers or in turn.
     with single_thread_blas():
-        return _fold(estimator, X, y, groups, train, test, taus, hook, keep)
+        return _fold(estimator, X, y, groups, train, test, taus, hook, keep, split_fit)
 
 
 def _fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.ndarray,
           train: np.ndarray, test: np.ndarray, taus: np.ndarray,
-          hook: Callable[[str, int, int], None] | None, keep: bool) -> FoldOutput:
+          hook: Callable[[str, int, int], None] | None, keep: bool,
+          split_fit: bool = False) -> FoldOutput:
     est = clone(estimator)
     est.set_progress_hook(hook)
     X_train = [X[i] for i in train]
     t0 = time.perf_counter()
-    est.fit(X_train, y[train], groups=groups[train])
+    if split_fit and callable(getattr(est, "start_fit", None)):
+        # The fit's independent parts (e.g. per-τ SVM searches) as tasks of their own on
+        # the cluster this fold runs on; `finish_fit` makes it exactly `fit`.
+        pieces = est.start_fit(X_train, y[train], groups=groups[train])
+        est.finish_fit(run_pieces(pieces))
+    else:
+        est.fit(X_train, y[train], groups=groups[train])
     t1 = time.perf_counter()
     pred, proba = predict_all_taus(est, [X[i] for i in test], taus)
     t2 = time.perf_counter()
@@ -301,7 +310,8 @@ def _plan(X: Sequence[Any], y: Any, groups: Any, taus: Sequence[float],
 
 
 def _fold_jobs(task: EvaluationTask, plan: _Plan,
-               hook: Callable[[str, int, int], None] | None) -> list[Any]:
+               hook: Callable[[str, int, int], None] | None,
+               split_fit: bool = False) -> list[Any]:
     """The joblib jobs of one task's outer folds, in fold order."""
     est = task.estimator
     if "taus" in est.get_params(deep=False):
@@ -313,7 +323,7 @@ def _fold_jobs(task: EvaluationTask, plan: _Plan,
     keep = [task.keep_estimators == "all" or (task.keep_estimators == "last" and i == n - 1)
             for i in range(n)]
     return [delayed(_run_fold)(est, plan.X, plan.y, plan.groups, tr, te, plan.taus, hook, k,
-                               fold=i, method=task.method)
+                               fold=i, method=task.method, split_fit=split_fit)
             for i, ((tr, te), k) in enumerate(zip(plan.splits, keep, strict=True))]
 
 
@@ -390,6 +400,7 @@ def evaluate_many(
     n_jobs: int | None = -1,
     progress: Callable[[int, int, int], None] | None = None,
     splits: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
+    split_fits: bool = False,
 ) -> tuple[list[EarlyEvaluation], list[float]]:
     """Several evaluations on the same data with every (task, outer fold) in one pool.
 
@@ -410,6 +421,13 @@ def evaluate_many(
         the cluster's workers).
     progress : callable, optional
         progress(task index, folds of that task done, its folds), as results arrive.
+    split_fits : bool
+        Split each fold's fit further where the estimator offers independent parts
+        (`start_fit` pieces: CTTM's and cttm-plus's per-τ readout searches after the fold's
+        shared front end) and send those parts out as tasks of their own
+        (`cttm.evaluation.cluster.run_pieces`): on a dask cluster a fold then takes about
+        its front end plus its slowest τ. Outside a cluster worker the pieces run in turn.
+        The results are the same either way (`finish_fit` makes the pieces exactly `fit`).
 
     Returns
     -------
@@ -419,7 +437,7 @@ def evaluate_many(
         (results arrive in submission order: task by task, fold by fold).
     """
     plan = _plan(X, y, groups, taus, splits)
-    jobs = [_fold_jobs(task, plan, None) for task in tasks]
+    jobs = [_fold_jobs(task, plan, None, split_fits) for task in tasks]
     owner = [i for i, task_jobs in enumerate(jobs) for _ in task_jobs]  # task of each job
     folds: list[list[FoldOutput]] = [[] for _ in tasks]
     seconds = [0.0] * len(tasks)

@@ -4,7 +4,7 @@ Each takes X as a sequence of (L_k, M) raw event matrices and y as 0/1 labels; s
 travel as `groups`. Nothing here imports `cttm.data` (docs/architecture.md).
 """
 
-from cttm.models._contract import EarlyPredictionMixin
+from cttm.models._contract import EarlyPredictionMixin, FitPiece
 from cttm.models.cttm import CTTMClassifier
 from cttm.models.cttm_plus import CTTMPlusClassifier
 from cttm.models.dtw import DTWClassifier, dtw_distance
@@ -20,6 +20,7 @@ __all__ = [
     "CTTMPlusClassifier",
     "DTWClassifier",
     "EarlyPredictionMixin",
+    "FitPiece",
     "IshiiClassifier",
     "PrefixLogisticClassifier",
     "RBFSVMState",

@@ -22,6 +22,7 @@ before anything runs.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -31,7 +32,8 @@ from cttm._types import FloatArray
 from cttm._validation import check_events, check_fitted, check_fraction, check_taus
 from cttm.exceptions import ConfigError, DataError
 
-__all__ = ["EarlyPredictionMixin", "EncodedPrefixMixin", "check_random_state", "resolve_seed"]
+__all__ = ["EarlyPredictionMixin", "EncodedPrefixMixin", "FitPiece", "check_random_state",
+           "resolve_seed"]
 
 _FIT_HINT = "Pass the same raw channels, in the same order, as in fit."
 # Grouped folds of the inner validation of methods without an inner CV of their own.
@@ -79,6 +81,28 @@ def check_sample_rate(value: Any, name: str = "sample_rate_hz") -> float | None:
         raise ConfigError(f"The '{name}' parameter must be a positive number of Hz. "
                           f"Got {value!r}.")
     return rate
+
+
+@dataclass(frozen=True, eq=False)
+class FitPiece:
+    """One part of a fit that needs nothing from the other parts: ``function(*args, **kwargs)``.
+
+    `EarlyPredictionMixin.start_fit` returns these (e.g. one per τ readout); anyone may run
+    them in any order or place (a cluster worker), and `finish_fit` takes their results in
+    the order of the pieces. `function` is a module-level function, so that a piece pickles
+    by reference; it accepts ``progress=callable(done, total)`` as a keyword. `label` names
+    the piece in progress and error messages, `steps` is how many progress steps it makes.
+    """
+
+    function: Callable[..., Any]
+    args: tuple[Any, ...] = ()
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    label: str = ""
+    steps: int = 1
+
+    def run(self, progress: Callable[[int, int], None] | None = None) -> Any:
+        """The piece's result; `progress(done, steps)` after each of its steps, if given."""
+        return self.function(*self.args, **self.kwargs, progress=progress)
 
 
 class EarlyPredictionMixin:
@@ -134,6 +158,36 @@ class EarlyPredictionMixin:
         self.n_channels_in_ = n_channels
         self.channel_names_in_ = names
         self.sample_rate_hz_ = check_sample_rate(sample_rate_hz)
+
+    # -- a fit in parts --------------------------------------------------------------------
+    def start_fit(self, X: Any, y: Any, groups: Any = None) -> list[FitPiece]:
+        """Fit everything up to the parts that are independent of each other; return them.
+
+        ``finish_fit([p.run() for p in start_fit(X, y, groups)])`` is ``fit(X, y, groups)``
+        exactly, wherever the pieces ran: what a cluster splits finer than one fold (e.g.
+        CTTM's per-τ SVM searches after the shared front end). This default fits the whole
+        model here and returns no pieces.
+        """
+        self.fit(X, y, groups=groups)
+        return []
+
+    def _fit_in_turn(self, X: Any, y: Any, groups: Any, stage: str) -> Any:
+        """`start_fit`, every piece here in order (reported as `stage`), `finish_fit`."""
+        pieces = self.start_fit(X, y, groups)
+        total = sum(p.steps for p in pieces)
+        results, done = [], 0
+        for piece in pieces:
+            results.append(piece.run(
+                progress=lambda d, _t, base=done: self._report(stage, base + d, total)))
+            done += piece.steps
+        return self.finish_fit(results)
+
+    def finish_fit(self, results: Sequence[Any]) -> Any:
+        """Complete a fit begun by `start_fit` with its pieces' results, in their order."""
+        if len(results):
+            raise ConfigError(f"{type(self).__name__}.start_fit returned no pieces; "
+                              f"finish_fit got {len(results)} results.")
+        return self
 
     def set_progress_hook(self, hook: Callable[[str, int, int], None] | None) -> None:
         """Report fit stages as hook(stage, done, total); methods without stages ignore it."""

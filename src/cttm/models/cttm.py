@@ -29,13 +29,51 @@ from cttm._validation import (
 )
 from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.exceptions import ConfigError, DataError
-from cttm.models._contract import EarlyPredictionMixin, resolve_seed
+from cttm.models._contract import EarlyPredictionMixin, FitPiece, resolve_seed
 from cttm.models.snn_bank import SNNBank, fit_snn_front_end, restore_snn_front_end
 from cttm.models.svm import DEFAULT_SEARCH, RBFSVMState, fit_rbf_svm, search_order
 
 __all__ = ["CTTMClassifier"]
 
 _FITTED = ("feature_extractor_", "quantizer_", "bank_", "svms_", "taus_", "n_channels_in_")
+
+
+def _fit_tau_svms(descriptors: list[np.ndarray], taus: list[float], *, labels: np.ndarray,
+                  groups: np.ndarray | None, grid: Any, search: str, inner_folds: int,
+                  random_state: int, n_jobs: int, n_blocks: int, n_bins: int,
+                  progress: Any = None) -> list[tuple[Any, ...]]:
+    """The SVM(s) of each τ, in the given order: one per fused block (`n_blocks` blocks of
+    `n_bins` columns, or one for the whole descriptor when `n_blocks` is 1).
+
+    The 'path' search starts each τ's search at the previous τ's choice (per block); the
+    other searches ignore the start. Per τ: (states, search records, out-of-fold proba,
+    out-of-fold labels, rows an inner fold tested).
+    """
+    starts: list[tuple[float, float] | None] = [None] * n_blocks
+    out = []
+    for k, (H, tau) in enumerate(zip(descriptors, taus, strict=True)):
+        blocks = [H] if n_blocks == 1 else [H[:, i * n_bins:(i + 1) * n_bins]
+                                            for i in range(n_blocks)]
+        states, records, oof_proba, oof_label = [], [], [], None
+        tested = np.ones(labels.size, dtype=bool)
+        for b, block in enumerate(blocks):
+            state, record = fit_rbf_svm(
+                block, labels, groups, grid=grid, search=search, inner_folds=inner_folds,
+                random_state=random_state, n_jobs=n_jobs, start=starts[b])
+            starts[b] = (record["C"], record["gamma"])
+            states.append(state)
+            records.append({"tau": float(tau), **{key: record[key] for key in
+                                                  ("C", "gamma", "cv", "f1_give_cv",
+                                                   "search")}})
+            oof_proba.append(state.proba_from_decision(record["oof_decision"]))
+            oof_label = record["oof_decision"] > 0
+            tested &= record["oof_tested"]
+        proba = np.mean(oof_proba, axis=0)
+        label = oof_label if len(states) == 1 else proba[:, 1] > proba[:, 0]
+        out.append((states, records, proba, label, tested))
+        if progress is not None:
+            progress(k + 1, len(taus))
+    return out
 
 
 class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
@@ -157,6 +195,16 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         groups : ndarray of shape (K,), optional
             Subject of each event; the SVM grid search's inner folds never split a subject.
         """
+        return self._fit_in_turn(X, y, groups, "SVM search")
+
+    def start_fit(self, X: Sequence[Any], y: Any, groups: Any = None) -> list[FitPiece]:
+        """Fit the front end and simulate the training descriptors; return the SVM searches.
+
+        One piece per τ (each τ's search is independent of the others'), or one piece for
+        all τ with the 'path' search, whose τ follow each other. `finish_fit` with the
+        pieces' results completes the fit; `fit` is exactly that (see
+        `EarlyPredictionMixin.start_fit`).
+        """
         cfg = self._config()
         events = check_events(X)
         labels = check_labels(y, len(events))
@@ -170,6 +218,8 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         taus = check_taus(self.taus)
         if not per_tau and taus[-1] != 1.0:
             taus = np.append(taus, 1.0)
+        for name in ("svms_", "taus_"):  # a refit starts unfitted
+            self.__dict__.pop(name, None)
 
         seed = resolve_seed(self.random_state)
         extractor, quantizer, bank = fit_snn_front_end(
@@ -179,54 +229,54 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
 
         fit_taus = taus if per_tau else np.array([1.0])
         H = self._descriptors(events, fit_taus)
+        order = search_order(fit_taus, self.search)
+        # The 'path' search walks τ from the longest prefix down, each τ starting from the
+        # previous one's (C, γ): one piece in that order; other searches, a piece per τ.
+        groups_of_taus = [order] if self.search == "path" else [[t] for t in order]
+        options = {"labels": labels, "groups": groups_arr, "grid": self.grid,
+                   "search": self.search, "inner_folds": cfg.evaluation.inner_folds,
+                   "random_state": seed, "n_jobs": self.n_jobs,
+                   "n_blocks": 1 if fusion == "concatenate" else bank.n_features,
+                   "n_bins": cfg.descriptor.n_bins}
+        self._pending_fit_ = (fit_taus, groups_of_taus)
+        self.train_descriptors_shape_ = H.shape
+        self._record_input(events, self.channel_names, self.sample_rate_hz)
+        return [FitPiece(_fit_tau_svms, ([H[t] for t in ts], [float(fit_taus[t]) for t in ts]),
+                         options, label=", ".join(f"τ = {fit_taus[t]:g}" for t in ts),
+                         steps=len(ts))
+                for ts in groups_of_taus]
+
+    def finish_fit(self, results: Sequence[Any]) -> CTTMClassifier:
+        """Store the per-τ SVMs that `start_fit`'s pieces fitted (results in piece order)."""
+        pending = getattr(self, "_pending_fit_", None)
+        if pending is None:
+            raise ConfigError("finish_fit needs start_fit first.")
+        fit_taus, groups_of_taus = pending
+        if len(results) != len(groups_of_taus):
+            raise ConfigError(f"finish_fit got {len(results)} results for "
+                              f"{len(groups_of_taus)} pieces.")
+        fitted: dict[int, Any] = {}
+        for ts, result in zip(groups_of_taus, results, strict=True):
+            fitted.update(zip(ts, result, strict=True))
         svms: list[list[RBFSVMState]] = []
         search: list[dict[str, Any]] = []
         inner_labels: list[np.ndarray] = []
         inner_proba: list[np.ndarray] = []
-        oof_tested = np.ones(len(events), dtype=bool)
-        B = cfg.descriptor.n_bins
-        fitted: dict[int, tuple[list[RBFSVMState], list[dict[str, Any]], np.ndarray,
-                                np.ndarray]] = {}
-        n_blocks = 1 if fusion == "concatenate" else bank.n_features
-        starts: list[tuple[float, float] | None] = [None] * n_blocks
-        # The 'path' search walks τ from the longest prefix down, each τ starting from the
-        # previous one's (C, γ) (one path per fused block); other searches ignore `start`.
-        for done, t in enumerate(search_order(fit_taus, self.search)):
-            tau = fit_taus[t]
-            blocks = [H[t]] if fusion == "concatenate" else [
-                H[t][:, i * B:(i + 1) * B] for i in range(bank.n_features)]
-            states, records, oof_proba, oof_label = [], [], [], None
-            for b, block in enumerate(blocks):
-                state, record = fit_rbf_svm(
-                    block, labels, groups_arr, grid=self.grid, search=self.search,
-                    inner_folds=cfg.evaluation.inner_folds, random_state=seed,
-                    n_jobs=self.n_jobs, start=starts[b])
-                starts[b] = (record["C"], record["gamma"])
-                states.append(state)
-                records.append({"tau": float(tau), **{k: record[k] for k in
-                                                      ("C", "gamma", "cv", "f1_give_cv",
-                                                       "search")}})
-                oof_proba.append(state.proba_from_decision(record["oof_decision"]))
-                oof_label = record["oof_decision"] > 0
-                oof_tested &= record["oof_tested"]
-            proba = np.mean(oof_proba, axis=0)
-            label = oof_label if len(states) == 1 else proba[:, 1] > proba[:, 0]
-            fitted[t] = (states, records, proba, label)
-            self._report("SVM search", done + 1, fit_taus.size)
+        oof_tested = np.ones(self.train_descriptors_shape_[1], dtype=bool)
         for t in range(fit_taus.size):
-            states, records, proba, label = fitted[t]
+            states, records, proba, label, tested = fitted[t]
             svms.append(states)
             search.extend(records)
             inner_proba.append(proba)
             inner_labels.append(label)
+            oof_tested &= tested
         # The grid search's out-of-fold predictions: this model's own inner validation.
         self._store_inner_predictions(fit_taus, np.array(inner_labels), np.array(inner_proba),
                                       oof_tested)
         self.svms_ = svms
         self.search_ = search
         self.taus_ = fit_taus
-        self.train_descriptors_shape_ = H.shape
-        self._record_input(events, self.channel_names, self.sample_rate_hz)
+        del self._pending_fit_
         return self
 
     # -- predict -----------------------------------------------------------------------

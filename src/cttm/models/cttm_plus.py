@@ -37,7 +37,7 @@ from cttm.descriptors.nhnf import nhnf_from_counts
 from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import ConfigError, DataError
 from cttm.features.extractor import FeatureExtractor
-from cttm.models._contract import EarlyPredictionMixin, resolve_seed
+from cttm.models._contract import EarlyPredictionMixin, FitPiece, resolve_seed
 from cttm.models.prefix_lr import LogisticState
 from cttm.models.snn_bank import SNNBank, restore_snn_front_end, train_snn_bank
 from cttm.models.svm import (
@@ -406,6 +406,29 @@ def path_starts(tried: Sequence[dict[str, Any]]) -> dict[tuple[str, int, str],
             for t in tried if t["readout"] in ("svm", "svm-macro")}
 
 
+def _choose_tau_readouts(views: list[dict[str, np.ndarray]], taus: list[float], *,
+                         labels: np.ndarray, groups: np.ndarray | None, ms: Sequence[int],
+                         readouts: Sequence[str], n_bank: int, grid: Any, inner_folds: int,
+                         random_state: int, search: str,
+                         progress: Any = None) -> list[tuple[Any, ...]]:
+    """`choose_readout` at each τ in the given order (`views`: each τ's descriptors).
+
+    The 'path' search starts each SVM candidate at its own choice of the previous τ; the
+    other searches ignore the starts. Per τ: (choice, state, (oof decisions, tested)).
+    """
+    starts: dict[tuple[str, int, str], tuple[float, float]] = {}
+    out = []
+    for k, tau_views in enumerate(views):
+        choice, state, oof = choose_readout(
+            tau_views, labels, groups, ms=ms, readouts=readouts, n_bank=n_bank, grid=grid,
+            inner_folds=inner_folds, random_state=random_state, search=search, starts=starts)
+        starts = path_starts(choice["tried"])
+        out.append((choice, state, oof))
+        if progress is not None:
+            progress(k + 1, len(taus))
+    return out
+
+
 # -- the estimator -----------------------------------------------------------------------
 def _as_tuple(value: Any, name: str, allowed: Sequence[Any] | None = None) -> tuple[Any, ...]:
     items = tuple(value) if isinstance(value, list | tuple) else (value,)
@@ -537,6 +560,14 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         groups : ndarray of shape (K,), optional
             Subjects: inner folds never split one.
         """
+        return self._fit_in_turn(X, y, groups, "readout choice")
+
+    def start_fit(self, X: Sequence[Any], y: Any, groups: Any = None) -> list[FitPiece]:
+        """Fit the front end(s) and simulate the training descriptors; return the readout
+        choices, one piece per τ (one for all τ with the 'path' search, whose τ follow
+        each other). `finish_fit` with their results completes the fit; `fit` is exactly
+        that (see `EarlyPredictionMixin.start_fit`). Parameters as in `fit`.
+        """
         cfg = self._config()
         events = check_events(X)
         labels = check_labels(y, len(events))
@@ -569,26 +600,44 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
             fronts = [front(None if selection == "events" else taus)]
         self._report("features + STDP", 1, 1)
         views = self._views(fronts, events, taus, kinds, n_windows)
+        order = search_order(taus, self.search)
+        # The 'path' search walks τ from the longest prefix down, each SVM candidate
+        # starting from its own (C, γ) at the previous τ: one piece in that order; other
+        # searches, a piece per τ.
+        groups_of_taus = [order] if self.search == "path" else [[t] for t in order]
+        options = {"labels": labels, "groups": groups_arr, "ms": ms, "readouts": readouts,
+                   "n_bank": ms[-1], "grid": self.grid,
+                   "inner_folds": cfg.evaluation.inner_folds, "random_state": seed,
+                   "search": self.search}
+        self._pending_fit_ = (fronts, taus, n_windows, groups_of_taus, len(events))
+        self._record_input(events, names, self.sample_rate_hz)
+        return [FitPiece(_choose_tau_readouts,
+                         ([{k: views[k][t] for k in kinds} for t in ts],
+                          [float(taus[t]) for t in ts]), options,
+                         label=", ".join(f"τ = {taus[t]:g}" for t in ts), steps=len(ts))
+                for ts in groups_of_taus]
+
+    def finish_fit(self, results: Sequence[Any]) -> CTTMPlusClassifier:
+        """Store the per-τ readouts that `start_fit`'s pieces chose (results in piece order)."""
+        pending = getattr(self, "_pending_fit_", None)
+        if pending is None:
+            raise ConfigError("finish_fit needs start_fit first.")
+        fronts, taus, n_windows, groups_of_taus, n_events = pending
+        if len(results) != len(groups_of_taus):
+            raise ConfigError(f"finish_fit got {len(results)} results for "
+                              f"{len(groups_of_taus)} pieces.")
         n_tau = taus.size
         choices: list[Any] = [None] * n_tau
         readout_states: list[Any] = [None] * n_tau
         inner_labels: list[Any] = [None] * n_tau
         inner_proba: list[Any] = [None] * n_tau
-        inner_tested = np.ones(len(events), dtype=bool)
-        # The 'path' search walks τ from the longest prefix down, each SVM candidate
-        # starting from its own (C, γ) at the previous τ; other searches ignore the starts.
-        starts: dict[tuple[str, int, str], tuple[float, float]] = {}
-        for done, t in enumerate(search_order(taus, self.search)):
-            choice, state, (oof, tested) = choose_readout(
-                {k: views[k][t] for k in kinds}, labels, groups_arr, ms=ms, readouts=readouts,
-                n_bank=ms[-1], grid=self.grid, inner_folds=cfg.evaluation.inner_folds,
-                random_state=seed, search=self.search, starts=starts)
-            starts = path_starts(choice["tried"])
-            choices[t] = {"tau": float(taus[t]), **choice}
-            readout_states[t] = state
-            inner_labels[t], inner_proba[t] = labels_proba_from_decision(state, oof)
-            inner_tested &= tested
-            self._report("readout choice", done + 1, n_tau)
+        inner_tested = np.ones(n_events, dtype=bool)
+        for ts, result in zip(groups_of_taus, results, strict=True):
+            for t, (choice, state, (oof, tested)) in zip(ts, result, strict=True):
+                choices[t] = {"tau": float(taus[t]), **choice}
+                readout_states[t] = state
+                inner_labels[t], inner_proba[t] = labels_proba_from_decision(state, oof)
+                inner_tested &= tested
         self.fronts_ = fronts
         self.choices_ = choices
         self.readouts_ = readout_states
@@ -597,7 +646,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         # The chosen readouts' out-of-fold predictions: this model's own inner validation.
         self._store_inner_predictions(taus, np.array(inner_labels), np.array(inner_proba),
                                       inner_tested)
-        self._record_input(events, names, self.sample_rate_hz)
+        del self._pending_fit_
         return self
 
     def _views(self, fronts: list[SpikingFrontEnd], events: list[np.ndarray], taus: np.ndarray,
