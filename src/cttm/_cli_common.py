@@ -22,11 +22,14 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from cttm._version import __version__
 from cttm.exceptions import ConfigError, CTTMError
 
-__all__ = ["SVM_SEARCH_HELP", "app", "clean_errors", "console", "err_console", "output_path",
-           "progress_bar"]
+__all__ = ["SCHEDULER_HELP", "SVM_SEARCH_HELP", "app", "clean_errors", "console", "err_console",
+           "output_path", "progress_bar"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+SCHEDULER_HELP = ("Run on a dask cluster: a scheduler address, or 'local' for a LocalCluster "
+                  "on this machine. Every (method, fold) is a task, all sent at once, and "
+                  "each fold's per-τ readout searches tasks of their own.")
 SVM_SEARCH_HELP = ("Grid search of the SVM readouts (cttm, cttm-plus, ishii): 'exhaustive' "
                    "(the paper's: every point at every τ; default of cttm and cttm-plus), "
                    "'path' (full grid at τ = 1, a hill-climb from the previous τ's choice "

@@ -14,6 +14,7 @@ import typer
 from rich.table import Table
 
 from cttm._cli_common import (
+    SCHEDULER_HELP,
     SVM_SEARCH_HELP,
     app,
     clean_errors,
@@ -237,9 +238,7 @@ def evaluate(
                                                 "against.")] = "prefix-lr",
     repeats: Annotated[int, typer.Option(help="Rerun each method with K model seeds and "
                                               "report the spread.")] = 1,
-    scheduler: Annotated[str | None, typer.Option(
-        help="Run the folds on a dask cluster: a scheduler address, or 'local' for a "
-             "LocalCluster on this machine.")] = None,
+    scheduler: Annotated[str | None, typer.Option(help=SCHEDULER_HELP)] = None,
     nan_policy: Annotated[str, typer.Option(
         "--nan-policy", help="'raise' on a non-finite sample, or 'interpolate' it.")] = "raise",
     svm_search: Annotated[str | None, typer.Option("--svm-search", help=SVM_SEARCH_HELP)]
@@ -271,12 +270,13 @@ def demo(
     n_jobs: Annotated[int, typer.Option("--n-jobs", help="Folds in parallel.")] = -1,
     svm_search: Annotated[str | None, typer.Option("--svm-search", help=SVM_SEARCH_HELP)]
     = None,
+    scheduler: Annotated[str | None, typer.Option(help=SCHEDULER_HELP)] = None,
     force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
 ) -> None:
     """The main job: every method, leave-one-subject-out, on the built-in simulated dataset."""
     output_path(out, force=force)
     _evaluate("synthetic", _available_methods(), out, _parse_taus(None), seed, n_jobs,
-              data_seed=data_seed, svm_search=svm_search)
+              data_seed=data_seed, svm_search=svm_search, scheduler=scheduler)
 
 
 @app.command()

@@ -80,6 +80,23 @@ def test_demo_runs_every_method_on_the_built_in_dataset(dataset, tmp_path, monke
         assert len(results["methods"][name]["f1_give"]) == 2
 
 
+def test_demo_scheduler_option_reaches_the_experiment(dataset, tmp_path, monkeypatch):
+    asked = {}
+    real = cttm.experiment.run_experiment
+
+    def shrunk(spec, **kwargs):
+        asked.update(kwargs)
+        kwargs.update(methods=["prefix-lr"], taus=(0.5, 1.0), n_boot=0, figures=False,
+                      scheduler=None)
+        return real(resolve_dataset(str(dataset)), **kwargs)
+
+    monkeypatch.setattr(cttm.experiment, "run_experiment", shrunk)
+    result = runner.invoke(app, ["demo", "--out", str(tmp_path / "demo"), "--scheduler",
+                                 "tcp://10.0.0.5:8786"])
+    assert result.exit_code == 0, result.output
+    assert asked["scheduler"] == "tcp://10.0.0.5:8786"
+
+
 def test_evaluate_svm_search_option_runs_and_records_the_search(dataset, tmp_path):
     # --svm-search reaches every method with a searched SVM (here Ishii), is recorded in
     # results.json, and gives what the estimator with that search gives; other methods
