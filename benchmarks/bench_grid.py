@@ -5,12 +5,15 @@
     python benchmarks/bench_grid.py --searches small:path,small:exhaustive,paper:exhaustive
     python benchmarks/bench_grid.py --method ishii --searches small:path,paper:exhaustive
     python benchmarks/bench_grid.py --neighbourhoods 8,4,c,stay --searches small:path
+    python benchmarks/bench_grid.py --method ishii --neighbourhoods 8,4 \
+        --searches small:path,small:path:4,small:exhaustive
 
 On the built-in simulated dataset, for the first `--folds` leave-one-subject-out folds:
 fit CTTM once (its descriptors do not depend on the SVM search), then fit each τ's SVM
 with every search given as GRID:SEARCH (grid 'small' = 4 × 4 or 'paper' = 11 × 10, §V-C;
 search 'exhaustive', 'halving' or 'path', see `cttm.models.svm.fit_rbf_svm`; 'path' walks τ
-from 1 down, each τ starting at the previous one's choice) on the same training
+from 1 down, each τ starting at the previous one's choice; GRID:path:4 climbs with the 4
+neighbours along the axes instead of 8) on the same training
 descriptors, and score each on the held-out subjects. Prints pooled F1(give) per τ, the
 SVM search CPU seconds of each, and, against the reference (the last search given,
 `paper:exhaustive` by default), the difference of the mean over τ and the worst τ. The
@@ -21,8 +24,9 @@ With --neighbourhoods, also: could the path climb score fewer points? Every 'sma
 point is scored once per (fold, τ) by the exhaustive search's inner CV and refitted on all
 training rows to predict the held-out subject; climbs with smaller neighbourhoods are then
 replayed on those scores with the library's ranking rule ('8': the 8 neighbours, which is
-`search="path"` and is checked to choose exactly what it chose; '4': the 4 along the axes;
-'c': the 2 neighbours in C; 'stay': the previous τ's point, rescored). Each variant's F1 is
+`search="path"` and is checked to choose exactly what it chose; '4': the 4 along the axes,
+`neighbourhood=4`, checked likewise against small:path:4 when that search is given; 'c':
+the 2 neighbours in C; 'stay': the previous τ's point, rescored). Each variant's F1 is
 compared with the reference search (the last of --searches) by the same rule.
 """
 
@@ -40,12 +44,13 @@ from cttm.evaluation.metrics import classification_metrics
 from cttm.models import svm
 from cttm.models.cttm import CTTMClassifier
 from cttm.models.ishii import IshiiClassifier
-from cttm.models.svm import fit_rbf_svm, search_order
+from cttm.models.svm import climb_offsets, fit_rbf_svm, search_order
 
-# Offsets (Δγ index, Δ C index) a replayed climb scores around its current point.
+# Offsets (Δγ index, Δ C index) a replayed climb scores around its current point: '8' and
+# '4' are the library's own (`neighbourhood=8` / `4` of the path search).
 NEIGHBOURHOODS = {
-    "8": [(dg, dc) for dg in (-1, 0, 1) for dc in (-1, 0, 1)],
-    "4": [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)],
+    "8": climb_offsets(8),
+    "4": climb_offsets(4),
     "c": [(0, 0), (0, -1), (0, 1)],
     "stay": [(0, 0)],
 }
@@ -126,8 +131,8 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--searches", default="small:halving,small:exhaustive,paper:exhaustive",
-                        help="GRID:SEARCH, comma-separated; the last is the reference (the "
-                             "paper grid takes several CPU minutes a fold)")
+                        help="GRID:SEARCH or GRID:path:4, comma-separated; the last is the "
+                             "reference (the paper grid takes several CPU minutes a fold)")
     parser.add_argument("--n-jobs", type=int, default=1, help="threads for the SVM fits")
     parser.add_argument("--method", choices=("cttm", "ishii"), default="cttm",
                         help="whose descriptors the searches are run on")
@@ -176,14 +181,15 @@ def main() -> None:
         y_true.append(ev.y[test])
         exhaustive_records: list = [None] * taus.size
         for spec in specs:
-            grid, search = spec.split(":")
+            grid, search, *hood = spec.split(":")
             fold_preds: list = [None] * taus.size
             start = None  # the 'path' search starts each τ at the previous τ's choice
             for t in search_order(taus, search):
                 t0 = time.process_time()
                 state, record = fit_rbf_svm(H_train[t], ev.y[~test], ev.subjects[~test],
                                             grid=grid, search=search, start=start,
-                                            random_state=args.seed, n_jobs=args.n_jobs)
+                                            random_state=args.seed, n_jobs=args.n_jobs,
+                                            neighbourhood=int(hood[0]) if hood else 8)
                 seconds[spec] += time.process_time() - t0
                 start = (record["C"], record["gamma"])
                 points[spec] += record["points_scored"]
@@ -196,9 +202,11 @@ def main() -> None:
             replay_fold(H_train, H_test, ev.y[~test], ev.subjects[~test], taus, hoods,
                         args.seed, str(held), replay_preds, replay_points, replay_chosen,
                         records=exhaustive_records if "small:exhaustive" in specs else None)
-    if hoods and "small:path" in chosen and "climb-8" in replay_chosen:
-        # The replayed 8-neighbour climb is the library's path search: same choices.
-        assert replay_chosen["climb-8"] == chosen["small:path"], "replay != path search"
+    # The replayed 8- and 4-neighbour climbs are the library's path searches: same choices.
+    for h, spec in (("8", "small:path"), ("4", "small:path:4")):
+        if spec in chosen and f"climb-{h}" in replay_chosen:
+            assert replay_chosen[f"climb-{h}"] == chosen[spec], f"replay != {spec} search"
+            assert replay_points[f"climb-{h}"] == points[spec], f"replay != {spec} points"
     for name in replay_preds:
         preds[name], points[name], chosen[name] = (replay_preds[name], replay_points[name],
                                                    replay_chosen[name])

@@ -22,8 +22,8 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from cttm._version import __version__
 from cttm.exceptions import ConfigError, CTTMError
 
-__all__ = ["SCHEDULER_HELP", "SVM_SEARCH_HELP", "app", "clean_errors", "console", "err_console",
-           "output_path", "progress_bar"]
+__all__ = ["SCHEDULER_HELP", "SVM_NEIGHBOURHOOD_HELP", "SVM_SEARCH_HELP", "app",
+           "clean_errors", "console", "err_console", "output_path", "progress_bar"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -34,6 +34,10 @@ SVM_SEARCH_HELP = ("Grid search of the SVM readouts (cttm, cttm-plus, ishii): 'e
                    "(the paper's: every point at every τ; default of cttm and cttm-plus), "
                    "'path' (full grid at τ = 1, a hill-climb from the previous τ's choice "
                    "below; default of ishii) or 'halving'. Default: each method's own.")
+SVM_NEIGHBOURHOOD_HELP = ("Grid points the 'path' search's hill-climb scores around its "
+                          "current (C, γ): 8 (its neighbours in C, in γ and on the diagonals) "
+                          "or 4 (only those sharing its C or its γ). Applies to the methods "
+                          "whose search is 'path'. Default: each method's own (8).")
 
 app = typer.Typer(
     name="cttm",

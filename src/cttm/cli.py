@@ -15,6 +15,7 @@ from rich.table import Table
 
 from cttm._cli_common import (
     SCHEDULER_HELP,
+    SVM_NEIGHBOURHOOD_HELP,
     SVM_SEARCH_HELP,
     app,
     clean_errors,
@@ -184,7 +185,7 @@ def _evaluate(dataset: str, methods: list[str], out: Path, taus: tuple[float, ..
     check_taus(taus)
     check_experiment_options(methods=methods, n_jobs=n_jobs, **{
         k: v for k, v in options.items()
-        if k in ("n_boot", "repeats", "nan_policy", "svm_search")})
+        if k in ("n_boot", "repeats", "nan_policy", "svm_search", "svm_neighbourhood")})
 
     with progress_bar() as bar:
         tasks: dict[str, Any] = {}
@@ -243,6 +244,8 @@ def evaluate(
         "--nan-policy", help="'raise' on a non-finite sample, or 'interpolate' it.")] = "raise",
     svm_search: Annotated[str | None, typer.Option("--svm-search", help=SVM_SEARCH_HELP)]
     = None,
+    svm_neighbourhood: Annotated[int | None, typer.Option(
+        "--svm-neighbourhood", help=SVM_NEIGHBOURHOOD_HELP)] = None,
     force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
 ) -> None:
     """Leave-one-subject-out early evaluation: results.json, report.md and figures."""
@@ -257,7 +260,8 @@ def evaluate(
     output_path(out, force=force)
     _evaluate(dataset, names, out, parsed_taus, seed, n_jobs, figures, n_boot=n_boot,
               reference=reference, repeats=repeats, data_seed=data_seed,
-              scheduler=scheduler, nan_policy=nan_policy, svm_search=svm_search)
+              scheduler=scheduler, nan_policy=nan_policy, svm_search=svm_search,
+              svm_neighbourhood=svm_neighbourhood)
 
 
 @app.command()
@@ -271,12 +275,15 @@ def demo(
     svm_search: Annotated[str | None, typer.Option("--svm-search", help=SVM_SEARCH_HELP)]
     = None,
     scheduler: Annotated[str | None, typer.Option(help=SCHEDULER_HELP)] = None,
+    svm_neighbourhood: Annotated[int | None, typer.Option(
+        "--svm-neighbourhood", help=SVM_NEIGHBOURHOOD_HELP)] = None,
     force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
 ) -> None:
     """The main job: every method, leave-one-subject-out, on the built-in simulated dataset."""
     output_path(out, force=force)
     _evaluate("synthetic", _available_methods(), out, _parse_taus(None), seed, n_jobs,
-              data_seed=data_seed, svm_search=svm_search, scheduler=scheduler)
+              data_seed=data_seed, svm_search=svm_search, scheduler=scheduler,
+              svm_neighbourhood=svm_neighbourhood)
 
 
 @app.command()

@@ -15,6 +15,7 @@ from typing import Annotated, Any
 import typer
 
 from cttm._cli_common import (
+    SVM_NEIGHBOURHOOD_HELP,
     SVM_SEARCH_HELP,
     app,
     clean_errors,
@@ -62,6 +63,8 @@ def train_command(
     n_jobs: Annotated[int, typer.Option("--n-jobs", help="Threads (-1: all cores).")] = -1,
     svm_search: Annotated[str | None, typer.Option("--svm-search", help=SVM_SEARCH_HELP)]
     = None,
+    svm_neighbourhood: Annotated[int | None, typer.Option(
+        "--svm-neighbourhood", help=SVM_NEIGHBOURHOOD_HELP)] = None,
 ) -> None:
     """Fit a method on every event of a dataset; write the safe model file and its card."""
     from cttm.config import PAPER_TAUS, CTTMConfig, from_toml
@@ -82,7 +85,7 @@ def train_command(
         raise ConfigError(f"--n-jobs must be -1 (all cores) or a positive number. Got {n_jobs}.")
     from cttm.experiment import check_svm_search
 
-    check_svm_search(svm_search)
+    check_svm_search(svm_search, svm_neighbourhood)
     output_path(out, force=False, kind="file")
     with progress_bar() as bar:
         tasks: dict[str, Any] = {}
@@ -94,7 +97,7 @@ def train_command(
 
         result = train_model(dataset, method, out, taus=_taus(taus, PAPER_TAUS), seed=seed,
                              n_jobs=n_jobs, cv=cv, config=cfg, on_stage=on_stage,
-                             svm_search=svm_search,
+                             svm_search=svm_search, svm_neighbourhood=svm_neighbourhood,
                              on_fold=lambda d, t: on_stage("cross-validation folds", d, t))
     td = result.card["training_data"]
     selected = [s["name"] for s in result.card["selected_encodings"]]

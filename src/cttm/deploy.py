@@ -79,16 +79,23 @@ def _choices(model: Any) -> list[dict[str, Any]] | None:
     choices = getattr(model, "choices_", None)
     if choices is None:
         return None
-    keys = ("tau", "descriptor", "m", "readout", "C", "gamma", "score_cv", "search")
+    keys = ("tau", "descriptor", "m", "readout", "C", "gamma", "score_cv", "search",
+            "neighbourhood")
     return [{k: c[k] for k in keys if k in c} for c in choices]
 
 
 def _search(model: Any) -> list[dict[str, Any]]:
     rows = []
     for record in getattr(model, "search_", []) or []:
-        rows.append({k: record[k] for k in ("tau", "C", "gamma", "cv", "f1_give_cv", "search")
-                     if k in record})
+        rows.append({k: record[k] for k in ("tau", "C", "gamma", "cv", "f1_give_cv", "search",
+                                            "neighbourhood") if k in record})
     return rows
+
+
+def _search_name(row: dict[str, Any]) -> str:
+    """A search row's search as the card shows it, e.g. "path (4 neighbours)"."""
+    name = str(row.get("search", "exhaustive"))
+    return f"{name} ({row['neighbourhood']} neighbours)" if "neighbourhood" in row else name
 
 
 def _cv_scores(estimator: Any, events: Any, taus: Sequence[float], n_jobs: int,
@@ -124,6 +131,7 @@ def train_model(
     on_stage: Callable[[str, int, int], None] | None = None,
     on_fold: Callable[[int, int], None] | None = None,
     svm_search: str | None = None,
+    svm_neighbourhood: int | None = None,
 ) -> TrainedModel:
     """Fit `method` on every event of `dataset` and write the model file and its card.
 
@@ -148,6 +156,9 @@ def train_model(
     svm_search : {'exhaustive', 'halving', 'path'}, optional
         The SVM readouts' grid search (as `cttm evaluate --svm-search`); None keeps the
         method's default. The card's ``inner_search`` rows say which ran.
+    svm_neighbourhood : {8, 4}, optional
+        The 'path' search's climb neighbourhood (as `cttm evaluate --svm-neighbourhood`);
+        None keeps the method's default.
     """
     from sklearn.base import clone
 
@@ -167,7 +178,7 @@ def train_model(
     ev = info.events
     estimator = make_estimator(method, channel_names=ev.channel_names, seed=seed,
                                n_jobs=n_jobs, config=config, sample_rate_hz=ev.sample_rate_hz,
-                               svm_search=svm_search)
+                               svm_search=svm_search, svm_neighbourhood=svm_neighbourhood)
     if "taus" in estimator.get_params():
         estimator.set_params(taus=tuple(float(t) for t in taus))
     cv_block = None
@@ -322,7 +333,7 @@ def card_markdown(header: dict[str, Any], card: dict[str, Any] | None, sha256: s
                   "|---|---|---|---|---|---|"]
         for r in search:
             lines.append(f"| {r.get('tau', 1.0):g} | {_fmt(r.get('C'))} | {_fmt(r.get('gamma'))} "
-                         f"| {r.get('cv')} | {r.get('search', 'exhaustive')} | "
+                         f"| {r.get('cv')} | {_search_name(r)} | "
                          f"{_fmt(r.get('f1_give_cv'))} |")
     choice = card.get("inner_choice") or []
     if choice:

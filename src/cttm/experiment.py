@@ -91,29 +91,46 @@ def resolve_dataset(spec: str, *, seed: int = 0, nan_policy: str = "raise") -> D
 
 def make_estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: int,
                    config: CTTMConfig | None = None, sample_rate_hz: float = 20.0,
-                   svm_search: str | None = None) -> Any:
+                   svm_search: str | None = None,
+                   svm_neighbourhood: int | None = None) -> Any:
     """The estimator of one method name, with the experiment's seed, channels and rate.
 
     `svm_search` ('exhaustive', 'halving' or 'path'; see `cttm.models.svm.fit_rbf_svm`)
     replaces the default search of the methods whose readout is a searched RBF SVM (their
-    estimators take a `search` parameter); the others ignore it. None keeps each default.
+    estimators take a `search` parameter); the others ignore it. `svm_neighbourhood` (8 or
+    4) replaces the climb's neighbourhood of those whose search is then 'path'. None keeps
+    each default.
     """
+    check_svm_search(svm_search, svm_neighbourhood)
     estimator = _estimator(method, channel_names=channel_names, seed=seed, n_jobs=n_jobs,
                            config=config, sample_rate_hz=sample_rate_hz)
-    if svm_search is not None:
-        check_svm_search(svm_search)
-        if "search" in estimator.get_params(deep=False):
-            estimator.set_params(search=svm_search)
+    params = estimator.get_params(deep=False)
+    if svm_search is not None and "search" in params:
+        estimator.set_params(search=svm_search)
+    if svm_neighbourhood is not None and "neighbourhood" in params and \
+            estimator.get_params(deep=False)["search"] == "path":
+        estimator.set_params(neighbourhood=svm_neighbourhood)
     return estimator
 
 
-def check_svm_search(svm_search: str | None) -> None:
-    """ConfigError unless `svm_search` is None or one of the SVM searches."""
-    from cttm.models.svm import SEARCHES
+def check_svm_search(svm_search: str | None, svm_neighbourhood: int | None = None) -> None:
+    """ConfigError unless `svm_search` is None or one of the SVM searches, and
+    `svm_neighbourhood` None or a climb neighbourhood that the search can use."""
+    from cttm.models.svm import NEIGHBOURHOODS, SEARCHES
 
     if svm_search is not None and svm_search not in SEARCHES:
         raise ConfigError(f"The SVM search must be one of {', '.join(SEARCHES)}. Got "
                           f"{svm_search!r}.")
+    if svm_neighbourhood is None:
+        return
+    if isinstance(svm_neighbourhood, bool) or not isinstance(svm_neighbourhood, int) or \
+            svm_neighbourhood not in NEIGHBOURHOODS:
+        raise ConfigError(f"The 'svm_neighbourhood' parameter must be one of "
+                          f"{', '.join(map(str, NEIGHBOURHOODS))} (grid neighbours the 'path' "
+                          f"search's climb scores). Got {svm_neighbourhood!r}.")
+    if svm_search is not None and svm_search != "path":
+        raise ConfigError(f"The 'svm_neighbourhood' parameter ({svm_neighbourhood}) is for "
+                          f"svm_search='path' only; got svm_search={svm_search!r}.")
 
 
 def _estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: int,
@@ -197,6 +214,8 @@ def svm_search_record(estimator_params: dict[str, dict[str, Any]]) -> dict[str, 
     for method, params in estimator_params.items():
         if "search" in params and "grid" in params:
             out[method] = {"grid": params["grid"], "search": params["search"]}
+            if params["search"] == "path" and "neighbourhood" in params:
+                out[method]["neighbourhood"] = params["neighbourhood"]
             if params["search"] == "halving":
                 out[method].update(factor=HALVING_FACTOR, min_train_rows=HALVING_MIN_TRAIN)
     return out
@@ -204,9 +223,10 @@ def svm_search_record(estimator_params: dict[str, dict[str, Any]]) -> dict[str, 
 
 def check_experiment_options(*, methods: Sequence[str], n_jobs: int = -1, n_boot: int = 2000,
                              repeats: int = 1, nan_policy: str = "raise",
-                             svm_search: str | None = None) -> None:
+                             svm_search: str | None = None,
+                             svm_neighbourhood: int | None = None) -> None:
     """The checks `run_experiment` makes before any work; the CLI calls it up front too."""
-    check_svm_search(svm_search)
+    check_svm_search(svm_search, svm_neighbourhood)
     if isinstance(methods, str) or not methods:
         raise ConfigError(f"The 'methods' parameter must name at least one method of "
                           f"{', '.join(METHODS)}. Got {methods!r}.")
@@ -243,6 +263,7 @@ def run_experiment(
     scheduler: str | None = None,
     nan_policy: str = "raise",
     svm_search: str | None = None,
+    svm_neighbourhood: int | None = None,
 ) -> dict[str, Any]:
     """Evaluate `methods` on `dataset` and write results.json, report.md and figures.
 
@@ -277,6 +298,10 @@ def run_experiment(
         The grid search of every method with a searched SVM readout (CTTM, CTTM+,
         Ishii); None keeps each method's default (exhaustive for CTTM and CTTM+, the τ
         path for Ishii). results.json's ``config.svm_search`` records what ran.
+    svm_neighbourhood : {8, 4}, optional
+        The climb's neighbourhood of every method whose search is the 'path' (see
+        `cttm.models.svm.fit_rbf_svm`); None keeps each default. Recorded as
+        ``config.svm_search[method].neighbourhood``.
 
     Returns
     -------
@@ -284,7 +309,8 @@ def run_experiment(
         The results object written to results.json.
     """
     check_experiment_options(methods=methods, n_jobs=n_jobs, n_boot=n_boot, repeats=repeats,
-                             nan_policy=nan_policy, svm_search=svm_search)
+                             nan_policy=nan_policy, svm_search=svm_search,
+                             svm_neighbourhood=svm_neighbourhood)
     t_start = time.perf_counter()
     info = dataset if isinstance(dataset, DatasetInfo) else resolve_dataset(
         dataset, seed=data_seed, nan_policy=nan_policy)
@@ -306,7 +332,8 @@ def run_experiment(
     def estimator(method: str, k: int) -> Any:
         return make_estimator(method, channel_names=events.channel_names, seed=seed + k,
                               n_jobs=inner_jobs, config=config,
-                              sample_rate_hz=events.sample_rate_hz, svm_search=svm_search)
+                              sample_rate_hz=events.sample_rate_hz, svm_search=svm_search,
+                              svm_neighbourhood=svm_neighbourhood)
 
     def keep(method: str, k: int) -> str:
         return "last" if (k == 0 and figures and method == "cttm") else "none"

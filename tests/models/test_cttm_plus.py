@@ -181,25 +181,29 @@ def test_exhaustive_search_scores_every_point_as_the_svm_modules_exhaustive_sear
                 (rec["C"], rec["gamma"], rec["macro_f1_cv"])
 
 
-def test_path_starts_each_svm_candidate_from_its_own_choice_at_the_longer_tau(data):
+@pytest.mark.parametrize("neighbourhood", [8, 4])
+def test_path_starts_each_svm_candidate_from_its_own_choice_at_the_longer_tau(data,
+                                                                              neighbourhood):
     from cttm.models.cttm_plus import fit_readout
 
     X, y, g, Xt, _ = data
-    model = CTTMPlusClassifier(FAST, search="path", **PATH_KW).fit(X, y, groups=g)
+    model = CTTMPlusClassifier(FAST, search="path", neighbourhood=neighbourhood,
+                               **PATH_KW).fit(X, y, groups=g)
     views = descriptor_views(model.fronts_[0], X, np.array(PATH_TAUS), ["nhnf", "windowed"])
     longest = model.choices_[-1]
     assert all(e["start"] is None and e["points_scored"] == 16 for e in _svm_tried(longest))
     scored = 0
     for t in (1, 0):  # τ = 0.6 from τ = 1.0, then τ = 0.3 from τ = 0.6
         choice, before = model.choices_[t], model.choices_[t + 1]
-        assert choice["search"] == "path"
+        assert choice["search"] == "path" and choice["neighbourhood"] == neighbourhood
         previous = {(e["descriptor"], e["m"]): (e["C"], e["gamma"]) for e in _svm_tried(before)}
         for entry in _svm_tried(choice):
             start = previous[(entry["descriptor"], entry["m"])]
             assert entry["start"] == list(start)
             H = views[entry["descriptor"]][t]
             H = H[:, : entry["m"] * (H.shape[1] // 3)]
-            _, rec = fit_readout(H, y, g, "svm-macro", search="path", start=start)
+            _, rec = fit_readout(H, y, g, "svm-macro", search="path", start=start,
+                                 neighbourhood=neighbourhood)
             assert (entry["C"], entry["gamma"], entry["score_cv"], entry["points_scored"]) == \
                 (rec["C"], rec["gamma"], rec["score_cv"], rec["points_scored"])
             scored += entry["points_scored"]

@@ -56,6 +56,8 @@ MAKERS = {
     "dtw": lambda ev: DTWClassifier(n_templates=4, n_features=3, random_state=0,
                                     channel_names=ev.channel_names),
     "ishii": lambda ev: IshiiClassifier(taus=TAUS, n_features=3, random_state=0),
+    "ishii-4": lambda ev: IshiiClassifier(taus=TAUS, n_features=3, search="path",
+                                          neighbourhood=4, random_state=0),
     "snn-png": lambda ev: SNNPNGClassifier(FAST, taus=TAUS, n_templates=3, random_state=0),
     "prefix-lr": lambda ev: PrefixLogisticClassifier(taus=TAUS, channel_names=ev.channel_names,
                                                      sample_rate_hz=20.0, random_state=0),
@@ -288,6 +290,8 @@ def test_a_shape_that_disagrees_with_the_header_is_refused(tmp_path, fitted):
     (lambda h: h["params"]["config"]["value"]["descriptor"].update(tail_ms="50"), "tail_ms"),
     (lambda h: h["params"]["config"]["value"]["quantize"].update(n_levels=True), "n_levels"),
     (lambda h: h["params"].update(n_jobs=10**9), "n_jobs"),
+    (lambda h: h["params"].update(neighbourhood=6), "neighbourhood"),
+    (lambda h: h["params"].update(neighbourhood=4.0), "neighbourhood"),
     (lambda h: h["params"].update(taus=[0.3, 7.0]), "taus"),
     (lambda h: h["params"].update(surprise=1), "parameters"),
     (lambda h: h.update(estimator="os.system"), "unknown estimator"),
@@ -499,6 +503,28 @@ def test_cttm_plus_files_keep_their_search_and_old_files_load_as_exhaustive(tmp_
                 entry.pop(key, None)
     old = load_model(_rewrite(path, tmp_path / "old.npz", header=header, resign=True))
     assert old.search == "exhaustive" and "search" not in old.choices_[0]
+    queries = list(events.X[:12])
+    for got, want in zip(old.predict_with_proba_taus(queries, TAUS),
+                         model.predict_with_proba_taus(queries, TAUS), strict=True):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_files_keep_the_path_neighbourhood_and_old_files_load_with_8(tmp_path, fitted,
+                                                                      events):
+    """A file records the climb's neighbourhood (parameter and each τ's search record);
+    files written before the option (no 'neighbourhood' anywhere) ran the 8-neighbour
+    climb and load as such, predicting as written."""
+    model = fitted["ishii-4"]
+    path = save_model(model, tmp_path / "new.cttm.npz")
+    back = load_model(path)
+    assert back.neighbourhood == model.neighbourhood == 4
+    assert [r["neighbourhood"] for r in back.search_] == [4, 4]
+    header = _header(path)
+    del header["params"]["neighbourhood"]
+    for record in header["fitted"]["search"]:
+        del record["neighbourhood"]
+    old = load_model(_rewrite(path, tmp_path / "old.npz", header=header, resign=True))
+    assert old.neighbourhood == 8 and "neighbourhood" not in old.search_[0]
     queries = list(events.X[:12])
     for got, want in zip(old.predict_with_proba_taus(queries, TAUS),
                          model.predict_with_proba_taus(queries, TAUS), strict=True):

@@ -257,6 +257,128 @@ def test_path_climbs_to_a_local_best_scoring_points_as_the_exhaustive_search(sta
     np.testing.assert_array_equal(state.dual_coef, same.dual_coef)
 
 
+# -- the path's climb neighbourhood -----------------------------------------------------------
+WITH_DIAGONALS = [(dg, dc) for dg in (-1, 0, 1) for dc in (-1, 0, 1)]
+ALONG_THE_AXES = [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)]
+
+
+def _replayed_climb(scores, start, offsets):
+    """The climb on known scores, written out independently: (chosen, every point scored).
+
+    Ties go to the smaller C, then the smaller γ: grid indices ascend with both.
+    """
+    seen, current = set(), start
+    while True:
+        hood = [(current[0] + dg, current[1] + dc) for dg, dc in offsets]
+        hood = [p for p in hood if 0 <= p[0] < scores.shape[0] and 0 <= p[1] < scores.shape[1]]
+        seen.update(hood)
+        best = min(hood, key=lambda p: (-scores[p], p[1], p[0]))
+        if best == current:
+            return current, seen
+        current = best
+
+
+def _scored(record):
+    return {(gi, ci) for gi, row in enumerate(record["grid_f1"])
+            for ci, v in enumerate(row) if v is not None}
+
+
+@pytest.mark.parametrize("neighbourhood,offsets", [(8, WITH_DIAGONALS), (4, ALONG_THE_AXES)])
+@pytest.mark.parametrize("start", [(0, 0), (4, 4), (2, 2), (1, 3)])
+def test_path_climb_scores_exactly_its_neighbourhood_and_stops_at_its_local_best(
+        neighbourhood, offsets, start):
+    # The climb on the inner-CV scores of the exhaustive search, replayed independently
+    # with 8 (diagonals too) or 4 (same C or same γ) neighbours, scores the same points
+    # and stops at the same point as fit_rbf_svm.
+    X, y, g = _rows(seed=6, n=120, shift=0.8)
+    _, ex = fit_rbf_svm(X, y, g, grid=PATH_GRID, inner_folds=3)
+    c_values, gamma_values = ex["c_values"], ex["gamma_values"]
+    state, rec = fit_rbf_svm(X, y, g, grid=PATH_GRID, inner_folds=3, search="path",
+                             start=(c_values[start[1]], gamma_values[start[0]]),
+                             neighbourhood=neighbourhood)
+    chosen, seen = _replayed_climb(np.array(ex["grid_f1"]), start, offsets)
+    assert rec["search"] == "path" and rec["neighbourhood"] == neighbourhood
+    assert _scored(rec) == seen and rec["points_scored"] == len(seen)
+    assert (gamma_values.index(rec["gamma"]), c_values.index(rec["C"])) == chosen
+    same, _ = fit_rbf_svm(X, y, g, grid=((int(np.log2(rec["C"])),),
+                                         (int(np.log2(rec["gamma"])),)), inner_folds=3)
+    np.testing.assert_array_equal(state.dual_coef, same.dual_coef)
+
+
+def test_four_neighbour_climb_skips_the_diagonals():
+    # From the centre of the grid the 8-neighbour climb's first step scores the diagonal
+    # points too; the 4-neighbour climb scores only those sharing the C or the γ of a
+    # point it stood on, so it scores fewer points here.
+    X, y, g = _rows(seed=6, n=120, shift=0.8)
+    c_values, gamma_values = grid_values(PATH_GRID)
+    start = (float(c_values[2]), float(gamma_values[2]))
+    _, eight = fit_rbf_svm(X, y, g, grid=PATH_GRID, inner_folds=3, search="path",
+                           start=start)
+    _, four = fit_rbf_svm(X, y, g, grid=PATH_GRID, inner_folds=3, search="path",
+                          start=start, neighbourhood=4)
+    assert {(1, 1), (1, 3), (3, 1), (3, 3)} <= _scored(eight)
+    assert four["points_scored"] < eight["points_scored"]
+    assert eight["neighbourhood"] == 8 and four["neighbourhood"] == 4
+
+
+@pytest.mark.parametrize("grid", [((-5, -3, -1, 1, 3), (-3,)), ((-1,), (-7, -5, -3, -1, 1))])
+@pytest.mark.parametrize("start", [None, "corner"])
+def test_four_and_eight_neighbour_climbs_agree_where_there_are_no_diagonals(grid, start):
+    # On a one-row or one-column grid (and without a start: the whole grid) both
+    # neighbourhoods are the same points: the same search, bit for bit.
+    X, y, g = _rows(seed=6, n=120, shift=0.8)
+    c_values, gamma_values = grid_values(grid)
+    point = None if start is None else (float(c_values[-1]), float(gamma_values[-1]))
+    a, ra = fit_rbf_svm(X, y, g, grid=grid, inner_folds=3, search="path", start=point)
+    b, rb = fit_rbf_svm(X, y, g, grid=grid, inner_folds=3, search="path", start=point,
+                        neighbourhood=4)
+    assert (ra.pop("neighbourhood"), rb.pop("neighbourhood")) == (8, 4)
+    np.testing.assert_array_equal(ra.pop("oof_decision"), rb.pop("oof_decision"))
+    np.testing.assert_array_equal(ra.pop("oof_tested"), rb.pop("oof_tested"))
+    assert ra == rb
+    np.testing.assert_array_equal(a.dual_coef, b.dual_coef)
+    assert (a.intercept, a.platt_a, a.platt_b) == (b.intercept, b.platt_a, b.platt_b)
+
+
+def test_default_neighbourhood_is_the_eight_neighbour_climb_and_only_path_records_it():
+    X, y, g = _rows(seed=6, n=120, shift=0.8)
+    start = (2.0 ** -1, 2.0 ** -3)
+    a, ra = fit_rbf_svm(X, y, g, grid=PATH_GRID, inner_folds=3, search="path", start=start)
+    b, rb = fit_rbf_svm(X, y, g, grid=PATH_GRID, inner_folds=3, search="path", start=start,
+                        neighbourhood=8)
+    assert ra["neighbourhood"] == 8 and ra["grid_f1"] == rb["grid_f1"]
+    np.testing.assert_array_equal(a.dual_coef, b.dual_coef)
+    for search in ("exhaustive", "halving"):
+        _, rec = fit_rbf_svm(X, y, g, grid=PATH_GRID, inner_folds=3, search=search,
+                             neighbourhood=4)
+        assert "neighbourhood" not in rec
+
+
+@pytest.mark.parametrize("bad", [6, 0, "4", 4.0, True, None])
+def test_bad_neighbourhood_is_a_config_error_naming_the_choices(bad):
+    X, y, g = _rows()
+    for search in ("path", "exhaustive"):
+        with pytest.raises(ConfigError, match=r"'neighbourhood' parameter must be one of 8, 4"):
+            fit_rbf_svm(X, y, g, grid=PATH_GRID, search=search, start=(2.0 ** -1, 2.0 ** -3),
+                        neighbourhood=bad)
+
+
+def test_estimators_refuse_a_bad_neighbourhood_before_fitting_anything():
+    from cttm.config import CTTMConfig, FeatureConfig
+    from cttm.data.synthetic import SimulatorConfig, simulate
+    from cttm.models.cttm import CTTMClassifier
+    from cttm.models.cttm_plus import CTTMPlusClassifier
+    from cttm.models.ishii import IshiiClassifier
+
+    ev = simulate(SimulatorConfig(n_subjects=2, n_trials=1), seed=1).events
+    cfg = CTTMConfig(features=FeatureConfig(n_selected=2))
+    for model in (IshiiClassifier(neighbourhood=5), CTTMClassifier(cfg, neighbourhood=5),
+                  CTTMPlusClassifier(cfg, neighbourhood=5)):
+        with pytest.raises(ConfigError, match="'neighbourhood' parameter"):
+            model.fit(list(ev.X), ev.y, groups=ev.subjects)
+        assert not hasattr(model, "feature_extractor_") and not hasattr(model, "fronts_")
+
+
 def test_path_start_must_be_on_the_grid():
     X, y, g = _rows()
     with pytest.raises(ConfigError, match="not on the search grid"):
@@ -273,7 +395,8 @@ def test_search_order_walks_down_from_the_longest_prefix_for_path_only():
     assert search_order(taus, "exhaustive") == [0, 1, 2]
 
 
-def test_ishii_path_fits_each_tau_from_the_next_longer_taus_choice():
+@pytest.mark.parametrize("neighbourhood", [8, 4])
+def test_ishii_path_fits_each_tau_from_the_next_longer_taus_choice(neighbourhood):
     from cttm._prefix import truncate_events
     from cttm.data.synthetic import SimulatorConfig, simulate
     from cttm.models.ishii import IshiiClassifier
@@ -281,15 +404,18 @@ def test_ishii_path_fits_each_tau_from_the_next_longer_taus_choice():
     ev = simulate(SimulatorConfig(n_subjects=4, n_trials=2), seed=1).events
     taus = (0.2, 0.6, 1.0)
     model = IshiiClassifier(channel_names=ev.channel_names, taus=taus, search="path",
+                            neighbourhood=neighbourhood,
                             random_state=0).fit(ev.X, ev.y, groups=ev.subjects)
     start = None
     for t in (2, 1, 0):
         desc = model.transform_descriptors(truncate_events(ev.X, taus[t]))
         state, rec = fit_rbf_svm(desc, ev.y, ev.subjects, search="path", start=start,
-                                 random_state=0, inner_folds=5)
+                                 random_state=0, inner_folds=5, neighbourhood=neighbourhood)
         start = (rec["C"], rec["gamma"])
         np.testing.assert_array_equal(model.models_[t].dual_coef, state.dual_coef)
         assert model.search_[t]["C"] == rec["C"] and model.search_[t]["gamma"] == rec["gamma"]
+        assert model.search_[t]["points_scored"] == rec["points_scored"]
+        assert model.search_[t]["neighbourhood"] == neighbourhood
 
 
 @pytest.mark.parametrize("n_give", [13, 30, 47])
@@ -347,3 +473,5 @@ def test_default_searches_are_the_ones_the_published_results_ran():
 
     assert CTTMClassifier().search == CTTMPlusClassifier().search == "exhaustive"
     assert IshiiClassifier().search == "path"
+    assert CTTMClassifier().neighbourhood == CTTMPlusClassifier().neighbourhood == 8
+    assert IshiiClassifier().neighbourhood == 8

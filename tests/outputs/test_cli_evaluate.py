@@ -129,6 +129,52 @@ def test_evaluate_svm_search_option_runs_and_records_the_search(dataset, tmp_pat
                           svm_search="exhaustive").get_params()["search"] == "exhaustive"
 
 
+def test_evaluate_svm_neighbourhood_option_reaches_the_path_searches_only(dataset, tmp_path):
+    # --svm-neighbourhood sets the climb of the methods whose search is the path (Ishii by
+    # default), is recorded in results.json, and gives what the estimator with it gives.
+    from cttm.evaluation import evaluate_early
+    from cttm.experiment import make_estimator
+
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["evaluate", str(dataset), "--methods", "ishii",
+                                 "--taus", "0.5,1.0", "--n-boot", "0", "--n-jobs", "1",
+                                 "--svm-neighbourhood", "4", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    results = json.loads((out / "results.json").read_text())
+    assert results["config"]["svm_search"]["ishii"] == {"grid": "small", "search": "path",
+                                                        "neighbourhood": 4}
+    assert results["config"]["estimators"]["ishii"]["neighbourhood"] == 4
+    ev = resolve_dataset(str(dataset)).events
+    est = make_estimator("ishii", channel_names=ev.channel_names, seed=0, n_jobs=1,
+                         sample_rate_hz=ev.sample_rate_hz)
+    direct = evaluate_early(est.set_params(neighbourhood=4), list(ev.X), ev.y, ev.groups,
+                            taus=(0.5, 1.0))
+    np.testing.assert_array_equal(results["methods"]["ishii"]["f1_give"],
+                                  [row["f1_give"] for row in direct.per_tau()])
+    # a method whose search is not the path keeps its neighbourhood (unused)
+    assert make_estimator("cttm", channel_names=ev.channel_names, seed=0, n_jobs=1,
+                          svm_neighbourhood=4).get_params()["neighbourhood"] == 8
+    assert make_estimator("cttm", channel_names=ev.channel_names, seed=0, n_jobs=1,
+                          svm_search="path", svm_neighbourhood=4).get_params()[
+        "neighbourhood"] == 4
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--svm-neighbourhood", "6"], "The option --svm-neighbourhood must be one of 8, 4 "
+                                   "(grid neighbours the 'path' search's climb scores). Got 6."),
+    (["--svm-search", "exhaustive", "--svm-neighbourhood", "4"],
+     "The option --svm-neighbourhood (4) is for --svm-search path only; got --svm-search "
+     "exhaustive."),
+])
+def test_bad_svm_neighbourhood_is_a_one_line_error_before_any_work(dataset, tmp_path, args,
+                                                                   needle):
+    result = runner.invoke(app, ["evaluate", str(dataset), "--methods", "ishii", *args,
+                                 "--out", str(tmp_path / "run")])
+    assert result.exit_code == 1, result.output
+    assert needle in " ".join(result.output.split())
+    assert "Traceback" not in result.output and not (tmp_path / "run" / "results.json").exists()
+
+
 @pytest.mark.parametrize("command", ["evaluate", "demo"])
 def test_unknown_svm_search_is_a_one_line_error_before_any_work(dataset, tmp_path, command):
     args = ([command, str(dataset)] if command == "evaluate" else [command]) + [

@@ -31,7 +31,14 @@ from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._contract import EarlyPredictionMixin, FitPiece, resolve_seed
 from cttm.models.snn_bank import SNNBank, fit_snn_front_end, restore_snn_front_end
-from cttm.models.svm import DEFAULT_SEARCH, RBFSVMState, fit_rbf_svm, search_order
+from cttm.models.svm import (
+    DEFAULT_NEIGHBOURHOOD,
+    DEFAULT_SEARCH,
+    RBFSVMState,
+    check_neighbourhood,
+    fit_rbf_svm,
+    search_order,
+)
 
 __all__ = ["CTTMClassifier"]
 
@@ -41,13 +48,14 @@ _FITTED = ("feature_extractor_", "quantizer_", "bank_", "svms_", "taus_", "n_cha
 def _fit_tau_svms(descriptors: list[np.ndarray], taus: list[float], *, labels: np.ndarray,
                   groups: np.ndarray | None, grid: Any, search: str, inner_folds: int,
                   random_state: int, n_jobs: int, n_blocks: int, n_bins: int,
+                  neighbourhood: int = DEFAULT_NEIGHBOURHOOD,
                   progress: Any = None) -> list[tuple[Any, ...]]:
     """The SVM(s) of each τ, in the given order: one per fused block (`n_blocks` blocks of
     `n_bins` columns, or one for the whole descriptor when `n_blocks` is 1).
 
-    The 'path' search starts each τ's search at the previous τ's choice (per block); the
-    other searches ignore the start. Per τ: (states, search records, out-of-fold proba,
-    out-of-fold labels, rows an inner fold tested).
+    The 'path' search starts each τ's search at the previous τ's choice (per block) and
+    climbs with `neighbourhood` neighbours; the other searches ignore both. Per τ: (states,
+    search records, out-of-fold proba, out-of-fold labels, rows an inner fold tested).
     """
     starts: list[tuple[float, float] | None] = [None] * n_blocks
     out = []
@@ -59,12 +67,14 @@ def _fit_tau_svms(descriptors: list[np.ndarray], taus: list[float], *, labels: n
         for b, block in enumerate(blocks):
             state, record = fit_rbf_svm(
                 block, labels, groups, grid=grid, search=search, inner_folds=inner_folds,
-                random_state=random_state, n_jobs=n_jobs, start=starts[b])
+                random_state=random_state, n_jobs=n_jobs, start=starts[b],
+                neighbourhood=neighbourhood)
             starts[b] = (record["C"], record["gamma"])
             states.append(state)
             records.append({"tau": float(tau), **{key: record[key] for key in
                                                   ("C", "gamma", "cv", "f1_give_cv",
-                                                   "search")}})
+                                                   "search", "neighbourhood")
+                                                  if key in record}})
             oof_proba.append(state.proba_from_decision(record["oof_decision"]))
             oof_label = record["oof_decision"] > 0
             tested &= record["oof_tested"]
@@ -94,6 +104,10 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         full grid at the longest τ, then at each shorter τ a hill-climb from the previous
         τ's choice); the default is `cttm.models.svm.DEFAULT_SEARCH`, the exhaustive search
         of the paper (the path loses on real data with CTTM's descriptors; see there).
+    neighbourhood : {8, 4}
+        The grid neighbours the 'path' search's climb scores around its current point:
+        8 (default, with the diagonals) or 4 (sharing its C or its γ). Ignored by the
+        other searches.
     per_tau : bool, optional
         One SVM per τ (paper; default from config.evaluation.per_tau_classifier) or one
         SVM trained at τ = 1 for all τ.
@@ -133,6 +147,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         taus: Sequence[float] = PAPER_TAUS,
         grid: Any = "small",
         search: str = DEFAULT_SEARCH,
+        neighbourhood: int = DEFAULT_NEIGHBOURHOOD,
         per_tau: bool | None = None,
         fusion: str | None = None,
         channel_names: Sequence[str] | None = None,
@@ -144,6 +159,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         self.taus = taus
         self.grid = grid
         self.search = search
+        self.neighbourhood = neighbourhood
         self.per_tau = per_tau
         self.fusion = fusion
         self.channel_names = channel_names
@@ -215,6 +231,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
             raise DataError(f"groups must have one entry per event ({len(events)}).")
         per_tau = self._per_tau()
         fusion = self._fusion()
+        neighbourhood = check_neighbourhood(self.neighbourhood)
         taus = check_taus(self.taus)
         if not per_tau and taus[-1] != 1.0:
             taus = np.append(taus, 1.0)
@@ -237,7 +254,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
                    "search": self.search, "inner_folds": cfg.evaluation.inner_folds,
                    "random_state": seed, "n_jobs": self.n_jobs,
                    "n_blocks": 1 if fusion == "concatenate" else bank.n_features,
-                   "n_bins": cfg.descriptor.n_bins}
+                   "n_bins": cfg.descriptor.n_bins, "neighbourhood": neighbourhood}
         self._pending_fit_ = (fit_taus, groups_of_taus)
         self.train_descriptors_shape_ = H.shape
         self._record_input(events, self.channel_names, self.sample_rate_hz)

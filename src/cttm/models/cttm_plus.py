@@ -41,9 +41,11 @@ from cttm.models._contract import EarlyPredictionMixin, FitPiece, resolve_seed
 from cttm.models.prefix_lr import LogisticState
 from cttm.models.snn_bank import SNNBank, restore_snn_front_end, train_snn_bank
 from cttm.models.svm import (
+    DEFAULT_NEIGHBOURHOOD,
     DEFAULT_SEARCH,
     SEARCHES,
     RBFSVMState,
+    check_neighbourhood,
     fit_rbf_svm,
     inner_splits,
     search_order,
@@ -289,23 +291,25 @@ def _logistic_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None,
 def fit_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None, readout: str, *,
                 grid: Any = "small", inner_folds: int = 5, random_state: int = 0,
                 search: str = "exhaustive",
-                start: tuple[float, float] | None = None) -> tuple[Any, dict[str, Any]]:
+                start: tuple[float, float] | None = None,
+                neighbourhood: int = DEFAULT_NEIGHBOURHOOD) -> tuple[Any, dict[str, Any]]:
     """Fit one readout on descriptors H; the record holds its inner-CV choice and score.
 
     ``score_cv`` is the inner-CV macro-F1 of the readouts scored by it ("svm-macro",
     "lr") and the inner-CV F1(give) of the paper's "svm"; ``oof_decision`` and
     ``oof_tested`` are the chosen setting's out-of-fold decision values on the given
-    events (arrays, not JSON). `search` and `start` are the SVM readouts' grid search
-    (`cttm.models.svm.fit_rbf_svm`; their record says which ran and how many grid points
-    it scored); the logistic readout ignores them.
+    events (arrays, not JSON). `search`, `start` and `neighbourhood` are the SVM readouts'
+    grid search (`cttm.models.svm.fit_rbf_svm`; their record says which ran and how many
+    grid points it scored); the logistic readout ignores them.
     """
     if readout in ("svm", "svm-macro"):
         scoring = "f1_give" if readout == "svm" else "macro_f1"
         state, record = fit_rbf_svm(H, y, groups, grid=grid, inner_folds=inner_folds,
                                     random_state=random_state, scoring=scoring,
-                                    search=search, start=start)
+                                    search=search, start=start, neighbourhood=neighbourhood)
         keep = {k: record[k] for k in ("C", "gamma", f"{scoring}_cv", "search",
-                                       "points_scored", "oof_decision", "oof_tested")}
+                                       "neighbourhood", "points_scored", "oof_decision",
+                                       "oof_tested") if k in record}
         return state, {**keep, "score_cv": record[f"{scoring}_cv"]}
     if readout == "lr":
         state, record = _logistic_readout(H, y, groups, inner_folds, random_state)
@@ -342,6 +346,7 @@ def choose_readout(
     random_state: int = 0,
     search: str = "exhaustive",
     starts: dict[tuple[str, int, str], tuple[float, float]] | None = None,
+    neighbourhood: int = DEFAULT_NEIGHBOURHOOD,
 ) -> tuple[dict[str, Any], Any]:
     """The best (descriptor, m, readout) by inner-CV score, refitted on all given events.
 
@@ -356,6 +361,8 @@ def choose_readout(
         Where each SVM candidate's 'path' search starts (that candidate's choice at the
         previous τ); a candidate without an entry searches its whole grid. Only the
         'path' search reads them.
+    neighbourhood : {8, 4}
+        The 'path' climb's neighbourhood (`cttm.models.svm.fit_rbf_svm`).
 
     Candidates are tried descriptor by descriptor, m ascending, readouts in the given
     order; a later candidate must score strictly higher to win, so ties go to the
@@ -364,9 +371,9 @@ def choose_readout(
     Returns
     -------
     choice : dict
-        descriptor, m, readout, the inner-CV record, the SVM candidates' ``search`` and
-        every candidate tried (an SVM candidate with its C, γ, ``start`` and
-        ``points_scored``).
+        descriptor, m, readout, the inner-CV record, the SVM candidates' ``search`` (for
+        'path' with its ``neighbourhood``) and every candidate tried (an SVM candidate with
+        its C, γ, ``start`` and ``points_scored``).
     state : the refitted readout
     oof : (decision values (n,), tested (n,) bool)
         The chosen candidate's out-of-fold decisions on the given events.
@@ -381,7 +388,8 @@ def choose_readout(
                     starts.get((kind, int(m), readout))
                 state, record = fit_readout(V[:, : m * D], labels, groups, readout, grid=grid,
                                             inner_folds=inner_folds, random_state=random_state,
-                                            search=search, start=start)
+                                            search=search, start=start,
+                                            neighbourhood=neighbourhood)
                 entry = {"descriptor": kind, "m": int(m), "readout": readout,
                          "score_cv": record["score_cv"]}
                 if readout in ("svm", "svm-macro"):
@@ -395,7 +403,8 @@ def choose_readout(
                             state, arrays)
     if best is None:
         raise ConfigError("No readout candidate to choose from.")
-    return {**best[0], "search": search, "tried": tried}, best[1], best[2]
+    climb = {"neighbourhood": int(neighbourhood)} if search == "path" else {}
+    return {**best[0], "search": search, **climb, "tried": tried}, best[1], best[2]
 
 
 def path_starts(tried: Sequence[dict[str, Any]]) -> dict[tuple[str, int, str],
@@ -410,18 +419,21 @@ def _choose_tau_readouts(views: list[dict[str, np.ndarray]], taus: list[float], 
                          labels: np.ndarray, groups: np.ndarray | None, ms: Sequence[int],
                          readouts: Sequence[str], n_bank: int, grid: Any, inner_folds: int,
                          random_state: int, search: str,
+                         neighbourhood: int = DEFAULT_NEIGHBOURHOOD,
                          progress: Any = None) -> list[tuple[Any, ...]]:
     """`choose_readout` at each τ in the given order (`views`: each τ's descriptors).
 
-    The 'path' search starts each SVM candidate at its own choice of the previous τ; the
-    other searches ignore the starts. Per τ: (choice, state, (oof decisions, tested)).
+    The 'path' search starts each SVM candidate at its own choice of the previous τ and
+    climbs with `neighbourhood` neighbours; the other searches ignore both. Per τ: (choice,
+    state, (oof decisions, tested)).
     """
     starts: dict[tuple[str, int, str], tuple[float, float]] = {}
     out = []
     for k, tau_views in enumerate(views):
         choice, state, oof = choose_readout(
             tau_views, labels, groups, ms=ms, readouts=readouts, n_bank=n_bank, grid=grid,
-            inner_folds=inner_folds, random_state=random_state, search=search, starts=starts)
+            inner_folds=inner_folds, random_state=random_state, search=search, starts=starts,
+            neighbourhood=neighbourhood)
         starts = path_starts(choice["tried"])
         out.append((choice, state, oof))
         if progress is not None:
@@ -474,6 +486,10 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         (descriptor, m, readout) climbs from that same candidate's (C, γ) at the previous τ.
         Each τ's choice records the search. 'exhaustive' is the search of model files
         written before this option.
+    neighbourhood : {8, 4}
+        The grid neighbours the 'path' search's climb scores around its current point:
+        8 (default, with the diagonals) or 4 (sharing its C or its γ). Ignored by the
+        other searches.
     channel_names : sequence of str, optional
     sample_rate_hz : float, optional
         Rate of the training data, recorded as `sample_rate_hz_` (checked by
@@ -501,6 +517,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         sample_period_ms: int | None = None,
         grid: Any = "small",
         search: str = DEFAULT_SEARCH,
+        neighbourhood: int = DEFAULT_NEIGHBOURHOOD,
         channel_names: Sequence[str] | None = None,
         sample_rate_hz: float | None = None,
         random_state: int | None = None,
@@ -516,6 +533,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         self.sample_period_ms = sample_period_ms
         self.grid = grid
         self.search = search
+        self.neighbourhood = neighbourhood
         self.channel_names = channel_names
         self.sample_rate_hz = sample_rate_hz
         self.random_state = random_state
@@ -541,6 +559,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         if self.search not in SEARCHES:
             raise ConfigError(f"The 'search' parameter must be one of {', '.join(SEARCHES)}. "
                               f"Got {self.search!r}.")
+        check_neighbourhood(self.neighbourhood)
         ms = _as_tuple(self.n_features, "n_features")
         if any(isinstance(m, bool) or not isinstance(m, int | np.integer) or m < 1 for m in ms):
             raise ConfigError(f"The 'n_features' parameter must hold ints >= 1. Got {ms!r}.")
@@ -608,7 +627,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         options = {"labels": labels, "groups": groups_arr, "ms": ms, "readouts": readouts,
                    "n_bank": ms[-1], "grid": self.grid,
                    "inner_folds": cfg.evaluation.inner_folds, "random_state": seed,
-                   "search": self.search}
+                   "search": self.search, "neighbourhood": int(self.neighbourhood)}
         self._pending_fit_ = (fronts, taus, n_windows, groups_of_taus, len(events))
         self._record_input(events, names, self.sample_rate_hz)
         return [FitPiece(_choose_tau_readouts,

@@ -23,7 +23,14 @@ from cttm.config import PAPER_TAUS, EvaluationConfig, FeatureConfig, PreprocessC
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
 from cttm.models._contract import EarlyPredictionMixin, EncodedPrefixMixin, resolve_seed
-from cttm.models.svm import ISHII_SEARCH, RBFSVMState, fit_rbf_svm, search_order
+from cttm.models.svm import (
+    ISHII_NEIGHBOURHOOD,
+    ISHII_SEARCH,
+    RBFSVMState,
+    check_neighbourhood,
+    fit_rbf_svm,
+    search_order,
+)
 
 __all__ = ["IshiiClassifier", "ishii_features"]
 
@@ -258,6 +265,10 @@ class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
         How the grid is searched, as CTTMClassifier's (`cttm.models.svm.fit_rbf_svm`);
         default 'path' (`cttm.models.svm.ISHII_SEARCH`: on Ishii's descriptors it lands
         where the exhaustive search lands on the simulator and on hri, watch and blink).
+    neighbourhood : {8, 4}
+        The grid neighbours the 'path' search's climb scores around its current point:
+        8 (with the diagonals) or 4 (sharing its C or its γ); default
+        `cttm.models.svm.ISHII_NEIGHBOURHOOD`. Ignored by the other searches.
     inner_folds : int, optional
         Inner CV folds; default `EvaluationConfig.inner_folds` (5).
     n_features : int or None, default None
@@ -279,7 +290,8 @@ class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
         Standardisation, the SVM with the chosen C, γ and its Platt sigmoid, as arrays.
     search_ : list of dict, one per τ
         `fit_rbf_svm`'s search records: chosen ``C``, ``gamma``, ``cv`` (e.g.
-        "GroupKFold(5)"), ``f1_give_cv``, ``grid_f1``, ``c_values``, ``gamma_values``.
+        "GroupKFold(5)"), ``f1_give_cv``, ``search`` (for 'path' with its
+        ``neighbourhood``), ``points_scored``, ``grid_f1``, ``c_values``, ``gamma_values``.
     cv_strategy_ : str
         "group" when every τ's search used GroupKFold, else "stratified".
     classes_ : ndarray ``[0, 1]``
@@ -295,6 +307,7 @@ class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
         sample_rate_hz: float = 20.0,
         grid: Any = "small",
         search: str = ISHII_SEARCH,
+        neighbourhood: int = ISHII_NEIGHBOURHOOD,
         inner_folds: int | None = None,
         n_features: int | None = None,
         preprocess: PreprocessConfig | None = None,
@@ -306,6 +319,7 @@ class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
         self.sample_rate_hz = sample_rate_hz
         self.grid = grid
         self.search = search
+        self.neighbourhood = neighbourhood
         self.inner_folds = inner_folds
         self.n_features = n_features
         self.preprocess = preprocess
@@ -349,6 +363,7 @@ class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
                               f"Got {self.sample_rate_hz!r}.")
         folds = (EvaluationConfig().inner_folds if self.inner_folds is None
                  else check_positive_int(self.inner_folds, "inner_folds", minimum=2))
+        neighbourhood = check_neighbourhood(self.neighbourhood)
         seed = resolve_seed(self.random_state)
         events = check_raw_events(X)
         labels = check_labels(y, len(events))
@@ -374,7 +389,8 @@ class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
             desc = self._descriptors(prefixes[t])
             state, search = fit_rbf_svm(desc, labels, groups_arr, grid=self.grid,
                                         search=self.search, inner_folds=folds,
-                                        random_state=seed, start=start)
+                                        random_state=seed, start=start,
+                                        neighbourhood=neighbourhood)
             start = (search["C"], search["gamma"])
             decision = search.pop("oof_decision")
             tested &= search.pop("oof_tested")

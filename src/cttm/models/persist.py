@@ -42,7 +42,7 @@ from cttm.models.dtw import DTWClassifier
 from cttm.models.ishii import IshiiClassifier
 from cttm.models.prefix_lr import PrefixLogisticClassifier
 from cttm.models.snn_png import SNNPNGClassifier
-from cttm.models.svm import SEARCHES
+from cttm.models.svm import NEIGHBOURHOODS, SEARCHES
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "METHOD_OF", "ModelFile", "decode_params",
            "load_model", "load_model_file", "save_model"]
@@ -250,6 +250,7 @@ _PARAM_CHECKS: dict[str, Callable[[Any], bool]] = {
     "taus": _taus,
     "grid": _grid,
     "search": _choice(*SEARCHES),
+    "neighbourhood": lambda v: type(v) is int and v in NEIGHBOURHOODS,
     "per_tau": _choice(None, True, False),
     "fusion": _choice(None, "concatenate", "average"),
     "channel_names": _names,
@@ -394,6 +395,9 @@ def load_model_file(path: str | Path, *, max_bytes: int = MAX_BYTES) -> ModelFil
         params = {k: _decode(v) for k, v in raw.items()}
         if "grid" in params and "search" not in params and "search" in cls().get_params():
             params["search"] = "exhaustive"  # files from before the search option
+        if "search" in params and "neighbourhood" not in params and \
+                "neighbourhood" in cls().get_params():
+            params["neighbourhood"] = 8  # files from before the option: the 8-neighbour climb
         _check_params(cls, params)
         model = cls.from_model_state(params, meta, arrays)
     except (ValueError, TypeError, KeyError, IndexError, CTTMError) as exc:

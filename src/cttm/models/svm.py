@@ -29,8 +29,10 @@ from sklearn.svm import SVC
 from cttm._parallel import resolve_n_jobs, thread_map
 from cttm.exceptions import ConfigError, DataError
 
-__all__ = ["DEFAULT_SEARCH", "ISHII_SEARCH", "PAPER_GRID", "SEARCHES", "SMALL_GRID",
-           "RBFSVMState", "fit_rbf_svm", "grid_values", "inner_splits", "search_order"]
+__all__ = ["DEFAULT_NEIGHBOURHOOD", "DEFAULT_SEARCH", "ISHII_NEIGHBOURHOOD", "ISHII_SEARCH",
+           "NEIGHBOURHOODS", "PAPER_GRID", "SEARCHES", "SMALL_GRID", "RBFSVMState",
+           "check_neighbourhood", "climb_offsets", "fit_rbf_svm", "grid_values", "inner_splits",
+           "search_order"]
 
 # §V-C: C ∈ 2^{−5,−3,…,15}, γ ∈ 2^{−15,−13,…,3} (the LIBSVM guide's grid).
 PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
@@ -51,6 +53,12 @@ SMALL_GRID = ((-5, -3, -1, 1), (-4, -2, 0, 2))
 SEARCHES = ("exhaustive", "halving", "path")
 DEFAULT_SEARCH = "exhaustive"
 ISHII_SEARCH = "path"
+# The path's climb scores around its current point either the 8 grid neighbours (rows,
+# columns and diagonals) or the 4 sharing its C or its γ. The 8-neighbour climb is the
+# one every default above was checked with.
+NEIGHBOURHOODS = (8, 4)
+DEFAULT_NEIGHBOURHOOD = 8
+ISHII_NEIGHBOURHOOD = 8
 HALVING_FACTOR = 3
 HALVING_MIN_TRAIN = 100
 
@@ -329,6 +337,7 @@ def fit_rbf_svm(
     n_jobs: int = 1,
     scoring: str = "f1_give",
     start: tuple[float, float] | None = None,
+    neighbourhood: int = DEFAULT_NEIGHBOURHOOD,
 ) -> tuple[RBFSVMState, dict[str, Any]]:
     """Standardise, grid-search (C, γ) by grouped inner CV on F1(give), refit, calibrate.
 
@@ -351,10 +360,10 @@ def fit_rbf_svm(
         point's decisions of the last round calibrate the sigmoid as in the exhaustive
         search. Far fewer fits; the choice can differ (see benchmarks/bench_grid.py).
         'path' is a hill-climb on the grid from `start` (the choice of a neighbouring τ):
-        score the current point and its up to 8 grid neighbours on every inner fold with
-        all rows, move to the best, and stop when the current point is the best of its
-        neighbourhood; every point it scores is scored exactly as in the exhaustive search.
-        Without `start` it is the exhaustive search (the first τ of a path).
+        score the current point and its grid neighbours (`neighbourhood`) on every inner
+        fold with all rows, move to the best, and stop when the current point is the best
+        of its neighbourhood; every point it scores is scored exactly as in the exhaustive
+        search. Without `start` it is the exhaustive search (the first τ of a path).
     class_weight : {'balanced', None}
         'balanced' (default) weighs each class's errors by the inverse of its frequency, so
         that where the descriptors carry little information (early τ) the SVM does not
@@ -369,14 +378,19 @@ def fit_rbf_svm(
     start : (C, γ), optional
         Where the 'path' search starts: a point of the grid (e.g. the previous τ's ``C``
         and ``gamma``). Ignored by the other searches.
+    neighbourhood : {8, 4}
+        The points around the current one that the 'path' climb scores: 8 (default) the
+        neighbours in C, in γ and on the diagonals; 4 only those sharing its C or its γ.
+        Ignored by the other searches.
 
     Returns
     -------
     state : RBFSVMState
     search : dict
-        The best C and γ, the CV scheme, the search that ran and the mean F1(give) of
-        every grid point (for 'halving': at the last round the point reached, with
-        ``grid_rows``, the training rows per inner fold of that round); also
+        The best C and γ, the CV scheme, the search that ran (for 'path' with its
+        ``neighbourhood``) and the mean F1(give) of every grid point (for 'halving': at
+        the last round the point reached, with ``grid_rows``, the training rows per inner
+        fold of that round); also
         ``oof_decision`` (n,) and ``oof_tested`` (n,) bool, the out-of-fold decisions of
         the chosen point and which rows an inner fold tested (arrays, not JSON).
 
@@ -405,6 +419,7 @@ def fit_rbf_svm(
     if search not in SEARCHES:
         raise ConfigError(f"The 'search' parameter must be one of {', '.join(SEARCHES)}. "
                           f"Got {search!r}.")
+    check_neighbourhood(neighbourhood)
     threads = resolve_n_jobs(n_jobs)
     c_values, gamma_values = grid_values(grid, X.shape[1])
     start_point = None
@@ -436,7 +451,7 @@ def fit_rbf_svm(
     if start_point is not None:
         fold_results, points = _climb(start_point, D, y, usable, scores, c_values,
                                       gamma_values, class_weight, threads, SCORERS[scoring],
-                                      rank)
+                                      rank, neighbourhood)
         scored = np.zeros_like(scored)
         for p in fold_results:
             scored[p] = True
@@ -483,10 +498,32 @@ def fit_rbf_svm(
         "oof_tested": np.isin(np.arange(y.size), np.concatenate(
             [te for _, te in usable]) if usable else np.array([], dtype=np.int64)),
     }
+    if search == "path":
+        record["neighbourhood"] = int(neighbourhood)
     if search == "halving":
         record["grid_rows"] = rows_used.tolist()
         record["rounds"] = len(fractions)
     return state, record
+
+
+def check_neighbourhood(neighbourhood: Any) -> int:
+    """The path climb's neighbourhood (8 or 4) as an int, or a ConfigError."""
+    if isinstance(neighbourhood, bool) or not isinstance(neighbourhood, int | np.integer) \
+            or int(neighbourhood) not in NEIGHBOURHOODS:
+        raise ConfigError(f"The 'neighbourhood' parameter must be one of "
+                          f"{', '.join(map(str, NEIGHBOURHOODS))} (grid neighbours the 'path' "
+                          f"search scores). Got {neighbourhood!r}.")
+    return int(neighbourhood)
+
+
+def climb_offsets(neighbourhood: int) -> list[tuple[int, int]]:
+    """(Δγ index, ΔC index) of the points a 'path' climb scores around its current one.
+
+    The current point (0, 0) and its `neighbourhood` grid neighbours: 8 (every offset in
+    {−1, 0, 1}², diagonals included) or 4 (Δγ = 0 or ΔC = 0).
+    """
+    n = check_neighbourhood(neighbourhood)
+    return [(dg, dc) for dg in (-1, 0, 1) for dc in (-1, 0, 1) if n == 8 or dg == 0 or dc == 0]
 
 
 def search_order(taus: np.ndarray, search: str) -> list[int]:
@@ -519,15 +556,16 @@ def _grid_point(start: tuple[float, float], c_values: np.ndarray,
 def _climb(start: tuple[int, int], D: np.ndarray, y: np.ndarray,
            folds: list[tuple[np.ndarray, np.ndarray]], scores: np.ndarray,
            c_values: np.ndarray, gamma_values: np.ndarray, class_weight: str | None,
-           threads: int, score: Any, rank: Any,
+           threads: int, score: Any, rank: Any, neighbourhood: int = DEFAULT_NEIGHBOURHOOD,
            ) -> tuple[dict[tuple[int, int], list[tuple[np.ndarray, float]]],
                       list[tuple[int, int]]]:
     """The 'path' search: hill-climb on the (γ, C) grid from `start`; fills `scores`."""
+    offsets = climb_offsets(neighbourhood)
     results: dict[tuple[int, int], list[tuple[np.ndarray, float]]] = {}
     kernels: dict[int, np.ndarray] = {}  # each γ's kernel once per climb (≤ 4 of them live)
     current = start
     while True:
-        hood = [(current[0] + dg, current[1] + dc) for dg in (-1, 0, 1) for dc in (-1, 0, 1)]
+        hood = [(current[0] + dg, current[1] + dc) for dg, dc in offsets]
         hood = [p for p in hood if 0 <= p[0] < gamma_values.size and 0 <= p[1] < c_values.size]
         for g in [g for g in kernels if abs(g - current[0]) > 1]:
             del kernels[g]
