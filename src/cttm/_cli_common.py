@@ -37,7 +37,8 @@ SVM_SEARCH_HELP = ("Grid search of the SVM readouts (cttm, cttm-plus, ishii): 'e
 SVM_NEIGHBOURHOOD_HELP = ("Grid points the 'path' search's hill-climb scores around its "
                           "current (C, γ): 8 (its neighbours in C, in γ and on the diagonals) "
                           "or 4 (only those sharing its C or its γ). Applies to the methods "
-                          "whose search is 'path'. Default: each method's own (8).")
+                          "whose search is 'path'. Default: each method's own (4 for ishii, "
+                          "8 for cttm and cttm-plus).")
 
 app = typer.Typer(
     name="cttm",

@@ -466,7 +466,8 @@ def test_search_unchanged_by_resolving_the_weights(monkeypatch, search):
 
 def test_default_searches_are_the_ones_the_published_results_ran():
     # CTTM and CTTM+ search exhaustively (the path lost on blink and watch with their
-    # descriptors); Ishii's descriptors passed the path's check on every dataset.
+    # descriptors); Ishii's descriptors passed the path's check on every dataset, with the
+    # 4-neighbour climb too (CTTM's failed it on the simulator: they keep 8 for the path).
     from cttm.models.cttm import CTTMClassifier
     from cttm.models.cttm_plus import CTTMPlusClassifier
     from cttm.models.ishii import IshiiClassifier
@@ -474,4 +475,4 @@ def test_default_searches_are_the_ones_the_published_results_ran():
     assert CTTMClassifier().search == CTTMPlusClassifier().search == "exhaustive"
     assert IshiiClassifier().search == "path"
     assert CTTMClassifier().neighbourhood == CTTMPlusClassifier().neighbourhood == 8
-    assert IshiiClassifier().neighbourhood == 8
+    assert IshiiClassifier().neighbourhood == 4

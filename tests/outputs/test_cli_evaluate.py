@@ -131,23 +131,25 @@ def test_evaluate_svm_search_option_runs_and_records_the_search(dataset, tmp_pat
 
 def test_evaluate_svm_neighbourhood_option_reaches_the_path_searches_only(dataset, tmp_path):
     # --svm-neighbourhood sets the climb of the methods whose search is the path (Ishii by
-    # default), is recorded in results.json, and gives what the estimator with it gives.
+    # default, whose own climb has 4 neighbours), is recorded in results.json, and gives
+    # what the estimator with it gives.
     from cttm.evaluation import evaluate_early
     from cttm.experiment import make_estimator
 
     out = tmp_path / "run"
     result = runner.invoke(app, ["evaluate", str(dataset), "--methods", "ishii",
                                  "--taus", "0.5,1.0", "--n-boot", "0", "--n-jobs", "1",
-                                 "--svm-neighbourhood", "4", "--out", str(out)])
+                                 "--svm-neighbourhood", "8", "--out", str(out)])
     assert result.exit_code == 0, result.output
     results = json.loads((out / "results.json").read_text())
     assert results["config"]["svm_search"]["ishii"] == {"grid": "small", "search": "path",
-                                                        "neighbourhood": 4}
-    assert results["config"]["estimators"]["ishii"]["neighbourhood"] == 4
+                                                        "neighbourhood": 8}
+    assert results["config"]["estimators"]["ishii"]["neighbourhood"] == 8
     ev = resolve_dataset(str(dataset)).events
     est = make_estimator("ishii", channel_names=ev.channel_names, seed=0, n_jobs=1,
                          sample_rate_hz=ev.sample_rate_hz)
-    direct = evaluate_early(est.set_params(neighbourhood=4), list(ev.X), ev.y, ev.groups,
+    assert est.get_params()["neighbourhood"] == 4  # the default the option replaced
+    direct = evaluate_early(est.set_params(neighbourhood=8), list(ev.X), ev.y, ev.groups,
                             taus=(0.5, 1.0))
     np.testing.assert_array_equal(results["methods"]["ishii"]["f1_give"],
                                   [row["f1_give"] for row in direct.per_tau()])

@@ -254,20 +254,20 @@ def test_train_svm_search_option_reaches_the_model_and_its_card(workspace, tmp_p
 
 
 def test_train_svm_neighbourhood_option_reaches_the_model_and_its_card(workspace, tmp_path):
-    # --svm-neighbourhood as in `cttm evaluate`: Ishii's path climbs with 4 neighbours,
-    # recorded in the model, the card's rows and its table.
-    out = tmp_path / "ishii4.cttm.npz"
+    # --svm-neighbourhood as in `cttm evaluate`: Ishii's path climbs with 8 neighbours
+    # instead of its default 4, recorded in the model, the card's rows and its table.
+    out = tmp_path / "ishii8.cttm.npz"
     result = runner.invoke(app, ["train", str(workspace / "ds"), "--method", "ishii",
                                  "--out", str(out), "--taus", TAUS, "--n-jobs", "1",
-                                 "--svm-neighbourhood", "4"])
+                                 "--svm-neighbourhood", "8"])
     assert result.exit_code == 0, result.output
     model = load_model(out)
-    assert model.search == "path" and model.neighbourhood == 4
+    assert model.search == "path" and model.neighbourhood == 8
     from cttm.deploy import card_path_for, model_card
 
     rows = model_card(out)["card"]["inner_search"]
-    assert len(rows) == 2 and {(r["search"], r["neighbourhood"]) for r in rows} == {("path", 4)}
-    assert "| path (4 neighbours) |" in card_path_for(out).read_text(encoding="utf-8")
+    assert len(rows) == 2 and {(r["search"], r["neighbourhood"]) for r in rows} == {("path", 8)}
+    assert "| path (8 neighbours) |" in card_path_for(out).read_text(encoding="utf-8")
     bad = runner.invoke(app, ["train", str(workspace / "ds"), "--method", "ishii", "--out",
                               str(tmp_path / "x.cttm.npz"), "--svm-neighbourhood", "6"])
     assert bad.exit_code == 1 and "--svm-neighbourhood must be one of 8, 4" in bad.output

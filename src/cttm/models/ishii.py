@@ -267,8 +267,9 @@ class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
         where the exhaustive search lands on the simulator and on hri, watch and blink).
     neighbourhood : {8, 4}
         The grid neighbours the 'path' search's climb scores around its current point:
-        8 (with the diagonals) or 4 (sharing its C or its γ); default
-        `cttm.models.svm.ISHII_NEIGHBOURHOOD`. Ignored by the other searches.
+        8 (with the diagonals) or 4 (sharing its C or its γ); default 4
+        (`cttm.models.svm.ISHII_NEIGHBOURHOOD`: it passes the same check as the path,
+        scoring fewer points). Ignored by the other searches.
     inner_folds : int, optional
         Inner CV folds; default `EvaluationConfig.inner_folds` (5).
     n_features : int or None, default None

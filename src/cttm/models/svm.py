@@ -54,11 +54,16 @@ SEARCHES = ("exhaustive", "halving", "path")
 DEFAULT_SEARCH = "exhaustive"
 ISHII_SEARCH = "path"
 # The path's climb scores around its current point either the 8 grid neighbours (rows,
-# columns and diagonals) or the 4 sharing its C or its γ. The 8-neighbour climb is the
-# one every default above was checked with.
+# columns and diagonals) or only the 4 sharing its C or its γ. Ishii climbs with 4: against
+# the exhaustive search it passes the same rule on the simulator (4 LOSO folds, replayed
+# by benchmarks/bench_grid.py --neighbourhoods: mean F1(give) over τ −0.004, worst τ
+# −0.017) and on the real data (cttm evaluate, 10 τ: blink −0.002 / −0.015, hri +0.000 /
+# −0.007, watch +0.040 / −0.017), scoring 0.77–0.79 of the 8-neighbour climb's points.
+# On CTTM's descriptors the 4-neighbour climb fails the rule on the simulator already
+# (−0.018 / −0.091), so CTTM and CTTM+ keep 8 (for when they are run with the path).
 NEIGHBOURHOODS = (8, 4)
 DEFAULT_NEIGHBOURHOOD = 8
-ISHII_NEIGHBOURHOOD = 8
+ISHII_NEIGHBOURHOOD = 4
 HALVING_FACTOR = 3
 HALVING_MIN_TRAIN = 100
 
