@@ -155,10 +155,10 @@ def _svm_tried(choice):
 
 
 def test_default_search_is_the_svm_modules_default(data):
-    from cttm.models.svm import DEFAULT_SEARCH
+    from cttm.models.svm import PLUS_SEARCH
 
     X, y, *_ = data
-    assert CTTMPlusClassifier().search == DEFAULT_SEARCH
+    assert CTTMPlusClassifier().search == PLUS_SEARCH == "path"
     with pytest.raises(ConfigError, match="'search' parameter"):
         CTTMPlusClassifier(FAST, search="random").fit(X, y)
 

@@ -42,7 +42,7 @@ from cttm.models.prefix_lr import LogisticState
 from cttm.models.snn_bank import SNNBank, restore_snn_front_end, train_snn_bank
 from cttm.models.svm import (
     DEFAULT_NEIGHBOURHOOD,
-    DEFAULT_SEARCH,
+    PLUS_SEARCH,
     SEARCHES,
     RBFSVMState,
     check_neighbourhood,
@@ -481,7 +481,9 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     grid : SVM grid (see `cttm.models.svm.grid_values`).
     search : {'exhaustive', 'halving', 'path'}
         How the SVM candidates search the grid (`cttm.models.svm.fit_rbf_svm`); default
-        `cttm.models.svm.DEFAULT_SEARCH`. With 'path' the τ are fitted longest first: the
+        'path' (`cttm.models.svm.PLUS_SEARCH`: on CTTM+'s descriptors it lands where the
+        exhaustive search lands on the real datasets and the simulator, with fewer fits;
+        see there). With 'path' the τ are fitted longest first: the
         longest τ searches the whole grid, and at each shorter τ every SVM candidate
         (descriptor, m, readout) climbs from that same candidate's (C, γ) at the previous τ.
         Each τ's choice records the search. 'exhaustive' is the search of model files
@@ -516,7 +518,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         n_windows: int = 4,
         sample_period_ms: int | None = None,
         grid: Any = "small",
-        search: str = DEFAULT_SEARCH,
+        search: str = PLUS_SEARCH,
         neighbourhood: int = DEFAULT_NEIGHBOURHOOD,
         channel_names: Sequence[str] | None = None,
         sample_rate_hz: float | None = None,
