@@ -89,12 +89,14 @@ def scaling(methods: list[str], sizes: list[int], seed: int) -> dict[str, object
             "exponent": exponent}
 
 
-def fold_in_pieces(events, method: str, seed: int) -> dict[str, object]:
+def fold_in_pieces(events, method: str, seed: int,
+                   svm_search: str | None = None) -> dict[str, object]:
     """One fold of `method` fitted in parts on one core, every part timed."""
     held = events.subjects == np.unique(events.subjects)[0]
     X_train = [x for x, h in zip(events.X, held, strict=True) if not h]
     X_test = [x for x, h in zip(events.X, held, strict=True) if h]
-    model = make_estimator(method, channel_names=events.channel_names, seed=seed, n_jobs=1)
+    model = make_estimator(method, channel_names=events.channel_names, seed=seed, n_jobs=1,
+                           svm_search=svm_search)
     t0 = time.perf_counter()
     pieces = model.start_fit(X_train, events.y[~held], groups=events.subjects[~held])
     front = time.perf_counter() - t0
@@ -128,6 +130,8 @@ def main() -> None:
     parser.add_argument("--sizes", default="3,6,12,24", help="subjects per --scaling run")
     parser.add_argument("--pieces", action="store_true",
                         help="one fold per method fitted in parts, each part timed")
+    parser.add_argument("--svm-search", default=None,
+                        help="with --pieces: the SVM search (default: each method's own)")
     args = parser.parse_args()
     methods = [m for m in args.methods.split(",") if m]
     machine = {"cpus": os.cpu_count(), "platform": platform.platform(),
@@ -156,7 +160,9 @@ def main() -> None:
     events = simulate(cfg, seed=args.seed).events
     if args.pieces:
         parts = {"machine": machine, "n_events": len(events),
-                 "methods": {m: fold_in_pieces(events, m, args.seed) for m in methods}}
+                 "svm_search": args.svm_search,
+                 "methods": {m: fold_in_pieces(events, m, args.seed, args.svm_search)
+                             for m in methods}}
         if args.json:
             print(json.dumps(parts, indent=2))
             return
