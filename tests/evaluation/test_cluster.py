@@ -74,6 +74,8 @@ def test_split_fits_send_the_per_tau_searches_out_and_change_nothing():
         assert strip_timing(a.to_dict()) == strip_timing(b.to_dict())
         for fa, fb in zip(a.folds, b.folds, strict=True):
             assert (fa.proba == fb.proba).all() and fa.early_threshold == fb.early_threshold
-    # one piece per τ of each method's 3 folds went out as a task of its own
+    # every piece of each method's 3 folds went out as a task of its own: CTTM's one per τ
+    # (exhaustive), CTTM+'s one per SVM candidate (the τ path) and one per logistic
+    # candidate and τ
     pieces = [t for t in stream.data if t["key"].startswith("_run_piece")]
-    assert len(pieces) == 2 * 3 * len(taus)
+    assert len(pieces) == 3 * (len(taus) + 2 + 2 * len(taus))

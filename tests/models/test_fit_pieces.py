@@ -50,10 +50,15 @@ def test_pieces_run_out_of_order_after_a_round_trip_give_the_fit(data, make, sea
     ref = make(search).fit(X, y, groups=g)
     staged = make(search)
     pieces = staged.start_fit(X, y, groups=g)
-    # exhaustive: one independent search per τ; path: the τ follow each other
-    assert len(pieces) == (len(TAUS) if search == "exhaustive" else 1)
+    # exhaustive: every τ (and for CTTM+ every readout candidate at every τ) on its own;
+    # path: an SVM's τ follow each other (CTTM+'s logistic candidates still split per τ)
+    if isinstance(ref, CTTMClassifier):
+        assert len(pieces) == (len(TAUS) if search == "exhaustive" else 1)
+        assert sum(p.steps for p in pieces) == len(TAUS)
+    else:  # 2 descriptors × (svm-macro, lr)
+        assert len(pieces) == (4 * len(TAUS) if search == "exhaustive" else 2 + 2 * len(TAUS))
+        assert sum(p.steps for p in pieces) == 4 * len(TAUS)
     assert all(isinstance(p, FitPiece) for p in pieces)
-    assert sum(p.steps for p in pieces) == len(TAUS)
     # as on a cluster: pickled, run in reverse order, results handed back in piece order
     shipped = [pickle.loads(pickle.dumps(p)) for p in pieces]
     results = {i: shipped[i].run() for i in reversed(range(len(shipped)))}

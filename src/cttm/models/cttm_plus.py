@@ -65,6 +65,7 @@ __all__ = [
     "fit_readout",
     "labels_proba_from_decision",
     "path_starts",
+    "pick_readout",
     "readout_labels_proba",
 ]
 
@@ -378,8 +379,7 @@ def choose_readout(
     oof : (decision values (n,), tested (n,) bool)
         The chosen candidate's out-of-fold decisions on the given events.
     """
-    best: tuple[dict[str, Any], Any] | None = None
-    tried = []
+    fits = []
     for kind, V in views.items():
         D = V.shape[1] // n_bank
         for m in ms:
@@ -390,17 +390,34 @@ def choose_readout(
                                             inner_folds=inner_folds, random_state=random_state,
                                             search=search, start=start,
                                             neighbourhood=neighbourhood)
-                entry = {"descriptor": kind, "m": int(m), "readout": readout,
-                         "score_cv": record["score_cv"]}
-                if readout in ("svm", "svm-macro"):
-                    entry.update(C=record["C"], gamma=record["gamma"],
-                                 start=None if start is None else [float(v) for v in start],
-                                 points_scored=record["points_scored"])
-                tried.append(entry)
-                if best is None or record["score_cv"] > best[0]["score_cv"]:
-                    arrays = (record.pop("oof_decision"), record.pop("oof_tested"))
-                    best = ({"descriptor": kind, "m": int(m), "readout": readout, **record},
-                            state, arrays)
+                fits.append(((kind, int(m), readout), state, record, start))
+    return pick_readout(fits, search, neighbourhood)
+
+
+def pick_readout(fits: Sequence[tuple[tuple[str, int, str], Any, dict[str, Any], Any]],
+                 search: str, neighbourhood: int = DEFAULT_NEIGHBOURHOOD,
+                 ) -> tuple[dict[str, Any], Any, tuple[np.ndarray, np.ndarray]]:
+    """`choose_readout`'s choice among fitted candidates, in the order they are given.
+
+    `fits` holds ((descriptor, m, readout), refitted state, `fit_readout` record, the
+    'path' start it searched from) per candidate; a later candidate must score strictly
+    higher to win. Returns (choice, state, (oof decisions, tested)) as `choose_readout`.
+    """
+    best: tuple[dict[str, Any], Any, Any] | None = None
+    tried = []
+    for (kind, m, readout), state, record, start in fits:
+        record = dict(record)
+        entry = {"descriptor": kind, "m": int(m), "readout": readout,
+                 "score_cv": record["score_cv"]}
+        if readout in ("svm", "svm-macro"):
+            entry.update(C=record["C"], gamma=record["gamma"],
+                         start=None if start is None else [float(v) for v in start],
+                         points_scored=record["points_scored"])
+        tried.append(entry)
+        if best is None or record["score_cv"] > best[0]["score_cv"]:
+            arrays = (record.pop("oof_decision"), record.pop("oof_tested"))
+            best = ({"descriptor": kind, "m": int(m), "readout": readout, **record},
+                    state, arrays)
     if best is None:
         raise ConfigError("No readout candidate to choose from.")
     climb = {"neighbourhood": int(neighbourhood)} if search == "path" else {}
@@ -415,27 +432,29 @@ def path_starts(tried: Sequence[dict[str, Any]]) -> dict[tuple[str, int, str],
             for t in tried if t["readout"] in ("svm", "svm-macro")}
 
 
-def _choose_tau_readouts(views: list[dict[str, np.ndarray]], taus: list[float], *,
-                         labels: np.ndarray, groups: np.ndarray | None, ms: Sequence[int],
-                         readouts: Sequence[str], n_bank: int, grid: Any, inner_folds: int,
-                         random_state: int, search: str,
-                         neighbourhood: int = DEFAULT_NEIGHBOURHOOD,
-                         progress: Any = None) -> list[tuple[Any, ...]]:
-    """`choose_readout` at each τ in the given order (`views`: each τ's descriptors).
+def _fit_candidate(views: list[np.ndarray], taus: list[float], *, kind: str, m: int,
+                   readout: str, n_bank: int, labels: np.ndarray, groups: np.ndarray | None,
+                   grid: Any, inner_folds: int, random_state: int, search: str,
+                   neighbourhood: int = DEFAULT_NEIGHBOURHOOD,
+                   progress: Any = None) -> list[tuple[Any, dict[str, Any], Any]]:
+    """One readout candidate (descriptor `kind`, its first `m` networks, `readout`) fitted
+    at each τ in the given order (`views`: that descriptor at each τ, all n_bank networks).
 
-    The 'path' search starts each SVM candidate at its own choice of the previous τ and
-    climbs with `neighbourhood` neighbours; the other searches ignore both. Per τ: (choice,
-    state, (oof decisions, tested)).
+    With the 'path' search an SVM candidate starts at each τ from its own (C, γ) at the
+    previous τ, as `choose_readout` is given it; other searches and the logistic readout
+    have no start. Per τ: (state, record, start).
     """
-    starts: dict[tuple[str, int, str], tuple[float, float]] = {}
     out = []
-    for k, tau_views in enumerate(views):
-        choice, state, oof = choose_readout(
-            tau_views, labels, groups, ms=ms, readouts=readouts, n_bank=n_bank, grid=grid,
-            inner_folds=inner_folds, random_state=random_state, search=search, starts=starts,
-            neighbourhood=neighbourhood)
-        starts = path_starts(choice["tried"])
-        out.append((choice, state, oof))
+    start: tuple[float, float] | None = None
+    for k, V in enumerate(views):
+        D = V.shape[1] // n_bank
+        used = start if search == "path" else None
+        state, record = fit_readout(V[:, : m * D], labels, groups, readout, grid=grid,
+                                    inner_folds=inner_folds, random_state=random_state,
+                                    search=search, start=used, neighbourhood=neighbourhood)
+        if readout in ("svm", "svm-macro"):
+            start = (float(record["C"]), float(record["gamma"]))
+        out.append((state, record, used))
         if progress is not None:
             progress(k + 1, len(taus))
     return out
@@ -622,43 +641,59 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         self._report("features + STDP", 1, 1)
         views = self._views(fronts, events, taus, kinds, n_windows)
         order = search_order(taus, self.search)
-        # The 'path' search walks τ from the longest prefix down, each SVM candidate
-        # starting from its own (C, γ) at the previous τ: one piece in that order; other
-        # searches, a piece per τ.
-        groups_of_taus = [order] if self.search == "path" else [[t] for t in order]
-        options = {"labels": labels, "groups": groups_arr, "ms": ms, "readouts": readouts,
-                   "n_bank": ms[-1], "grid": self.grid,
-                   "inner_folds": cfg.evaluation.inner_folds, "random_state": seed,
-                   "search": self.search, "neighbourhood": int(self.neighbourhood)}
-        self._pending_fit_ = (fronts, taus, n_windows, groups_of_taus, len(events))
+        # One piece per (candidate, τ), except that with the 'path' search an SVM candidate
+        # walks τ from the longest prefix down, each τ starting from its own (C, γ) at the
+        # previous one: one piece for all its τ, in that order.
+        candidates = [(kind, int(m), readout) for kind in kinds for m in ms
+                      for readout in readouts]
+        plan = []
+        for c, (_, _, readout) in enumerate(candidates):
+            if self.search == "path" and readout in ("svm", "svm-macro"):
+                plan.append((c, order))
+            else:
+                plan.extend((c, [t]) for t in order)
+        common = {"n_bank": ms[-1], "labels": labels, "groups": groups_arr, "grid": self.grid,
+                  "inner_folds": cfg.evaluation.inner_folds, "random_state": seed,
+                  "search": self.search, "neighbourhood": int(self.neighbourhood)}
+        self._pending_fit_ = (fronts, taus, n_windows, candidates, plan, len(events))
         self._record_input(events, names, self.sample_rate_hz)
-        return [FitPiece(_choose_tau_readouts,
-                         ([{k: views[k][t] for k in kinds} for t in ts],
-                          [float(taus[t]) for t in ts]), options,
-                         label=", ".join(f"τ = {taus[t]:g}" for t in ts), steps=len(ts))
-                for ts in groups_of_taus]
+        pieces = []
+        for c, ts in plan:
+            kind, m, readout = candidates[c]
+            pieces.append(FitPiece(
+                _fit_candidate, ([views[kind][t] for t in ts], [float(taus[t]) for t in ts]),
+                {"kind": kind, "m": m, "readout": readout, **common},
+                label=f"{kind}, m = {m}, {readout} at " + ", ".join(f"τ = {taus[t]:g}"
+                                                                    for t in ts),
+                steps=len(ts)))
+        return pieces
 
     def finish_fit(self, results: Sequence[Any]) -> CTTMPlusClassifier:
         """Store the per-τ readouts that `start_fit`'s pieces chose (results in piece order)."""
         pending = getattr(self, "_pending_fit_", None)
         if pending is None:
             raise ConfigError("finish_fit needs start_fit first.")
-        fronts, taus, n_windows, groups_of_taus, n_events = pending
-        if len(results) != len(groups_of_taus):
-            raise ConfigError(f"finish_fit got {len(results)} results for "
-                              f"{len(groups_of_taus)} pieces.")
+        fronts, taus, n_windows, candidates, plan, n_events = pending
+        if len(results) != len(plan):
+            raise ConfigError(f"finish_fit got {len(results)} results for {len(plan)} "
+                              f"pieces.")
+        fitted: dict[tuple[int, int], Any] = {}
+        for (c, ts), result in zip(plan, results, strict=True):
+            fitted.update(((c, t), r) for t, r in zip(ts, result, strict=True))
         n_tau = taus.size
         choices: list[Any] = [None] * n_tau
         readout_states: list[Any] = [None] * n_tau
         inner_labels: list[Any] = [None] * n_tau
         inner_proba: list[Any] = [None] * n_tau
         inner_tested = np.ones(n_events, dtype=bool)
-        for ts, result in zip(groups_of_taus, results, strict=True):
-            for t, (choice, state, (oof, tested)) in zip(ts, result, strict=True):
-                choices[t] = {"tau": float(taus[t]), **choice}
-                readout_states[t] = state
-                inner_labels[t], inner_proba[t] = labels_proba_from_decision(state, oof)
-                inner_tested &= tested
+        for t in range(n_tau):
+            choice, state, (oof, tested) = pick_readout(
+                [(candidates[c], *fitted[c, t]) for c in range(len(candidates))],
+                self.search, int(self.neighbourhood))
+            choices[t] = {"tau": float(taus[t]), **choice}
+            readout_states[t] = state
+            inner_labels[t], inner_proba[t] = labels_proba_from_decision(state, oof)
+            inner_tested &= tested
         self.fronts_ = fronts
         self.choices_ = choices
         self.readouts_ = readout_states
