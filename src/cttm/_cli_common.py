@@ -31,11 +31,9 @@ SCHEDULER_HELP = ("Run on a dask cluster: a scheduler address, or 'local' for a 
                   "on this machine. Every (method, fold) is a task, all sent at once, and "
                   "each fold's per-τ readout searches tasks of their own.")
 SVM_SEARCH_HELP = ("Grid search of the SVM readouts (cttm, cttm-plus, ishii): 'exhaustive' "
-                   "(the paper's: every point at every τ), 'halving' (successive halving: "
-                   "every point on a ninth of the training rows, the best third on a third, "
-                   "the best on all; default of cttm) or 'path' (full grid "
-                   "at τ = 1, a hill-climb from the previous τ's choice below; default of "
-                   "ishii and cttm-plus). Default: each method's own.")
+                   "(the paper's: every point at every τ; default of cttm), 'path' (full "
+                   "grid at τ = 1, a hill-climb from the previous τ's choice below; default "
+                   "of ishii and cttm-plus) or 'halving'. Default: each method's own.")
 SVM_NEIGHBOURHOOD_HELP = ("Grid points the 'path' search's hill-climb scores around its "
                           "current (C, γ): 8 (its neighbours in C, in γ and on the diagonals) "
                           "or 4 (only those sharing its C or its γ). Applies to the methods "

@@ -296,8 +296,8 @@ def run_experiment(
         worker whatever `n_jobs` says; the results are those of a local run.
     svm_search : {'exhaustive', 'halving', 'path'}, optional
         The grid search of every method with a searched SVM readout (CTTM, CTTM+,
-        Ishii); None keeps each method's default (successive halving for CTTM, the τ path
-        for Ishii and CTTM+). results.json's ``config.svm_search`` records what ran.
+        Ishii); None keeps each method's default (exhaustive for CTTM and CTTM+, the τ
+        path for Ishii). results.json's ``config.svm_search`` records what ran.
     svm_neighbourhood : {8, 4}, optional
         The climb's neighbourhood of every method whose search is the 'path' (see
         `cttm.models.svm.fit_rbf_svm`); None keeps each default. Recorded as

@@ -465,15 +465,14 @@ def test_search_unchanged_by_resolving_the_weights(monkeypatch, search):
 
 
 def test_default_searches_are_the_ones_the_published_results_ran():
-    # CTTM takes successive halving (the path lost on blink and watch with its
-    # descriptors; halving passed everywhere); Ishii's and CTTM+'s descriptors passed the
-    # path's check on every dataset, Ishii's with the 4-neighbour climb too (CTTM's failed
-    # it on the simulator: 8 for the path).
+    # CTTM searches exhaustively (the path lost on blink and watch with its descriptors);
+    # Ishii's and CTTM+'s descriptors passed the path's check on every dataset, Ishii's
+    # with the 4-neighbour climb too (CTTM's failed it on the simulator: 8 for the path).
     from cttm.models.cttm import CTTMClassifier
     from cttm.models.cttm_plus import CTTMPlusClassifier
     from cttm.models.ishii import IshiiClassifier
 
-    assert CTTMClassifier().search == "halving"
+    assert CTTMClassifier().search == "exhaustive"
     assert IshiiClassifier().search == CTTMPlusClassifier().search == "path"
     assert CTTMClassifier().neighbourhood == CTTMPlusClassifier().neighbourhood == 8
     assert IshiiClassifier().neighbourhood == 4

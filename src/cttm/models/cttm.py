@@ -102,10 +102,8 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         How the grid is searched (`cttm.models.svm.fit_rbf_svm`): every point on every
         inner fold with all training rows, successive halving, or a path over τ (the
         full grid at the longest τ, then at each shorter τ a hill-climb from the previous
-        τ's choice); the default is `cttm.models.svm.DEFAULT_SEARCH`, successive halving,
-        which lands where the paper's exhaustive search lands on the real datasets and the
-        simulator with fewer fits (the path loses on real data with CTTM's descriptors;
-        see there); 'exhaustive' is the paper's search.
+        τ's choice); the default is `cttm.models.svm.DEFAULT_SEARCH`, the exhaustive search
+        of the paper (the path loses on real data with CTTM's descriptors; see there).
     neighbourhood : {8, 4}
         The grid neighbours the 'path' search's climb scores around its current point:
         8 (default, with the diagonals) or 4 (sharing its C or its γ). Ignored by the
