@@ -100,3 +100,22 @@ def test_methods_without_parts_fit_in_start_fit(data):
                                   ref.predict_with_proba_taus(Xt, TAUS)[1])
     with pytest.raises(ConfigError, match="no pieces"):
         model.finish_fit([1])
+
+
+def _fails(*, progress=None):
+    raise ValueError("boom")
+
+
+def test_a_failing_piece_keeps_its_error_and_names_itself():
+    with pytest.raises(ValueError, match="boom") as info:
+        FitPiece(_fails, label="τ = 0.3").run()
+    assert "In the fit piece τ = 0.3." in info.value.__notes__
+
+
+def test_a_refit_begun_in_parts_is_not_the_old_model(data):
+    X, y, g, Xt = data
+    model = CTTMClassifier(FAST, taus=TAUS, random_state=2).fit(X, y, groups=g)
+    model.predict(Xt)
+    model.start_fit(X, y, groups=g)
+    with pytest.raises(Exception, match="not fitted|fit"):
+        model.predict(Xt)  # the old SVMs are gone with the old front end

@@ -423,8 +423,8 @@ def evaluate_many(
         progress(task index, folds of that task done, its folds), as results arrive.
     split_fits : bool
         Split each fold's fit further where the estimator offers independent parts
-        (`start_fit` pieces: CTTM's and cttm-plus's per-τ readout searches after the fold's
-        shared front end) and send those parts out as tasks of their own
+        (`start_fit` pieces after the fold's shared front end: CTTM's per-τ SVM searches,
+        cttm-plus's readout candidates per τ) and send those parts out as tasks of their own
         (`cttm.evaluation.cluster.run_pieces`): on a dask cluster a fold then takes about
         its front end plus its slowest τ. Outside a cluster worker the pieces run in turn.
         The results are the same either way (`finish_fit` makes the pieces exactly `fit`).

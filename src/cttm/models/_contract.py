@@ -101,8 +101,16 @@ class FitPiece:
     steps: int = 1
 
     def run(self, progress: Callable[[int, int], None] | None = None) -> Any:
-        """The piece's result; `progress(done, steps)` after each of its steps, if given."""
-        return self.function(*self.args, **self.kwargs, progress=progress)
+        """The piece's result; `progress(done, steps)` after each of its steps, if given.
+
+        An error keeps its type and message, with a note naming the piece.
+        """
+        try:
+            return self.function(*self.args, **self.kwargs, progress=progress)
+        except Exception as exc:
+            if self.label:
+                exc.add_note(f"In the fit piece {self.label}.")
+            raise
 
 
 class EarlyPredictionMixin:
@@ -181,6 +189,26 @@ class EarlyPredictionMixin:
                 progress=lambda d, _t, base=done: self._report(stage, base + d, total)))
             done += piece.steps
         return self.finish_fit(results)
+
+    def _forget_fit(self) -> None:
+        """Drop the fitted attributes: a fit in parts is not a model until `finish_fit`."""
+        for name in self._fitted_attributes:
+            self.__dict__.pop(name, None)
+
+    def _hold_fit(self, n_pieces: int, pending: Any) -> None:
+        """Keep what `finish_fit` needs besides the results of the `n_pieces` pieces."""
+        self._pending_fit_ = (n_pieces, pending)
+
+    def _resume_fit(self, results: Sequence[Any]) -> Any:
+        """What `_hold_fit` kept, once `results` has one entry per piece (ConfigError)."""
+        held = getattr(self, "_pending_fit_", None)
+        if held is None:
+            raise ConfigError("finish_fit needs start_fit first.")
+        n_pieces, pending = held
+        if len(results) != n_pieces:
+            raise ConfigError(f"finish_fit got {len(results)} results for {n_pieces} pieces.")
+        del self._pending_fit_
+        return pending
 
     def finish_fit(self, results: Sequence[Any]) -> Any:
         """Complete a fit begun by `start_fit` with its pieces' results, in their order."""

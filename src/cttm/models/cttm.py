@@ -235,8 +235,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         taus = check_taus(self.taus)
         if not per_tau and taus[-1] != 1.0:
             taus = np.append(taus, 1.0)
-        for name in ("svms_", "taus_"):  # a refit starts unfitted
-            self.__dict__.pop(name, None)
+        self._forget_fit()
 
         seed = resolve_seed(self.random_state)
         extractor, quantizer, bank = fit_snn_front_end(
@@ -255,7 +254,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
                    "random_state": seed, "n_jobs": self.n_jobs,
                    "n_blocks": 1 if fusion == "concatenate" else bank.n_features,
                    "n_bins": cfg.descriptor.n_bins, "neighbourhood": neighbourhood}
-        self._pending_fit_ = (fit_taus, groups_of_taus)
+        self._hold_fit(len(groups_of_taus), (fit_taus, groups_of_taus))
         self.train_descriptors_shape_ = H.shape
         self._record_input(events, self.channel_names, self.sample_rate_hz)
         return [FitPiece(_fit_tau_svms, ([H[t] for t in ts], [float(fit_taus[t]) for t in ts]),
@@ -265,13 +264,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
 
     def finish_fit(self, results: Sequence[Any]) -> CTTMClassifier:
         """Store the per-τ SVMs that `start_fit`'s pieces fitted (results in piece order)."""
-        pending = getattr(self, "_pending_fit_", None)
-        if pending is None:
-            raise ConfigError("finish_fit needs start_fit first.")
-        fit_taus, groups_of_taus = pending
-        if len(results) != len(groups_of_taus):
-            raise ConfigError(f"finish_fit got {len(results)} results for "
-                              f"{len(groups_of_taus)} pieces.")
+        fit_taus, groups_of_taus = self._resume_fit(results)
         fitted: dict[int, Any] = {}
         for ts, result in zip(groups_of_taus, results, strict=True):
             fitted.update(zip(ts, result, strict=True))
@@ -293,7 +286,6 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         self.svms_ = svms
         self.search_ = search
         self.taus_ = fit_taus
-        del self._pending_fit_
         return self
 
     # -- predict -----------------------------------------------------------------------

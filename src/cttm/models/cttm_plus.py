@@ -64,7 +64,6 @@ __all__ = [
     "front_config",
     "fit_readout",
     "labels_proba_from_decision",
-    "path_starts",
     "pick_readout",
     "readout_labels_proba",
 ]
@@ -424,14 +423,6 @@ def pick_readout(fits: Sequence[tuple[tuple[str, int, str], Any, dict[str, Any],
     return {**best[0], "search": search, **climb, "tried": tried}, best[1], best[2]
 
 
-def path_starts(tried: Sequence[dict[str, Any]]) -> dict[tuple[str, int, str],
-                                                         tuple[float, float]]:
-    """Each SVM candidate's (C, γ) at one τ, keyed (descriptor, m, readout): where that
-    same candidate's 'path' search starts at the next τ (`choose_readout`'s ``starts``)."""
-    return {(t["descriptor"], int(t["m"]), t["readout"]): (float(t["C"]), float(t["gamma"]))
-            for t in tried if t["readout"] in ("svm", "svm-macro")}
-
-
 def _fit_candidate(views: list[np.ndarray], taus: list[float], *, kind: str, m: int,
                    readout: str, n_bank: int, labels: np.ndarray, groups: np.ndarray | None,
                    grid: Any, inner_folds: int, random_state: int, search: str,
@@ -604,8 +595,9 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
 
     def start_fit(self, X: Sequence[Any], y: Any, groups: Any = None) -> list[FitPiece]:
         """Fit the front end(s) and simulate the training descriptors; return the readout
-        choices, one piece per τ (one for all τ with the 'path' search, whose τ follow
-        each other). `finish_fit` with their results completes the fit; `fit` is exactly
+        candidates' fits, one piece per (candidate, τ), except that an SVM candidate's τ
+        follow each other with the 'path' search (one piece for all its τ). `finish_fit`
+        with their results makes each τ's choice and completes the fit; `fit` is exactly
         that (see `EarlyPredictionMixin.start_fit`). Parameters as in `fit`.
         """
         cfg = self._config()
@@ -627,6 +619,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
             raise ConfigError(f"The 'n_windows' parameter must be >= 1. Got {self.n_windows!r}.")
         names = None if self.channel_names is None else list(self.channel_names)
         seed = resolve_seed(self.random_state)
+        self._forget_fit()
         self._report("features + STDP", 0, 1)
 
         def front(selection_taus: np.ndarray | None) -> SpikingFrontEnd:
@@ -655,7 +648,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         common = {"n_bank": ms[-1], "labels": labels, "groups": groups_arr, "grid": self.grid,
                   "inner_folds": cfg.evaluation.inner_folds, "random_state": seed,
                   "search": self.search, "neighbourhood": int(self.neighbourhood)}
-        self._pending_fit_ = (fronts, taus, n_windows, candidates, plan, len(events))
+        self._hold_fit(len(plan), (fronts, taus, n_windows, candidates, plan, len(events)))
         self._record_input(events, names, self.sample_rate_hz)
         pieces = []
         for c, ts in plan:
@@ -670,13 +663,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
 
     def finish_fit(self, results: Sequence[Any]) -> CTTMPlusClassifier:
         """Store the per-τ readouts that `start_fit`'s pieces chose (results in piece order)."""
-        pending = getattr(self, "_pending_fit_", None)
-        if pending is None:
-            raise ConfigError("finish_fit needs start_fit first.")
-        fronts, taus, n_windows, candidates, plan, n_events = pending
-        if len(results) != len(plan):
-            raise ConfigError(f"finish_fit got {len(results)} results for {len(plan)} "
-                              f"pieces.")
+        fronts, taus, n_windows, candidates, plan, n_events = self._resume_fit(results)
         fitted: dict[tuple[int, int], Any] = {}
         for (c, ts), result in zip(plan, results, strict=True):
             fitted.update(((c, t), r) for t, r in zip(ts, result, strict=True))
@@ -702,7 +689,6 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         # The chosen readouts' out-of-fold predictions: this model's own inner validation.
         self._store_inner_predictions(taus, np.array(inner_labels), np.array(inner_proba),
                                       inner_tested)
-        del self._pending_fit_
         return self
 
     def _views(self, fronts: list[SpikingFrontEnd], events: list[np.ndarray], taus: np.ndarray,
