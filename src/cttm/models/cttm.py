@@ -73,7 +73,8 @@ def _fit_tau_svms(descriptors: list[np.ndarray], taus: list[float], *, labels: n
             states.append(state)
             records.append({"tau": float(tau), **{key: record[key] for key in
                                                   ("C", "gamma", "cv", "f1_give_cv",
-                                                   "search", "neighbourhood")
+                                                   "search", "neighbourhood", "points_scored",
+                                                   "grid_f1", "c_values", "gamma_values")
                                                   if key in record}})
             oof_proba.append(state.proba_from_decision(record["oof_decision"]))
             oof_label = record["oof_decision"] > 0
