@@ -442,21 +442,40 @@ def test_resolved_balanced_weights_fit_exactly_as_scikit_learns(n_give):
     np.testing.assert_array_equal(ours.intercept_, theirs.intercept_)
 
 
+def _sklearn_fold_tasks(D, y, folds, points, c_values, gamma_values, class_weight, n_jobs,
+                        score, kernel_cache=None):
+    # The search's fits as scikit-learn runs them: SVC resolving class_weight itself on
+    # each inner fold's kernel blocks.
+    out = {}
+    for gi, ci in points:
+        K = np.exp(-gamma_values[gi] * D)
+        out[(gi, ci)] = []
+        for train, test in folds:
+            svc = SVC(kernel="precomputed", C=c_values[ci], class_weight=class_weight).fit(
+                K[np.ix_(train, train)], y[train])
+            dec = svc.decision_function(K[np.ix_(test, train)])
+            out[(gi, ci)].append((dec, score(y[test], dec > 0)))
+    return out
+
+
+@pytest.mark.parametrize("class_weight", ["balanced", None])
 @pytest.mark.parametrize("search", ["exhaustive", "halving", "path"])
-def test_search_unchanged_by_resolving_the_weights(monkeypatch, search):
-    # The whole search with the weights resolved per fit equals the search that lets SVC
-    # resolve 'balanced' itself: same choice, scores, out-of-fold decisions and state.
+def test_search_equals_the_search_with_sklearn_svc(monkeypatch, search, class_weight):
+    # The search's fits run libsvm's solver compiled on a shared float32 Q (cttm.models._smo)
+    # with the class weights resolved once: the whole search equals the one fitting
+    # scikit-learn's SVC on every block — same scores, out-of-fold decisions and state.
     import cttm.models.svm as svm_module
 
     X, y, g = _rows(seed=3, n=80, groups=8, d=5, shift=1.0)
     y = y.copy()
     y[:14] = 0  # imbalanced classes: the weights differ from 1
-    kw = dict(grid=GRID, search=search, random_state=0,
+    kw = dict(grid=GRID, search=search, random_state=0, class_weight=class_weight,
               start=(2.0 ** 1, 2.0 ** -1) if search == "path" else None)
     state, record = fit_rbf_svm(X, y, g, **kw)
-    monkeypatch.setattr(svm_module, "_libsvm_class_weight", lambda y, cw: cw)
+    monkeypatch.setattr(svm_module, "_fold_tasks", _sklearn_fold_tasks)
     state_ref, record_ref = fit_rbf_svm(X, y, g, **kw)
     assert record["grid_f1"] == record_ref["grid_f1"]
+    assert record["points_scored"] == record_ref["points_scored"]
     np.testing.assert_array_equal(record["oof_decision"], record_ref["oof_decision"])
     np.testing.assert_array_equal(state.dual_coef, state_ref.dual_coef)
     np.testing.assert_array_equal(state.support_vectors, state_ref.support_vectors)

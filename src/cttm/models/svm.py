@@ -5,7 +5,9 @@ come from a 5-fold grid search inside the training subjects, scored by F1 of the
 turn-giving class. Two things here go beyond calling scikit-learn's GridSearchCV:
 
 - the squared-distance matrix is computed once and every (γ, C, inner fold) fit reuses it
-  through a precomputed kernel, which makes the search several times faster;
+  through a precomputed kernel, which makes the search several times faster, and the
+  search's fits run libsvm's solver compiled on a float32 Q matrix shared by every C
+  (`cttm.models._smo`, bit for bit scikit-learn's SVC; ≈ 2.8× faster a fit);
 - the fitted classifier is reduced to arrays (`RBFSVMState`: scaler, support vectors, dual
   coefficients, intercept, γ and a Platt sigmoid fitted on out-of-fold decision values), so
   that a saved model holds numbers only and loading it runs no code from the file.
@@ -28,6 +30,7 @@ from sklearn.svm import SVC
 
 from cttm._parallel import resolve_n_jobs, thread_map
 from cttm.exceptions import ConfigError, DataError
+from cttm.models._smo import LIBSVM_TOL, fold_decisions, q_matrix
 
 __all__ = ["DEFAULT_NEIGHBOURHOOD", "DEFAULT_SEARCH", "ISHII_NEIGHBOURHOOD", "ISHII_SEARCH",
            "NEIGHBOURHOODS", "PAPER_GRID", "PLUS_SEARCH", "SEARCHES", "SMALL_GRID", "RBFSVMState",
@@ -96,18 +99,6 @@ def _rbf_decision(Z, sv, coef, gamma):  # pragma: no cover - compiled
                 d2 += diff * diff
             total += coef[s] * np.exp(-gamma * d2)
         out[i] = total
-    return out
-
-
-@njit(cache=True, nogil=True)
-def _take2(A, rows, cols):  # pragma: no cover - compiled
-    """A[np.ix_(rows, cols)] as a C-ordered copy: the same values, several times faster."""
-    out = np.empty((rows.size, cols.size))
-    for i in range(rows.size):
-        src = A[rows[i]]
-        dst = out[i]
-        for j in range(cols.size):
-            dst[j] = src[cols[j]]
     return out
 
 
@@ -253,41 +244,34 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
                 ) -> dict[tuple[int, int], list[tuple[np.ndarray, float]]]:
     """Fit every (γ index, C index) point on every inner fold: its (decisions, F1) per fold.
 
-    Each γ's kernel blocks are computed once and shared by every C. With all rows in play
-    the kernel is exponentiated once on the whole distance matrix and sliced (elementwise,
-    so the blocks equal a per-fold exponentiation bit for bit). libsvm releases the GIL, so
-    the fits run in `n_jobs` threads; the result does not depend on it.
+    Each γ's kernel is computed once on all training rows (kept in `kernel_cache`) and each
+    inner fold's float32 Q matrix once per γ, shared by every C; the fits run libsvm's
+    solver compiled (`cttm.models._smo`: the decisions scikit-learn's SVC gives, bit for
+    bit). The solver releases the GIL, so the fits run in `n_jobs` threads; the result does
+    not depend on it.
     """
     by_gamma: dict[int, list[int]] = {}
     for gi, ci in points:
         by_gamma.setdefault(gi, []).append(ci)
-    n_rows = sum(tr.size + te.size for tr, te in folds[:1])
     results: dict[tuple[int, int], list[tuple[np.ndarray, float]]] = {}
     for gi, cis in by_gamma.items():
-        gamma = gamma_values[gi]
-        if n_rows == y.size:
-            K = _kernel(D, gamma, gi, kernel_cache)
-            kernels = [(_take2(K, tr, tr), _take2(K, te, tr)) for tr, te in folds]
-            del K
-        else:
-            kernels = [(np.exp(-gamma * _take2(D, tr, tr)), np.exp(-gamma * _take2(D, te, tr)))
-                       for tr, te in folds]
+        K = _kernel(D, gamma_values[gi], gi, kernel_cache)
+        for f, (train, test) in enumerate(folds):
+            y_train = y[train]
+            weights = _libsvm_class_weight(y_train, class_weight) or {0: 1.0, 1: 1.0}
+            Q, QD, order = q_matrix(K, train, y_train)
 
-        def fit_one(ci: int, f: int, kernels=kernels) -> tuple[np.ndarray, float]:
-            (train, test), (k_train, k_test) = folds[f], kernels[f]
-            # The descriptors were checked finite and the parameters are ours: skip sklearn's
-            # re-checks (its config is per thread, hence here).
-            with config_context(assume_finite=True, skip_parameter_validation=True):
-                svc = SVC(kernel="precomputed", C=c_values[ci],
-                          class_weight=_libsvm_class_weight(y[train], class_weight)
-                          ).fit(k_train, y[train])
-                dec = svc.decision_function(k_test)
-            return dec, score(y[test], dec > 0)
+            def fit_one(ci: int, K=K, train=train, test=test, y_train=y_train,
+                        weights=weights, Q=Q, QD=QD, order=order) -> tuple[np.ndarray, float]:
+                dec, _ = fold_decisions(K, Q, QD, order, train, test, y_train,
+                                        float(c_values[ci]), weights[0], weights[1],
+                                        LIBSVM_TOL)
+                return dec, score(y[test], dec > 0)
 
-        tasks = [(ci, f) for ci in cis for f in range(len(folds))]
-        out = thread_map(fit_one, tasks, n_jobs)
-        for (ci, f), res in zip(tasks, out, strict=True):
-            results.setdefault((gi, ci), [None] * len(folds))[f] = res  # type: ignore[list-item]
+            fitted = thread_map(fit_one, [(ci,) for ci in cis], n_jobs)
+            for ci, res in zip(cis, fitted, strict=True):
+                results.setdefault((gi, ci), [None] * len(folds))[f] = res  # type: ignore[list-item]
+            del Q
     return results
 
 
