@@ -84,7 +84,7 @@ def _obj_diff(grad_diff, quad_coef):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _select(Q, QD, perm, y, G, status, active_size, eps):  # pragma: no cover - compiled
+def _select(Q, QD, perm, y, G, status, active_size, eps, identity):  # pragma: no cover - compiled
     """Second-order working-set selection; (-1, -1) when the solution is optimal."""
     gmax = -np.inf
     gmax2 = -np.inf
@@ -112,8 +112,8 @@ def _select(Q, QD, perm, y, G, status, active_size, eps):  # pragma: no cover - 
                     if G[j] >= gmax2:
                         gmax2 = G[j]
                     if grad_diff > 0:
-                        obj_diff = _obj_diff(grad_diff,
-                                             qd_i + QD[j] - two_yi * np.float64(qi[perm[j]]))
+                        q = np.float64(qi[j if identity else perm[j]])
+                        obj_diff = _obj_diff(grad_diff, qd_i + QD[j] - two_yi * q)
                         if obj_diff <= obj_diff_min:
                             gmin_idx = j
                             obj_diff_min = obj_diff
@@ -123,8 +123,8 @@ def _select(Q, QD, perm, y, G, status, active_size, eps):  # pragma: no cover - 
                     if -G[j] >= gmax2:
                         gmax2 = -G[j]
                     if grad_diff > 0:
-                        obj_diff = _obj_diff(grad_diff,
-                                             qd_i + QD[j] + two_yi * np.float64(qi[perm[j]]))
+                        q = np.float64(qi[j if identity else perm[j]])
+                        obj_diff = _obj_diff(grad_diff, qd_i + QD[j] + two_yi * q)
                         if obj_diff <= obj_diff_min:
                             gmin_idx = j
                             obj_diff_min = obj_diff
@@ -155,9 +155,13 @@ def _be_shrunk(i, y, G, status, gmax1, gmax2):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _add_column(G_bar, q, perm, scale):  # pragma: no cover - compiled
-    for k in range(G_bar.size):
-        G_bar[k] += scale * np.float64(q[perm[k]])
+def _add_column(G_bar, q, perm, scale, identity):  # pragma: no cover - compiled
+    if identity:  # no row swapped yet: a contiguous loop the compiler vectorises
+        for k in range(G_bar.size):
+            G_bar[k] += scale * np.float64(q[k])
+    else:
+        for k in range(G_bar.size):
+            G_bar[k] += scale * np.float64(q[perm[k]])
 
 
 @njit(cache=True, nogil=True)
@@ -215,6 +219,7 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
                     G_bar[j] += C[i] * np.float64(qi[j])
     active_size = n
     unshrink = False
+    identity = True  # perm is the identity until shrinking swaps two rows
     counter = min(n, 1000) + 1
     n_iter = 0
     while True:
@@ -246,6 +251,7 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
                         while active_size > i:
                             if not _be_shrunk(active_size, y, G, status, gmax1, gmax2):
                                 a = active_size
+                                identity = False
                                 perm[i], perm[a] = perm[a], perm[i]
                                 y[i], y[a] = y[a], y[i]
                                 G[i], G[a] = G[a], G[i]
@@ -258,11 +264,11 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
                                 break
                             active_size -= 1
                     i += 1
-        i, j = _select(Q, QD, perm, y, G, status, active_size, eps)
+        i, j = _select(Q, QD, perm, y, G, status, active_size, eps, identity)
         if i == -1:
             _reconstruct(Q, perm, alpha, G, G_bar, p, status, active_size, n)
             active_size = n
-            i, j = _select(Q, QD, perm, y, G, status, active_size, eps)
+            i, j = _select(Q, QD, perm, y, G, status, active_size, eps, identity)
             if i == -1:
                 break
             counter = 1  # shrink at the next iteration
@@ -324,9 +330,13 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
                     alpha[j] = total
         delta_alpha_i = alpha[i] - old_alpha_i
         delta_alpha_j = alpha[j] - old_alpha_j
-        for k in range(active_size):
-            pk = perm[k]
-            G[k] += np.float64(qi[pk]) * delta_alpha_i + np.float64(qj[pk]) * delta_alpha_j
+        if identity:
+            for k in range(active_size):
+                G[k] += np.float64(qi[k]) * delta_alpha_i + np.float64(qj[k]) * delta_alpha_j
+        else:
+            for k in range(active_size):
+                pk = perm[k]
+                G[k] += np.float64(qi[pk]) * delta_alpha_i + np.float64(qj[pk]) * delta_alpha_j
         ui = status[i] == _UPPER
         uj = status[j] == _UPPER
         status[i] = _status(alpha[i], c_i)
@@ -334,9 +344,9 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
         # G_bar gains (loses) C·Q column of a variable that reached (left) its upper bound;
         # g − c·q equals g + (−c)·q in IEEE arithmetic, so one signed update serves both.
         if ui != (status[i] == _UPPER):
-            _add_column(G_bar, qi, perm, -c_i if ui else c_i)
+            _add_column(G_bar, qi, perm, -c_i if ui else c_i, identity)
         if uj != (status[j] == _UPPER):
-            _add_column(G_bar, qj, perm, -c_j if uj else c_j)
+            _add_column(G_bar, qj, perm, -c_j if uj else c_j, identity)
     # ρ from the free variables, else the middle of the bounds (calculate_rho).
     nr_free = 0
     ub = np.inf
