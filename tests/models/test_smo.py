@@ -1,5 +1,7 @@
 """The compiled libsvm solver (cttm.models._smo) against scikit-learn's SVC, bit for bit."""
 
+import platform
+
 import numpy as np
 import pytest
 from sklearn.metrics.pairwise import euclidean_distances
@@ -7,6 +9,13 @@ from sklearn.svm import SVC
 
 from cttm.models._smo import LIBSVM_TOL, fold_decisions, q_matrix
 from cttm.models.svm import _libsvm_class_weight
+
+# Bit for bit where scikit-learn's wheels compile libsvm without fused multiply-add (x86-64);
+# where the C compiler fuses (e.g. aarch64) libsvm's own rounding differs and the solutions
+# agree only to the solver's tolerance.
+X86 = platform.machine().lower() in ("x86_64", "amd64")
+pytestmark = pytest.mark.skipif(not X86, reason="bit-exactness with libsvm is claimed on "
+                                "x86-64 only (no fused multiply-add in its build)")
 
 
 def _problem(seed, n, d, give_share=0.4, duplicates=0):

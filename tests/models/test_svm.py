@@ -1,5 +1,7 @@
 """fit_rbf_svm: grouped inner folds, the grid choice, the reduced state and its exactness."""
 
+import platform
+
 import numpy as np
 import pytest
 from sklearn.metrics import f1_score
@@ -458,6 +460,8 @@ def _sklearn_fold_tasks(D, y, folds, points, c_values, gamma_values, class_weigh
     return out
 
 
+@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"),
+                    reason="bit-exactness with libsvm is claimed on x86-64 only (see _smo)")
 @pytest.mark.parametrize("class_weight", ["balanced", None])
 @pytest.mark.parametrize("search", ["exhaustive", "halving", "path"])
 def test_search_equals_the_search_with_sklearn_svc(monkeypatch, search, class_weight):

@@ -18,9 +18,12 @@ that several fits share, so this module reimplements the one path the searches u
   (scikit-learn negates them for two classes), so that a test row's decision, hence the
   F1 score, the chosen grid point and the calibration, are identical to scikit-learn's.
 
-`tests/test_smo.py` checks decisions, support vectors, dual coefficients, intercepts and
-iteration counts against scikit-learn on random and real problems, bit for bit. Every step
-keeps libsvm's operation order (no fused multiply-add: numba compiles without fastmath).
+`tests/models/test_smo.py` checks the decisions and iteration counts against scikit-learn on
+random problems and `benchmarks/bench_svm.py` on CTTM's descriptors, bit for bit. Every step
+keeps libsvm's operation order and types (float32 Q values, float64 sums, no fused
+multiply-add: numba compiles without fastmath). That is exact where scikit-learn's wheels
+build libsvm without fused multiply-add, as on x86-64; where the C compiler fuses (e.g.
+aarch64) libsvm's own roundings differ and the two agree to the solver's tolerance only.
 """
 
 from __future__ import annotations
