@@ -7,7 +7,7 @@ import pytest
 from sklearn.metrics.pairwise import euclidean_distances
 from sklearn.svm import SVC
 
-from cttm.models._smo import LIBSVM_TOL, fold_decisions, q_matrix
+from cttm.models._smo import LIBSVM_TOL, fit_svc, fold_decisions, q_matrix
 from cttm.models.svm import _libsvm_class_weight
 
 # Bit for bit where scikit-learn's wheels compile libsvm without fused multiply-add (x86-64);
@@ -87,3 +87,20 @@ def test_one_row_of_a_class():
     y[5] = 1
     K = np.exp(-0.3 * D)
     _compare(K, y, np.arange(30), np.arange(30, 40), 1.0, "balanced")
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("class_weight", ["balanced", None])
+def test_fit_on_all_rows_equals_sklearn_svc_attributes(seed, class_weight):
+    rng = np.random.default_rng(200 + seed)
+    n, d = int(rng.integers(30, 400)), int(rng.integers(2, 30))
+    y, D = _problem(seed, n, d, give_share=float(rng.uniform(0.15, 0.6)))
+    K = np.exp(-(2.0 ** rng.integers(-6, 2) / d) * D)
+    for C in (2.0 ** -5, 2.0 ** -1, 2.0 ** 5):
+        weights = _libsvm_class_weight(y, class_weight)
+        svc = SVC(kernel="precomputed", C=C, class_weight=weights).fit(K, y)
+        w = weights or {0: 1.0, 1: 1.0}
+        support, dual_coef, intercept, n_iter = fit_svc(K, y, C, w[0], w[1])
+        np.testing.assert_array_equal(support, svc.support_)
+        np.testing.assert_array_equal(dual_coef, svc.dual_coef_[0])
+        assert intercept == svc.intercept_[0] and n_iter == svc.n_iter_[0]

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["LIBSVM_TOL", "fold_decisions", "q_matrix", "solve_c_svc"]
+__all__ = ["LIBSVM_TOL", "fit_svc", "fold_decisions", "q_matrix", "solve_c_svc"]
 
 LIBSVM_TOL = 1e-3  # SVC's default tol (libsvm's eps)
 _TAU = 1e-12
@@ -425,3 +425,33 @@ def fold_decisions(K, Q, QD, order, train, test, labels, C, w0, w1,
             sv_coef[k] = coef[a]
             k += 1
     return _decisions(K, test, sv_rows, sv_coef, rho), n_iter
+
+
+@njit(cache=True, nogil=True)
+def _fit_all(K, labels, C, w0, w1, eps):  # pragma: no cover - compiled
+    rows = np.arange(labels.size)
+    Q, QD, order = q_matrix(K, rows, labels)
+    y = np.empty(rows.size, dtype=np.int8)
+    bounds = np.empty(rows.size)
+    for a in range(rows.size):
+        y[a] = 1 if labels[order[a]] == 0 else -1
+        bounds[a] = 1.0 * (C * w0 if labels[order[a]] == 0 else C * w1)
+    coef, rho, n_iter = solve_c_svc(Q, QD, y, bounds, eps, True)
+    keep = coef != 0.0
+    return order[keep], coef[keep], rho, n_iter
+
+
+def fit_svc(K: np.ndarray, labels: np.ndarray, C: float, w0: float, w1: float,
+            eps: float = LIBSVM_TOL) -> tuple[np.ndarray, np.ndarray, float, int]:
+    """scikit-learn's ``SVC(kernel="precomputed")`` fitted on all rows of K, as arrays.
+
+    Returns (``support_``, ``dual_coef_[0]``, ``intercept_[0]``, ``n_iter_[0]``) as
+    scikit-learn gives them for two classes labelled 0/1 with class weights w0, w1: the
+    support vectors in libsvm's order (class 0 first), their coefficients negated and ρ as
+    the intercept (scikit-learn flips both signs for two classes).
+    """
+    support, coef, rho, n_iter = _fit_all(np.ascontiguousarray(K, dtype=np.float64),
+                                          np.asarray(labels, dtype=np.int64), float(C),
+                                          float(w0), float(w1), float(eps))
+    return support, -coef, float(rho), int(n_iter)
+

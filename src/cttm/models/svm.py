@@ -22,15 +22,13 @@ from typing import Any
 
 import numpy as np
 from numba import njit
-from sklearn import config_context
 from sklearn.linear_model import LogisticRegression
 from sklearn.metrics.pairwise import euclidean_distances
 from sklearn.model_selection import GroupKFold, StratifiedKFold
-from sklearn.svm import SVC
 
 from cttm._parallel import resolve_n_jobs, thread_map
 from cttm.exceptions import ConfigError, DataError
-from cttm.models._smo import LIBSVM_TOL, fold_decisions, q_matrix
+from cttm.models._smo import LIBSVM_TOL, fit_svc, fold_decisions, q_matrix
 
 __all__ = ["DEFAULT_NEIGHBOURHOOD", "DEFAULT_SEARCH", "ISHII_NEIGHBOURHOOD", "ISHII_SEARCH",
            "NEIGHBOURHOODS", "PAPER_GRID", "PLUS_SEARCH", "SEARCHES", "SMALL_GRID", "RBFSVMState",
@@ -470,15 +468,13 @@ def fit_rbf_svm(
     C, gamma = c_values[ci], gamma_values[gi]
     for (_, test), (dec, _) in zip(usable, fold_results.get((gi, ci), []), strict=True):
         oof[test] = dec
-    K = np.exp(-gamma * D)
-    with config_context(assume_finite=True, skip_parameter_validation=True):
-        svc = SVC(kernel="precomputed", C=C,
-                  class_weight=_libsvm_class_weight(y, class_weight)).fit(K, y)
+    weights = _libsvm_class_weight(y, class_weight) or {0: 1.0, 1: 1.0}
+    support, dual_coef, intercept, _ = fit_svc(np.exp(-gamma * D), y, C, weights[0],
+                                               weights[1])
     platt_a, platt_b = _platt(oof, y)
     state = RBFSVMState(
-        mean=mean, scale=scale, support_vectors=Z[svc.support_].copy(),
-        dual_coef=svc.dual_coef_[0].astype(np.float64).copy(),
-        intercept=float(svc.intercept_[0]), gamma=float(gamma), C=float(C),
+        mean=mean, scale=scale, support_vectors=Z[support].copy(), dual_coef=dual_coef,
+        intercept=intercept, gamma=float(gamma), C=float(C),
         platt_a=platt_a, platt_b=platt_b,
     )
     record = {
