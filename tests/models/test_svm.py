@@ -138,6 +138,27 @@ def test_one_row_scores_bit_identically_alone_and_in_a_batch():
     np.testing.assert_array_equal(state.decision_function(Xt[::-1])[::-1], batch)
 
 
+def test_decision_sums_in_the_documented_order():
+    # Σ_s coef_s · exp(−γ Σ_j (z_j − sv_sj)²), each sum taken in index order (as every
+    # released model scored): a reference with Python's sequential sums and libm's exp.
+    import math
+
+    X, y, g = _rows(seed=10, d=7)
+    state, _ = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)
+    Xt = np.random.default_rng(11).normal(size=(6, 7))
+    Z = (Xt - state.mean) / state.scale
+    expected = []
+    for z in Z:
+        total = 0.0
+        for coef, sv in zip(state.dual_coef, state.support_vectors, strict=True):
+            d2 = 0.0
+            for a, b in zip(z, sv, strict=True):
+                d2 += (a - b) * (a - b)
+            total += coef * math.exp(-state.gamma * d2)
+        expected.append(total + state.intercept)
+    np.testing.assert_array_equal(state.decision_function(Xt), expected)
+
+
 def test_same_seed_same_result():
     X, y, _ = _rows(seed=10, shift=1.0)
     a, sa = fit_rbf_svm(X, y, None, grid=GRID, inner_folds=3, random_state=4)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -80,22 +81,29 @@ HALVING_MIN_TRAIN = 100
 
 
 @njit(cache=True)
-def _rbf_decision(Z, sv, coef, gamma):  # pragma: no cover - compiled
+def _rbf_decision(Z, sv_columns, coef, gamma):  # pragma: no cover - compiled
     """Σ_s coef_s · exp(−γ‖z − sv_s‖²) per row, in a fixed order.
 
-    A plain loop rather than BLAS: an event's decision value is then bit-identical whether
-    it is scored alone (streaming) or in any batch, which a blocked matrix product does
-    not guarantee.
+    Not BLAS: an event's decision value is then bit-identical whether it is scored alone
+    (streaming) or in any batch, which a blocked matrix product does not guarantee. Each
+    ‖z − sv_s‖² is summed over the dimensions in order; `sv_columns` is the support vectors
+    transposed (D, S), so that the innermost loop runs over the support vectors, whose sums
+    are independent (vectorised by the compiler without reordering any one of them).
     """
+    n_sv = sv_columns.shape[1]
     out = np.zeros(Z.shape[0])
+    d2 = np.empty(n_sv)
     for i in range(Z.shape[0]):
+        d2[:] = 0.0
+        for j in range(Z.shape[1]):
+            z = Z[i, j]
+            column = sv_columns[j]
+            for s in range(n_sv):
+                diff = z - column[s]
+                d2[s] += diff * diff
         total = 0.0
-        for s in range(sv.shape[0]):
-            d2 = 0.0
-            for j in range(Z.shape[1]):
-                diff = Z[i, j] - sv[s, j]
-                d2 += diff * diff
-            total += coef[s] * np.exp(-gamma * d2)
+        for s in range(n_sv):
+            total += coef[s] * np.exp(-gamma * d2[s])
         out[i] = total
     return out
 
@@ -150,8 +158,13 @@ class RBFSVMState:
         if X.ndim != 2 or X.shape[1] != self.mean.shape[0]:
             raise DataError(f"Descriptors must have {self.mean.shape[0]} columns. Got {X.shape}.")
         Z = (X - self.mean) / self.scale
-        return _rbf_decision(Z, self.support_vectors, self.dual_coef, self.gamma) + \
+        return _rbf_decision(Z, self._sv_columns, self.dual_coef, self.gamma) + \
             self.intercept
+
+    @cached_property
+    def _sv_columns(self) -> np.ndarray:
+        """The support vectors transposed, (D, S) C-ordered, made once per state."""
+        return np.ascontiguousarray(self.support_vectors.T)
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         """(n, 2): columns P(keep), P(give)."""
