@@ -7,6 +7,8 @@
 Both keep the front end (features, quantiser, networks) of the default model.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -41,7 +43,8 @@ def models():
 
 
 def _state_arrays(state):
-    return {k: np.asarray(v) for k, v in vars(state).items()}
+    # The state's fields (not derived caches such as the transposed support vectors).
+    return {f.name: np.asarray(getattr(state, f.name)) for f in dataclasses.fields(state)}
 
 
 def test_the_options_keep_the_front_end(models):
