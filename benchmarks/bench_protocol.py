@@ -71,12 +71,14 @@ def protocol_seconds(events, method: str, seed: int) -> float:
     return time.perf_counter() - t0
 
 
-def scaling(methods: list[str], sizes: list[int], seed: int) -> dict[str, object]:
+def scaling(methods: list[str], sizes: list[int], seed: int,
+            trials: int = 5) -> dict[str, object]:
     """Protocol seconds per method at each dataset size, and the fitted exponent."""
     n_events: list[int] = []
     seconds: dict[str, list[float]] = {m: [] for m in methods}
     for n_subjects in sizes:
-        events = simulate(SimulatorConfig(n_subjects=n_subjects), seed=seed).events
+        events = simulate(SimulatorConfig(n_subjects=n_subjects, n_trials=trials),
+                          seed=seed).events
         n_events.append(len(events))
         for method in methods:
             seconds[method].append(protocol_seconds(events, method, seed))
@@ -128,6 +130,9 @@ def main() -> None:
     parser.add_argument("--scaling", action="store_true",
                         help="seconds vs number of events, with the fitted exponent")
     parser.add_argument("--sizes", default="3,6,12,24", help="subjects per --scaling run")
+    parser.add_argument("--trials", type=int, default=5,
+                        help="trials per simulated subject in --scaling runs (the paper's 5; "
+                             "26 × 3 ≈ the 2610-event real release)")
     parser.add_argument("--pieces", action="store_true",
                         help="one fold per method fitted in parts, each part timed")
     parser.add_argument("--svm-search", default=None,
@@ -138,7 +143,8 @@ def main() -> None:
                "python": platform.python_version(), "load_average": os.getloadavg()}
     if args.scaling:
         result = {"machine": machine,
-                  **scaling(methods, [int(v) for v in args.sizes.split(",")], args.seed)}
+                  **scaling(methods, [int(v) for v in args.sizes.split(",")], args.seed,
+                            args.trials)}
         if args.json:
             print(json.dumps(result, indent=2))
             return

@@ -5,6 +5,7 @@ import platform
 import numpy as np
 import pytest
 from sklearn.metrics import f1_score
+from sklearn.metrics.pairwise import euclidean_distances
 from sklearn.model_selection import GroupKFold
 from sklearn.svm import SVC
 
@@ -506,6 +507,13 @@ def test_search_equals_the_search_with_sklearn_svc(monkeypatch, search, class_we
     np.testing.assert_array_equal(state.support_vectors, state_ref.support_vectors)
     assert (state.intercept, state.platt_a, state.platt_b) == (
         state_ref.intercept, state_ref.platt_a, state_ref.platt_b)
+    # and the final fit on all rows (the compiled solver in both runs above) is SVC's
+    Z = _standardised(X)
+    K = np.exp(-record["gamma"] * euclidean_distances(Z, squared=True))
+    svc = SVC(kernel="precomputed", C=record["C"], class_weight=class_weight).fit(K, y)
+    np.testing.assert_array_equal(state.support_vectors, Z[svc.support_])
+    np.testing.assert_array_equal(state.dual_coef, svc.dual_coef_[0])
+    assert state.intercept == svc.intercept_[0]
 
 
 def test_default_searches_are_the_ones_the_published_results_ran():
@@ -520,3 +528,23 @@ def test_default_searches_are_the_ones_the_published_results_ran():
     assert IshiiClassifier().search == CTTMPlusClassifier().search == "path"
     assert CTTMClassifier().neighbourhood == CTTMPlusClassifier().neighbourhood == 8
     assert IshiiClassifier().neighbourhood == 4
+
+
+def test_labels_other_than_0_and_1_are_a_clear_error():
+    X, y, g = _rows(seed=12)
+    with pytest.raises(DataError, match="0 \\(keep\\) and 1 \\(give\\)"):
+        fit_rbf_svm(X, y + 1, g, grid=GRID, inner_folds=3)
+
+
+def test_a_state_pickles_without_its_derived_cache():
+    import pickle
+
+    X, y, g = _rows(seed=13)
+    state, _ = fit_rbf_svm(X, y, g, grid=GRID, inner_folds=3)
+    Xt = np.random.default_rng(14).normal(size=(5, 3))
+    before = state.decision_function(Xt)  # fills the transposed support vectors
+    data = pickle.dumps(state)
+    back = pickle.loads(data)
+    assert "_sv_columns" not in vars(back)
+    assert len(data) < state.support_vectors.nbytes * 1.5 + 4096
+    np.testing.assert_array_equal(back.decision_function(Xt), before)

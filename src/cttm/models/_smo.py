@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from cttm.exceptions import DataError
+
 __all__ = ["LIBSVM_TOL", "fit_svc", "fold_decisions", "q_matrix", "solve_c_svc"]
 
 LIBSVM_TOL = 1e-3  # SVC's default tol (libsvm's eps)
@@ -199,7 +201,8 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
 
     Parameters: Q (n, n) float32 with the signs folded in (`q_matrix`), QD (n,) its
     diagonal in float64, y (n,) ±1 int8, C (n,) per-row upper bounds, eps the stopping
-    tolerance, shrinking a bool. Returns (α·y in the given row order, ρ, iterations).
+    tolerance, shrinking a bool. Returns (α·y in the given row order, ρ, iterations,
+    [rows swapped by shrinking, gradient reconstructions, 1 if it unshrank]).
     """
     n = y.size
     y = y.copy()
@@ -223,6 +226,7 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
     active_size = n
     unshrink = False
     identity = True  # perm is the identity until shrinking swaps two rows
+    stats = np.zeros(3, dtype=np.int64)
     counter = min(n, 1000) + 1
     n_iter = 0
     while True:
@@ -245,6 +249,8 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
                             gmax1 = G[i]
                 if not unshrink and gmax1 + gmax2 <= eps * 10:
                     unshrink = True
+                    stats[2] = 1
+                    stats[1] += active_size < n
                     _reconstruct(Q, perm, alpha, G, G_bar, p, status, active_size, n)
                     active_size = n
                 i = 0
@@ -255,6 +261,7 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
                             if not _be_shrunk(active_size, y, G, status, gmax1, gmax2):
                                 a = active_size
                                 identity = False
+                                stats[0] += 1
                                 perm[i], perm[a] = perm[a], perm[i]
                                 y[i], y[a] = y[a], y[i]
                                 G[i], G[a] = G[a], G[i]
@@ -269,6 +276,7 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
                     i += 1
         i, j = _select(Q, QD, perm, y, G, status, active_size, eps, identity)
         if i == -1:
+            stats[1] += active_size < n
             _reconstruct(Q, perm, alpha, G, G_bar, p, status, active_size, n)
             active_size = n
             i, j = _select(Q, QD, perm, y, G, status, active_size, eps, identity)
@@ -374,7 +382,7 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
     coef = np.empty(n)
     for i in range(n):
         coef[perm[i]] = alpha[i] * y[i]
-    return coef, rho, n_iter
+    return coef, rho, n_iter, stats
 
 
 @njit(cache=True, nogil=True)
@@ -411,7 +419,7 @@ def fold_decisions(K, Q, QD, order, train, test, labels, C, w0, w1,
         else:
             y[a] = -1
             bounds[a] = 1.0 * cn
-    coef, rho, n_iter = solve_c_svc(Q, QD, y, bounds, eps, True)
+    coef, rho, n_iter, _ = solve_c_svc(Q, QD, y, bounds, eps, True)
     n_sv = 0
     for a in range(n):
         if coef[a] != 0.0:
@@ -436,7 +444,7 @@ def _fit_all(K, labels, C, w0, w1, eps):  # pragma: no cover - compiled
     for a in range(rows.size):
         y[a] = 1 if labels[order[a]] == 0 else -1
         bounds[a] = 1.0 * (C * w0 if labels[order[a]] == 0 else C * w1)
-    coef, rho, n_iter = solve_c_svc(Q, QD, y, bounds, eps, True)
+    coef, rho, n_iter, _ = solve_c_svc(Q, QD, y, bounds, eps, True)
     keep = coef != 0.0
     return order[keep], coef[keep], rho, n_iter
 
@@ -450,8 +458,14 @@ def fit_svc(K: np.ndarray, labels: np.ndarray, C: float, w0: float, w1: float,
     support vectors in libsvm's order (class 0 first), their coefficients negated and ρ as
     the intercept (scikit-learn flips both signs for two classes).
     """
-    support, coef, rho, n_iter = _fit_all(np.ascontiguousarray(K, dtype=np.float64),
-                                          np.asarray(labels, dtype=np.int64), float(C),
-                                          float(w0), float(w1), float(eps))
+    K = np.ascontiguousarray(K, dtype=np.float64)
+    labels = np.asarray(labels, dtype=np.int64)
+    if K.ndim != 2 or K.shape != (labels.size, labels.size):
+        raise DataError(f"The kernel must be square with one row per label: got {K.shape} "
+                        f"for {labels.size} labels.")
+    if not np.all((labels == 0) | (labels == 1)):
+        raise DataError("The labels must be 0 (keep) and 1 (give).")
+    support, coef, rho, n_iter = _fit_all(K, labels, float(C), float(w0), float(w1),
+                                          float(eps))
     return support, -coef, float(rho), int(n_iter)
 

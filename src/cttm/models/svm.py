@@ -7,7 +7,7 @@ turn-giving class. Two things here go beyond calling scikit-learn's GridSearchCV
 - the squared-distance matrix is computed once and every (γ, C, inner fold) fit reuses it
   through a precomputed kernel, which makes the search several times faster, and the
   search's fits run libsvm's solver compiled on a float32 Q matrix shared by every C
-  (`cttm.models._smo`, bit for bit scikit-learn's SVC; ≈ 2.8× faster a fit);
+  (`cttm.models._smo`, bit for bit scikit-learn's SVC; 2.4–2.7× faster a fit);
 - the fitted classifier is reduced to arrays (`RBFSVMState`: scaler, support vectors, dual
   coefficients, intercept, γ and a Platt sigmoid fitted on out-of-fold decision values), so
   that a saved model holds numbers only and loading it runs no code from the file.
@@ -28,6 +28,7 @@ from sklearn.metrics.pairwise import euclidean_distances
 from sklearn.model_selection import GroupKFold, StratifiedKFold
 
 from cttm._parallel import resolve_n_jobs, thread_map
+from cttm._validation import check_labels
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._smo import LIBSVM_TOL, fit_svc, fold_decisions, q_matrix
 
@@ -163,8 +164,17 @@ class RBFSVMState:
 
     @cached_property
     def _sv_columns(self) -> np.ndarray:
-        """The support vectors transposed, (D, S) C-ordered, made once per state."""
+        """The support vectors transposed, (D, S) C-ordered, made once per state.
+
+        A derived cache: not saved (`to_arrays`), not pickled (`__getstate__`), and stale
+        if `support_vectors` were changed in place (states are built, never edited).
+        """
         return np.ascontiguousarray(self.support_vectors.T)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state.pop("_sv_columns", None)
+        return state
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         """(n, 2): columns P(keep), P(give)."""
@@ -255,8 +265,9 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
                 ) -> dict[tuple[int, int], list[tuple[np.ndarray, float]]]:
     """Fit every (γ index, C index) point on every inner fold: its (decisions, F1) per fold.
 
-    Each γ's kernel is computed once on all training rows (kept in `kernel_cache`) and each
-    inner fold's float32 Q matrix once per γ, shared by every C; the fits run libsvm's
+    Each γ's kernel is computed once on all training rows (kept in `kernel_cache` when one
+    is given: the path's climb shares it between its steps) and each inner fold's float32 Q
+    matrix once per γ, shared by every C; the fits run libsvm's
     solver compiled (`cttm.models._smo`: the decisions scikit-learn's SVC gives, bit for
     bit). The solver releases the GIL, so the fits run in `n_jobs` threads; the result does
     not depend on it.
@@ -265,24 +276,24 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
     for gi, ci in points:
         by_gamma.setdefault(gi, []).append(ci)
     results: dict[tuple[int, int], list[tuple[np.ndarray, float]]] = {}
+    folds_y = [y[train] for train, _ in folds]
+    weights = [_libsvm_class_weight(y_train, class_weight) or {0: 1.0, 1: 1.0}
+               for y_train in folds_y]
     for gi, cis in by_gamma.items():
         K = _kernel(D, gamma_values[gi], gi, kernel_cache)
-        for f, (train, test) in enumerate(folds):
-            y_train = y[train]
-            weights = _libsvm_class_weight(y_train, class_weight) or {0: 1.0, 1: 1.0}
-            Q, QD, order = q_matrix(K, train, y_train)
+        qs = thread_map(q_matrix, [(K, train, y_train) for (train, _), y_train
+                                   in zip(folds, folds_y, strict=True)], n_jobs)
 
-            def fit_one(ci: int, K=K, train=train, test=test, y_train=y_train,
-                        weights=weights, Q=Q, QD=QD, order=order) -> tuple[np.ndarray, float]:
-                dec, _ = fold_decisions(K, Q, QD, order, train, test, y_train,
-                                        float(c_values[ci]), weights[0], weights[1],
-                                        LIBSVM_TOL)
-                return dec, score(y[test], dec > 0)
+        def fit_one(ci: int, f: int, K=K, qs=qs) -> tuple[np.ndarray, float]:
+            (train, test), w = folds[f], weights[f]
+            dec, _ = fold_decisions(K, *qs[f], train, test, folds_y[f], float(c_values[ci]),
+                                    w[0], w[1], LIBSVM_TOL)
+            return dec, score(y[test], dec > 0)
 
-            fitted = thread_map(fit_one, [(ci,) for ci in cis], n_jobs)
-            for ci, res in zip(cis, fitted, strict=True):
-                results.setdefault((gi, ci), [None] * len(folds))[f] = res  # type: ignore[list-item]
-            del Q
+        tasks = [(ci, f) for ci in cis for f in range(len(folds))]
+        for (ci, f), res in zip(tasks, thread_map(fit_one, tasks, n_jobs), strict=True):
+            results.setdefault((gi, ci), [None] * len(folds))[f] = res  # type: ignore[list-item]
+        del qs
     return results
 
 
@@ -414,7 +425,7 @@ def fit_rbf_svm(
     prior for every event, and labels still follow the SVM's sign.
     """
     X = np.asarray(X, dtype=np.float64)
-    y = np.asarray(y, dtype=np.int64)
+    y = check_labels(y)  # 0 (keep) / 1 (give): the compiled solver groups rows by them
     if X.ndim != 2 or X.shape[0] != y.shape[0]:
         raise DataError(f"X must be (n, D) with one label per row. Got {X.shape}, {y.shape}.")
     if not np.all(np.isfinite(X)):
