@@ -3,10 +3,11 @@
 The SVM grid searches (CTTM, Ishii, CTTM+) fit hundreds of RBF SVMs on blocks of one
 precomputed kernel matrix. Through scikit-learn each fit hands libsvm a fresh kernel block,
 and libsvm fills its float32 Q-matrix cache one kernel value at a time through a function
-pointer; at the grid's small C nearly every training row becomes a support vector, so each
-iteration misses the cache and pays that for two columns (≈ 14 µs of a fit's ≈ 18 µs per
-iteration on CTTM's descriptors). No library exposes libsvm's solver with a dense Q matrix
-that several fits share, so this module reimplements the one path the searches use:
+pointer; at the grid's small C nearly every training row becomes a support vector, so
+nearly every iteration misses the cache for two columns (scikit-learn's fits take ≈ 19 µs an
+iteration on CTTM's descriptors, per-fit overhead included; this solver ≈ 7 µs:
+`benchmarks/bench_svm.py`). No library exposes libsvm's solver with a dense Q matrix that
+several fits share, so this module reimplements the one path the searches use:
 
 - `SVC(kernel="precomputed", C=C, class_weight={0: w0, 1: w1}, tol=1e-3, shrinking=True)`
   with two classes labelled 0 and 1 (scikit-learn 1.x's bundled libsvm: labels sorted, class
