@@ -83,3 +83,14 @@ def test_bad_input():
         qz.transform([np.array([[0.0, np.inf]])])
     with pytest.raises(DataError, match="is empty"):
         qz.transform([np.zeros((0, 2))])
+
+
+def test_transform_of_ragged_events_equals_each_event_alone():
+    rng = np.random.default_rng(3)
+    events = [rng.normal(size=(n, 3)) for n in (1, 7, 2, 30, 1)]
+    events[2][:, 1] = 1e300  # far beyond the fences: clipped, as alone
+    q = PercentileQuantizer(n_levels=40).fit(events)
+    out = q.transform(events)
+    assert [x.shape for x in out] == [x.shape for x in events]
+    for x, levels in zip(events, out, strict=True):
+        np.testing.assert_array_equal(levels, quantize_levels(x, q.low_, q.high_, 40))

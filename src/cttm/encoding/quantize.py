@@ -211,8 +211,11 @@ class PercentileQuantizer(TransformerMixin, BaseEstimator, auto_wrap_output_keys
             fitted_hint="Did you apply the same PercentileQuantizer?",
             estimator_name=type(self).__name__,
         )
-        return [quantize_levels(x, self.low_, self.high_, n_levels, self.constant_)
-                for x in events]
+        # One elementwise pass over all frames (the same levels as event by event, without
+        # a numpy round per event), split back into events.
+        levels = quantize_levels(np.concatenate(events), self.low_, self.high_, n_levels,
+                                 self.constant_)
+        return np.split(levels, np.cumsum([x.shape[0] for x in events])[:-1])
 
     def fit_transform(self, X: Sequence[Any], y: Any = None, **fit_params: Any) -> list[IntArray]:
         """`fit(X)` then `transform(X)`."""
