@@ -102,6 +102,8 @@ def test_fit_svc_refuses_bad_labels_and_shapes():
         fit_svc(K, np.array([0, 1, 2, 1]), 1.0, 1.0, 1.0)
     with pytest.raises(DataError, match="square"):
         fit_svc(K[:3], np.array([0, 1, 0, 1]), 1.0, 1.0, 1.0)
+    with pytest.raises(DataError, match="positive"):
+        fit_svc(K, np.array([0, 1, 0, 1]), 0.0, 1.0, 1.0)
 
 
 def test_q_matrix_groups_rows_by_class_with_libsvm_signs():

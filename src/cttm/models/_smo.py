@@ -134,14 +134,7 @@ def _select(Q, QD, perm, y, G, status, active_size, eps, identity):  # pragma: n
                         if obj_diff <= obj_diff_min:
                             gmin_idx = j
                             obj_diff_min = obj_diff
-    else:
-        # No i: gmax = −inf, no pair can improve; still collect gmax2 as libsvm does.
-        for j in range(active_size):
-            if y[j] == 1:
-                if status[j] != _LOWER and G[j] >= gmax2:
-                    gmax2 = G[j]
-            elif status[j] != _UPPER and -G[j] >= gmax2:
-                gmax2 = -G[j]
+    # (No i: no j either, so the solution is optimal whatever gmax2 would be.)
     if gmax + gmax2 < eps or gmin_idx == -1:
         return -1, -1
     return gmax_idx, gmin_idx
@@ -201,7 +194,7 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
     """libsvm's Solver::Solve for C-SVC (p = −1, α = 0 at the start).
 
     Parameters: Q (n, n) float32 with the signs folded in (`q_matrix`), QD (n,) its
-    diagonal in float64, y (n,) ±1 int8, C (n,) per-row upper bounds, eps the stopping
+    diagonal in float64, y (n,) ±1 int8, C (n,) per-row upper bounds (> 0), eps the stopping
     tolerance, shrinking a bool. Returns (α·y in the given row order, ρ, iterations,
     [rows swapped by shrinking, gradient reconstructions, 1 if it unshrank]).
     """
@@ -214,16 +207,9 @@ def solve_c_svc(Q, QD, y, C, eps, shrinking):  # pragma: no cover - compiled
     G_bar = np.zeros(n)
     p = np.full(n, -1.0)
     perm = np.arange(n)
-    status = np.empty(n, dtype=np.int8)
-    for i in range(n):
-        status[i] = _status(0.0, C[i])
-        if status[i] != _LOWER:  # C ≤ 0: libsvm's initial gradient for bounded rows
-            qi = Q[i]
-            for j in range(n):
-                G[j] += alpha[i] * np.float64(qi[j])
-            if status[i] == _UPPER:
-                for j in range(n):
-                    G_bar[j] += C[i] * np.float64(qi[j])
+    # α = 0 with positive bounds: every row at its lower bound, so libsvm's initial
+    # gradient is p and G_bar is 0.
+    status = np.full(n, _LOWER, dtype=np.int8)
     active_size = n
     unshrink = False
     identity = True  # perm is the identity until shrinking swaps two rows
@@ -400,6 +386,22 @@ def _decisions(K, test_rows, sv_rows, sv_coef, rho):  # pragma: no cover - compi
 
 
 @njit(cache=True, nogil=True)
+def _solve_grouped(Q, QD, order, labels, C, w0, w1, eps):  # pragma: no cover - compiled
+    """`solve_c_svc` on `q_matrix`'s grouping: class 0 is +1 with bound W·(C·w0), W = 1."""
+    y = np.empty(order.size, dtype=np.int8)
+    bounds = np.empty(order.size)
+    for a in range(order.size):
+        if labels[order[a]] == 0:
+            y[a] = 1
+            bounds[a] = 1.0 * (C * w0)
+        else:
+            y[a] = -1
+            bounds[a] = 1.0 * (C * w1)
+    coef, rho, n_iter, _ = solve_c_svc(Q, QD, y, bounds, eps, True)
+    return coef, rho, n_iter
+
+
+@njit(cache=True, nogil=True)
 def fold_decisions(K, Q, QD, order, train, test, labels, C, w0, w1,
                    eps):  # pragma: no cover - compiled
     """Decision values on `test` of the C-SVC fitted on `train` (rows of K), as scikit-learn's.
@@ -409,18 +411,7 @@ def fold_decisions(K, Q, QD, order, train, test, labels, C, w0, w1,
     weighted C). Returns (decisions, iterations).
     """
     n = train.size
-    y = np.empty(n, dtype=np.int8)
-    bounds = np.empty(n)
-    cp = C * w0
-    cn = C * w1
-    for a in range(n):
-        if labels[order[a]] == 0:
-            y[a] = 1
-            bounds[a] = 1.0 * cp
-        else:
-            y[a] = -1
-            bounds[a] = 1.0 * cn
-    coef, rho, n_iter, _ = solve_c_svc(Q, QD, y, bounds, eps, True)
+    coef, rho, n_iter = _solve_grouped(Q, QD, order, labels, C, w0, w1, eps)
     n_sv = 0
     for a in range(n):
         if coef[a] != 0.0:
@@ -438,14 +429,8 @@ def fold_decisions(K, Q, QD, order, train, test, labels, C, w0, w1,
 
 @njit(cache=True, nogil=True)
 def _fit_all(K, labels, C, w0, w1, eps):  # pragma: no cover - compiled
-    rows = np.arange(labels.size)
-    Q, QD, order = q_matrix(K, rows, labels)
-    y = np.empty(rows.size, dtype=np.int8)
-    bounds = np.empty(rows.size)
-    for a in range(rows.size):
-        y[a] = 1 if labels[order[a]] == 0 else -1
-        bounds[a] = 1.0 * (C * w0 if labels[order[a]] == 0 else C * w1)
-    coef, rho, n_iter, _ = solve_c_svc(Q, QD, y, bounds, eps, True)
+    Q, QD, order = q_matrix(K, np.arange(labels.size), labels)
+    coef, rho, n_iter = _solve_grouped(Q, QD, order, labels, C, w0, w1, eps)
     keep = coef != 0.0
     return order[keep], coef[keep], rho, n_iter
 
@@ -466,6 +451,9 @@ def fit_svc(K: np.ndarray, labels: np.ndarray, C: float, w0: float, w1: float,
                         f"for {labels.size} labels.")
     if not np.all((labels == 0) | (labels == 1)):
         raise DataError("The labels must be 0 (keep) and 1 (give).")
+    if not (C > 0 and w0 > 0 and w1 > 0):
+        raise DataError(f"C and the class weights must be positive: got C={C}, "
+                        f"weights {w0}, {w1}.")
     support, coef, rho, n_iter = _fit_all(K, labels, float(C), float(w0), float(w1),
                                           float(eps))
     return support, -coef, float(rho), int(n_iter)

@@ -277,7 +277,7 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
         by_gamma.setdefault(gi, []).append(ci)
     results: dict[tuple[int, int], list[tuple[np.ndarray, float]]] = {}
     folds_y = [y[train] for train, _ in folds]
-    weights = [_libsvm_class_weight(y_train, class_weight) or {0: 1.0, 1: 1.0}
+    weights = [_class_bounds(y_train, class_weight)
                for y_train in folds_y]
     for gi, cis in by_gamma.items():
         K = _kernel(D, gamma_values[gi], gi, kernel_cache)
@@ -308,6 +308,11 @@ def _libsvm_class_weight(y: np.ndarray, class_weight: str | None) -> dict[int, f
         return None
     weights = y.size / (2 * np.bincount(y, minlength=2).astype(np.float64))
     return {0: float(weights[0]), 1: float(weights[1])}
+
+
+def _class_bounds(y: np.ndarray, class_weight: str | None) -> dict[int, float]:
+    """The per-class factors of C the compiled solver takes (1 and 1 without weights)."""
+    return _libsvm_class_weight(y, class_weight) or {0: 1.0, 1: 1.0}
 
 
 def _kernel(D: np.ndarray, gamma: float, gi: int,
@@ -492,7 +497,7 @@ def fit_rbf_svm(
     C, gamma = c_values[ci], gamma_values[gi]
     for (_, test), (dec, _) in zip(usable, fold_results.get((gi, ci), []), strict=True):
         oof[test] = dec
-    weights = _libsvm_class_weight(y, class_weight) or {0: 1.0, 1: 1.0}
+    weights = _class_bounds(y, class_weight)
     support, dual_coef, intercept, _ = fit_svc(np.exp(-gamma * D), y, C, weights[0],
                                                weights[1])
     platt_a, platt_b = _platt(oof, y)
