@@ -14,7 +14,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "cttm"
 LAYERS = ["foundation", "data", "features", "encoding", "snn", "descriptors", "models",
-          "evaluation", "outputs"]
+          "evaluation", "study", "outputs"]
 FOUNDATION = {"_types", "exceptions", "_validation", "config", "_version", "_prefix",
               "_parallel"}
 FORBIDDEN = {
@@ -22,7 +22,10 @@ FORBIDDEN = {
     "snn": {"data", "features", "encoding"},
     "descriptors": {"data", "features", "encoding"},
 }
-LAZY_ONLY = {"pyxdf", "pylsl", "pympi", "dask", "distributed", "matplotlib", "brian2"}
+LAZY_ONLY = {"pyxdf", "pylsl", "pympi", "dask", "distributed", "matplotlib", "brian2",
+             "starlette", "uvicorn"}
+# The observer study's web framework is imported by cttm.study alone.
+WEB_FRAMEWORK = {"starlette", "uvicorn"}
 
 
 def layer_of(module: str) -> str:
@@ -164,6 +167,18 @@ def test_optional_dependencies_are_imported_lazily(path):
                 f"{path.relative_to(SRC)} imports {name} at module level (line {node.lineno})")
 
 
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(SRC)))
+def test_only_the_study_imports_the_web_framework(path):
+    module = module_name(path)
+    if module.startswith("cttm.study"):
+        return
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node, target in imports(tree, module, path.name == "__init__.py"):
+        assert target.split(".")[0] not in WEB_FRAMEWORK, (
+            f"{module} imports {target} (line {node.lineno}); the web framework belongs to "
+            "cttm.study")
+
+
 def test_the_checker_catches_a_forbidden_import():
     bad = "from cttm.data.events import EventSet\n"
     tree = ast.parse(bad)
@@ -171,6 +186,8 @@ def test_the_checker_catches_a_forbidden_import():
     assert layer_of(targets[0]) in FORBIDDEN["models"]
     assert LAYERS.index(layer_of("cttm.evaluation.loso")) > LAYERS.index(
         layer_of("cttm.snn.simulate"))
+    assert LAYERS.index(layer_of("cttm.evaluation.loso")) < LAYERS.index(
+        layer_of("cttm.study.plan")) < LAYERS.index(layer_of("cttm.report"))
 
 
 def test_importing_models_does_not_import_data():

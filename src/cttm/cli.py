@@ -320,6 +320,7 @@ def features(
 
 
 # Command modules register their commands on the shared app when imported.
+import cttm.cli_ablation  # noqa: E402
 import cttm.cli_data  # noqa: E402
 import cttm.cli_live  # noqa: E402
 import cttm.cli_model  # noqa: E402

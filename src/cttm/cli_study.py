@@ -1,58 +1,143 @@
-"""The `cttm ablation` command: argument parsing over `cttm.ablation`.
+"""`cttm study ...`: the observer study (create, serve, close, score), over `cttm.study`.
 
 Registered on the shared app of `cttm._cli_common` when `cttm.cli` imports this module.
-No logic lives here.
+No logic lives here; see docs/study.md.
 """
 
 from __future__ import annotations
 
+import shlex
+import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from cttm._cli_common import app, clean_errors, console
+from cttm._cli_common import app, clean_errors, console, output_path
 
-__all__ = ["ablation_command"]
+__all__ = ["study_app"]
+
+study_app = typer.Typer(
+    name="study",
+    help="The observer study (the paper's human benchmark): create a plan, serve it as a "
+         "local web page, score the answers beside the methods. See docs/study.md.",
+    no_args_is_help=True,
+)
+app.add_typer(study_app, name="study")
+
+FORCE_HELP = "Write even if the output exists (files of the same name are replaced)."
 
 
-@app.command("ablation")
-@clean_errors
-def ablation_command(
-    datasets: Annotated[list[str] | None, typer.Argument(
-        help="Datasets: 'synthetic', 'hri:PATH', 'watch', 'blink', a folder.")] = None,
-    rows: Annotated[str | None, typer.Option(help="Comma-separated rows (default: all; "
-                                                  "see docs/ablation.md).")] = None,
-    taus: Annotated[str, typer.Option(help="Comma-separated τ.")] = "0.1,0.3,0.5,1.0",
-    out_dir: Annotated[Path, typer.Option("--out-dir", help="Folder of the per-dataset "
-                                                            "JSON results.")]
-    = Path("runs/ablation"),
-    doc: Annotated[Path, typer.Option("--doc", help="Markdown table to (re)write from every "
-                                                    "JSON in --out-dir.")]
-    = Path("docs/ablation.md"),
-    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
-    n_jobs: Annotated[int, typer.Option("--n-jobs", help="Outer folds in parallel.")] = 2,
-    n_boot: Annotated[int, typer.Option("--n-boot", help="Bootstrap replicates.")] = 2000,
-) -> None:
-    """Run the CTTM ablation rows on each dataset and write the table (docs/ablation.md).
-
-    With no DATASETS, only rewrites the table from the JSON files already in --out-dir.
-    """
-    from cttm.ablation import render_ablation, run_ablation
+def _taus(text: str | None) -> tuple[float, ...]:
+    from cttm.config import PAPER_TAUS
     from cttm.exceptions import ConfigError
 
+    if text is None:
+        return PAPER_TAUS
     try:
-        tau_values = tuple(float(t) for t in taus.split(",") if t.strip())
+        return tuple(float(t) for t in text.split(",") if t.strip())
     except ValueError:
-        raise ConfigError(f"--taus must be comma-separated numbers. Got {taus!r}.") from None
-    row_names = None if rows is None else [r.strip() for r in rows.split(",") if r.strip()]
-    for spec in datasets or []:
-        command = f"cttm ablation {spec} --taus {taus} --seed {seed} --n-boot {n_boot}" + (
-            f" --rows {rows}" if rows else "")
-        result = run_ablation(spec, out_dir=out_dir, rows=row_names, taus=tau_values,
-                              seed=seed, n_jobs=n_jobs, n_boot=n_boot, command=command,
-                              log=lambda m, s=spec: console.print(f"[dim]{s}: {m}[/]"))
-        console.print(f"{result['dataset']}: {len(result['rows'])} rows in "
-                      f"{result['seconds']['total']:.0f} s → {out_dir}/{result['slug']}.json")
-    path = render_ablation(out_dir, doc)
-    console.print(f"wrote {path}")
+        raise ConfigError(f"--taus must be comma-separated numbers. Got {text!r}.") from None
+
+
+@study_app.command("create")
+@clean_errors
+def create_command(
+    dataset: Annotated[str, typer.Argument(
+        help="Dataset: 'synthetic' or 'synthetic:SxT' (the simulator), a dataset folder, "
+             "'hri:PATH', 'watch', 'blink'.")],
+    out: Annotated[Path, typer.Option("--out", help="Study folder to write.")],
+    participants: Annotated[int, typer.Option(
+        "--participants", help="Number of participants (codes P01, P02, …).")] = 12,
+    events_per_participant: Annotated[int, typer.Option(
+        "--events-per-participant", help="Clips each participant judges.")] = 40,
+    raters_per_clip: Annotated[int, typer.Option(
+        "--raters-per-clip", help="Participants judging each clip (for Fleiss' κ).")] = 3,
+    taus: Annotated[str | None, typer.Option(
+        help="Comma-separated pause points τ (default 0.1,…,1.0).")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the draw and the orders.")] = 0,
+    data_seed: Annotated[int, typer.Option(
+        "--data-seed", help="Seed of the simulated dataset (for 'synthetic').")] = 0,
+    participant_map: Annotated[Path | None, typer.Option(
+        "--participant-map",
+        help="TSV with columns participant and subject: the participant codes, and which "
+             "recorded subject each participant is (empty if none); nobody judges their "
+             "own recordings.")] = None,
+    channels: Annotated[str | None, typer.Option(
+        help="Comma-separated channels drawn as traces (default: the simulator's cue "
+             "channels, else the first six).")] = None,
+    break_every: Annotated[int, typer.Option(
+        "--break-every", help="Offer a break after this many clips (0: none).")] = 20,
+    instructions: Annotated[Path | None, typer.Option(
+        help="Text file of the instructions shown first (default: the text in "
+             "docs/study.md).")] = None,
+    consent: Annotated[Path | None, typer.Option(
+        help="Text file of the consent text (default: the text in docs/study.md).")] = None,
+    force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
+) -> None:
+    """Draw the clips and assign them to participants; writes plan.json and stimuli.json."""
+    output_path(out, force=force)
+    from cttm.experiment import resolve_dataset
+    from cttm.study.plan import (
+        DEFAULT_CONSENT,
+        DEFAULT_INSTRUCTIONS,
+        create_study,
+        read_participant_map,
+    )
+
+    mapping = read_participant_map(participant_map) if participant_map is not None else None
+    info = resolve_dataset(dataset, seed=data_seed)
+    folder = Path(dataset) if Path(dataset).is_dir() else None
+    plan = create_study(
+        out, info.events, dataset={"name": info.name, "spec": dataset, "data_seed": data_seed,
+                                   "source": info.source, "notes": info.notes},
+        dataset_folder=folder, n_participants=participants,
+        events_per_participant=events_per_participant, raters_per_clip=raters_per_clip,
+        taus=_taus(taus), seed=seed, participant_subjects=mapping, break_every=break_every,
+        channels=None if channels is None else [c.strip() for c in channels.split(",")
+                                                if c.strip()],
+        instructions=_text(instructions, DEFAULT_INSTRUCTIONS),
+        consent=_text(consent, DEFAULT_CONSENT),
+        command=shlex.join(["cttm", "study", "create", *sys.argv[3:]]))
+    per_tau = {t: sum(c.tau == t for c in plan.clips) * plan.raters_per_clip
+               for t in plan.taus}
+    console.print(f"{out}: {len(plan.clips)} clips of {info.name} for "
+                  f"{len(plan.participants)} participants × {plan.events_per_participant} "
+                  f"(each clip judged by {plan.raters_per_clip}); shown as "
+                  f"{', '.join(plan.stimulus['modes'])}; seed {plan.seed}.")
+    console.print("answers per τ: " + ", ".join(f"{t:g}: {n}" for t, n in per_tau.items()))
+    console.print("participant codes: " + ", ".join(p.code for p in plan.participants))
+
+
+def _text(path: Path | None, default: str) -> str:
+    from cttm.exceptions import ConfigError
+
+    if path is None:
+        return default
+    try:
+        text = path.read_text(encoding="utf-8").strip()
+    except OSError as exc:
+        raise ConfigError(f"{path}: {exc.strerror or exc}.") from None
+    if not text:
+        raise ConfigError(f"{path} is empty.")
+    return text
+
+
+@study_app.command("close")
+@clean_errors
+def close_command(
+    study: Annotated[Path, typer.Argument(help="Study folder.")],
+    reopen: Annotated[bool, typer.Option("--reopen", help="Reopen a closed study.")] = False,
+) -> None:
+    """Close a study: the page then takes no more answers (answers given are kept)."""
+    from cttm.study.plan import read_plan
+    from cttm.study.store import AnswerStore
+
+    plan = read_plan(study)
+    with AnswerStore(study, plan, create=False) as store:
+        if reopen:
+            store.reopen_study()
+            console.print(f"{study}: reopened.")
+        else:
+            console.print(f"{study}: closed at {store.close_study()}; "
+                          f"{len(store.answers())} answers kept.")
