@@ -10,7 +10,9 @@ than the bound allows.
 from __future__ import annotations
 
 import json
+import struct
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -99,3 +101,81 @@ def test_a_header_with_many_keys_loads_and_a_repeated_key_is_named(setup, tmp_pa
     with pytest.raises(ModelFileError) as info:
         load_model(dupe)
     assert_names(str(info.value), ["dupe.cttm.npz", "duplicate key", "'k7'"])
+
+
+# -- the archive directory is bounded before zipfile parses it -------------------------------
+def _raw_zip(n_members: int, *, zip64: bool = False, declared: int | None = None) -> bytes:
+    """A zip of `n_members` empty stored members, its end record declaring `declared`."""
+    local, central = bytearray(), bytearray()
+    for i in range(n_members):
+        name = f"m{i}.npy".encode()
+        offset = len(local)
+        local += struct.pack("<4s5H3L2H", b"PK\x03\x04", 20, 0, 0, 0, 0, 0, 0, 0, len(name),
+                             0) + name
+        central += struct.pack("<4s6H3L5H2L", b"PK\x01\x02", 20, 20, 0, 0, 0, 0, 0, 0, 0,
+                               len(name), 0, 0, 0, 0, 0, offset) + name
+    count = n_members if declared is None else declared
+    start = len(local)
+    if not zip64:
+        end = struct.pack("<4s4H2LH", b"PK\x05\x06", 0, 0, count, count, len(central), start,
+                          0)
+    else:
+        at = start + len(central)
+        end = struct.pack("<4sQ2H2L4Q", b"PK\x06\x06", 44, 45, 45, 0, 0, count, count,
+                          len(central), start)
+        end += struct.pack("<4sLQL", b"PK\x06\x07", 0, at, 1)
+        end += struct.pack("<4s4H2LH", b"PK\x05\x06", 0, 0, 0xFFFF, 0xFFFF, 0xFFFFFFFF,
+                           0xFFFFFFFF, 0)
+    return bytes(local + central + end)
+
+
+@pytest.fixture
+def zipfile_opened(monkeypatch):
+    """How often the loader handed an archive to zipfile.ZipFile (which parses it all)."""
+    opened = []
+    real = zipfile.ZipFile
+
+    def counting(*args, **kwargs):
+        opened.append(args[0] if args else kwargs.get("file"))
+        return real(*args, **kwargs)
+    monkeypatch.setattr(_modelfile.zipfile, "ZipFile", counting)
+    return opened
+
+
+@pytest.mark.parametrize("zip64", [False, True], ids=["zip", "zip64"])
+def test_an_archive_with_too_many_members_is_refused_before_zipfile_parses_it(
+        tmp_path, zipfile_opened, monkeypatch, zip64):
+    monkeypatch.setattr(_modelfile, "MAX_MEMBERS", 50)
+    path = tmp_path / "many.cttm.npz"
+    path.write_bytes(_raw_zip(51, zip64=zip64))
+    with pytest.raises(ModelFileError) as info:
+        load_model(path)
+    assert_names(str(info.value), ["many.cttm.npz", "51 members", "more than 50"])
+    assert zipfile_opened == []
+
+
+def test_an_end_record_declaring_a_million_members_is_refused_unparsed(tmp_path,
+                                                                      zipfile_opened):
+    path = tmp_path / "declared.cttm.npz"
+    path.write_bytes(_raw_zip(3, zip64=True, declared=1_000_000))
+    with pytest.raises(ModelFileError) as info:
+        load_model(path)
+    assert_names(str(info.value), ["declared.cttm.npz", "1000000 members"])
+    assert zipfile_opened == []
+
+
+def test_a_directory_larger_than_its_members_can_need_is_refused_unparsed(
+        tmp_path, zipfile_opened, monkeypatch):
+    """Few members, but a directory of long names and extra fields: bounded in bytes."""
+    monkeypatch.setattr(_modelfile, "MAX_DIRECTORY_BYTES", 4096)
+    path = tmp_path / "wide.cttm.npz"
+    path.write_bytes(_raw_zip(200))
+    with pytest.raises(ModelFileError) as info:
+        load_model(path)
+    assert_names(str(info.value), ["wide.cttm.npz", "directory", "more than 4096"])
+    assert zipfile_opened == []
+
+
+def test_a_good_file_still_opens_once(setup, zipfile_opened):
+    load_model(setup["good"])
+    assert len(zipfile_opened) == 1

@@ -10,7 +10,9 @@ header value is detected. This module knows nothing of estimators (see
 
 Reading never trusts the file before its digest is verified:
 
-1. the archive's directory is read first, and the declared sizes of all members together
+1. the archive's end records are read first: the directory they declare is bounded in
+   entries (`MAX_MEMBERS`) and bytes (`MAX_DIRECTORY_BYTES`) before zipfile parses it;
+   then the directory is read, and the declared sizes of all members together
    must stay under `max_bytes` before anything is decompressed (zip bombs);
 2. the header (at most `MAX_HEADER_BYTES`) is parsed as strict JSON and must be an object
    naming exactly the archive's members, each with a permitted dtype (bool, integers,
@@ -32,6 +34,7 @@ import io
 import json
 import math
 import os
+import struct
 import zipfile
 import zlib
 from collections import Counter
@@ -59,6 +62,9 @@ HEADER_MEMBER = "__header__"
 MAX_BYTES = 512 * 2**20
 MAX_HEADER_BYTES = 16 * 2**20
 MAX_MEMBERS = 100_000
+# The central directory zipfile reads and parses whole on opening: 46 bytes per entry plus
+# its name and extra fields; a few hundred bytes per member is ample for cttm's names.
+MAX_DIRECTORY_BYTES = 32 * 2**20
 _ALLOWED_KINDS = "biufU"  # bool, int, uint, float, unicode: never object ("O") or void
 _PICKLE_MAGIC = (b"\x80", b"(", b"c")  # protocol 2+ opcode, protocol 0 MARK / GLOBAL
 
@@ -163,6 +169,64 @@ def _sniff(path: Path) -> str:
     return "it is not a zip archive (a cttm model file is a .npz zip archive)"
 
 
+# The end records of a zip archive (APPNOTE.TXT 4.3.14-4.3.16), as zipfile reads them.
+_END = struct.Struct("<4s4H2LH")
+_END_SIGNATURE = b"PK\x05\x06"
+_END64_LOCATOR = struct.Struct("<4sLQL")
+_END64 = struct.Struct("<4sQ2H2L4Q")
+
+
+def _declared_directory(fh: Any, file_size: int) -> tuple[int, int]:
+    """(entries, bytes) of the central directory, as the archive's end records declare them.
+
+    Read from the end records alone, before zipfile parses the directory (which it does
+    whole, whatever its size). Where the records could be read in more than one way (a
+    zip64 record before its locator, or where the locator points), the largest reading
+    counts, so this bound holds for whichever reading zipfile takes.
+    """
+    tail_size = min(file_size, _END.size + 0xFFFF)  # the record plus the longest comment
+    fh.seek(file_size - tail_size)
+    tail = fh.read(tail_size)
+    if tail[-_END.size:-_END.size + 4] == _END_SIGNATURE:
+        at = len(tail) - _END.size
+    else:
+        at = tail.rfind(_END_SIGNATURE)
+    if at < 0 or len(tail) - at < _END.size:
+        return 0, 0  # no end record: zipfile refuses the file without parsing anything
+    fields = _END.unpack_from(tail, at)
+    entries, size = max(fields[3], fields[4]), fields[5]
+    locator_at = file_size - tail_size + at - _END64_LOCATOR.size
+    if locator_at < 0:
+        return entries, size
+    fh.seek(locator_at)
+    locator = fh.read(_END64_LOCATOR.size)
+    if len(locator) != _END64_LOCATOR.size or locator[:4] != b"PK\x06\x07":
+        return entries, size
+    readings = []  # a zip64 record replaces the end record's values (then placeholders)
+    for record_at in (locator_at - _END64.size, _END64_LOCATOR.unpack(locator)[2]):
+        if not 0 <= record_at <= file_size - _END64.size:
+            continue
+        fh.seek(record_at)
+        record = _END64.unpack(fh.read(_END64.size))
+        if record[0] == b"PK\x06\x06":
+            readings.append((max(record[6], record[7]), record[8]))
+    if not readings:
+        return entries, size
+    return max(r[0] for r in readings), max(r[1] for r in readings)
+
+
+def _check_directory(path: Path) -> None:
+    """Refuse an archive whose directory is larger than a model file can need."""
+    with path.open("rb") as fh:
+        entries, size = _declared_directory(fh, path.stat().st_size)
+    if entries > MAX_MEMBERS:
+        raise _refuse(path, f"the archive declares {entries} members, more than "
+                            f"{MAX_MEMBERS}; refused before reading its directory.")
+    if size > MAX_DIRECTORY_BYTES:
+        raise _refuse(path, f"the archive's directory declares {size} bytes, more than "
+                            f"{MAX_DIRECTORY_BYTES}; refused before reading it.")
+
+
 def _strict_object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     """A JSON object from its (key, value) pairs, refusing a repeated key; linear time."""
     out = dict(pairs)
@@ -263,6 +327,7 @@ def read_container(path: str | Path, *, max_bytes: int = MAX_BYTES,
                                 f"{max_bytes} a model file may have.")
         if not zipfile.is_zipfile(path):
             raise _refuse(path, f"not a cttm model file: {_sniff(path)}.")
+        _check_directory(path)
         with zipfile.ZipFile(path) as zf:
             return _read_archive(path, zf, max_bytes, check_header)
     except ModelFileError:
