@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _kit import assert_names, write_tiny_dataset
+from _kit import assert_cli_error, assert_names, run_cli, write_tiny_dataset
 
 from cttm.data.tables import load_dataset
 from cttm.exceptions import ModelFileError
@@ -172,10 +172,50 @@ def test_a_directory_larger_than_its_members_can_need_is_refused_unparsed(
     path.write_bytes(_raw_zip(200))
     with pytest.raises(ModelFileError) as info:
         load_model(path)
-    assert_names(str(info.value), ["wide.cttm.npz", "directory", "more than 4096"])
+    assert_names(str(info.value), ["wide.cttm.npz", "directory declares", "more than 4096"])
     assert zipfile_opened == []
 
 
 def test_a_good_file_still_opens_once(setup, zipfile_opened):
     load_model(setup["good"])
     assert len(zipfile_opened) == 1
+
+
+# -- deeply nested header values --------------------------------------------------------------
+TOO_DEEP = "nests lists or objects more than 64 deep"
+
+
+@pytest.mark.parametrize("depth", [80, 600, 990])
+@pytest.mark.parametrize("via", ["api", "cli"])
+def test_a_deeply_nested_parameter_is_a_model_file_error(setup, tmp_path, depth, via):
+    """Before: RecursionError out of load_model (the CLI said 'internal error')."""
+    header, arrays = _split(setup["good"])
+    value: object = 0.5
+    for _ in range(depth):
+        value = [value]
+    header["params"]["taus"] = value
+
+    def nested_text(h: dict) -> str:  # json.dumps itself may not reach this depth
+        inner = "[" * depth + "0.5" + "]" * depth
+        return json.dumps({**h, "params": {**h["params"], "taus": "@"}}).replace('"@"', inner)
+    try:
+        path = _signed(tmp_path / "deep.cttm.npz", header, arrays)
+    except RecursionError:  # the digest cannot be computed: the file is unsigned
+        header["params"]["taus"] = [0.5]
+        path = _signed(tmp_path / "deep.cttm.npz", header, arrays, header_text=nested_text)
+    if via == "api":
+        with pytest.raises(ModelFileError) as info:
+            load_model(path)
+        assert_names(str(info.value), ["deep.cttm.npz", TOO_DEEP])
+    else:
+        assert_cli_error(run_cli(["predict", path, setup["ds"]]), ["deep.cttm.npz", TOO_DEEP])
+
+
+def test_ordinary_nesting_in_the_extra_section_loads(setup, tmp_path):
+    header, arrays = _split(setup["good"])
+    value: object = {"leaf": 1}
+    for _ in range(20):
+        value = {"next": [value]}
+    header["extra"] = {"card": value}
+    path = _signed(tmp_path / "nested.cttm.npz", header, arrays)
+    assert load_model_file(path).extra == header["extra"]

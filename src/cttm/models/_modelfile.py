@@ -14,9 +14,10 @@ Reading never trusts the file before its digest is verified:
    entries (`MAX_MEMBERS`) and bytes (`MAX_DIRECTORY_BYTES`) before zipfile parses it;
    then the directory is read, and the declared sizes of all members together
    must stay under `max_bytes` before anything is decompressed (zip bombs);
-2. the header (at most `MAX_HEADER_BYTES`) is parsed as strict JSON and must be an object
-   naming exactly the archive's members, each with a permitted dtype (bool, integers,
-   floats, unicode strings — never objects, so no pickle) and a shape;
+2. the header (at most `MAX_HEADER_BYTES`, nesting at most `MAX_HEADER_DEPTH` deep) is
+   parsed as strict JSON (no repeated key) and must be an object naming exactly the
+   archive's members, each with a permitted dtype (bool, integers, floats, unicode
+   strings — never objects, so no pickle) and a shape;
 3. each member is decompressed with its size bounded by its declaration; its `.npy` header
    must agree with the JSON header's dtype and shape and its payload with that size; it is
    parsed by `numpy.lib.format.read_array(..., allow_pickle=False)`;
@@ -61,6 +62,10 @@ HEADER_MEMBER = "__header__"
 # (CTTM with m = 10 networks, paper defaults) holds about 2 MB of arrays.
 MAX_BYTES = 512 * 2**20
 MAX_HEADER_BYTES = 16 * 2**20
+# Lists and objects within each other in the header: cttm writes fewer than 10 levels; the
+# bound keeps every recursive walk of the header (decoding, checks, the digest's JSON) far
+# from Python's recursion limit.
+MAX_HEADER_DEPTH = 64
 MAX_MEMBERS = 100_000
 # The central directory zipfile reads and parses whole on opening: 46 bytes per entry plus
 # its name and extra fields; a few hundred bytes per member is ample for cttm's names.
@@ -236,6 +241,20 @@ def _strict_object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def _depth_exceeds(value: Any, limit: int) -> bool:
+    """Whether lists and dicts nest more than `limit` deep in `value` (no recursion)."""
+    stack = [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, dict | list):
+            if depth > limit:
+                return True
+            children = item.values() if isinstance(item, dict) else item
+            stack.extend((child, depth + 1) for child in children
+                         if isinstance(child, dict | list))
+    return False
+
+
 def _no_constant(name: str) -> Any:
     raise ValueError(f"non-standard JSON constant {name}")
 
@@ -375,12 +394,18 @@ def _read_archive(path: Path, zf: zipfile.ZipFile, max_bytes: int,
             from None
     if text_arr.dtype.kind != "U" or text_arr.shape != ():
         raise _refuse(path, "the header is not one text value; the file is corrupt.")
+    too_deep = _refuse(path, f"the header nests lists or objects more than "
+                             f"{MAX_HEADER_DEPTH} deep; not a cttm model file.")
     try:
         header = json.loads(str(text_arr), object_pairs_hook=_strict_object,
                             parse_constant=_no_constant)
-    except (json.JSONDecodeError, ValueError, RecursionError) as exc:
+    except RecursionError:
+        raise too_deep from None
+    except (json.JSONDecodeError, ValueError) as exc:
         raise _refuse(path, f"the header is not valid JSON ({exc}); the file is corrupt.") \
             from None
+    if _depth_exceeds(header, MAX_HEADER_DEPTH):
+        raise too_deep
     if not isinstance(header, dict):
         raise _refuse(path, f"the header is a JSON {type(header).__name__}, not an object; "
                             "not a cttm model file.")
