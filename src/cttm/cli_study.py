@@ -13,7 +13,7 @@ from typing import Annotated
 
 import typer
 
-from cttm._cli_common import app, clean_errors, console, output_path
+from cttm._cli_common import app, clean_errors, console, err_console, output_path
 
 __all__ = ["study_app"]
 
@@ -68,6 +68,8 @@ def create_command(
              "channels, else the first six).")] = None,
     break_every: Annotated[int, typer.Option(
         "--break-every", help="Offer a break after this many clips (0: none).")] = 20,
+    playback_rate: Annotated[float, typer.Option(
+        "--playback-rate", help="Playback speed: 1 = real time, 0.5 = half speed.")] = 1.0,
     instructions: Annotated[Path | None, typer.Option(
         help="Text file of the instructions shown first (default: the text in "
              "docs/study.md).")] = None,
@@ -94,6 +96,7 @@ def create_command(
         dataset_folder=folder, n_participants=participants,
         events_per_participant=events_per_participant, raters_per_clip=raters_per_clip,
         taus=_taus(taus), seed=seed, participant_subjects=mapping, break_every=break_every,
+        playback_rate=playback_rate,
         channels=None if channels is None else [c.strip() for c in channels.split(",")
                                                 if c.strip()],
         instructions=_text(instructions, DEFAULT_INSTRUCTIONS),
@@ -107,6 +110,26 @@ def create_command(
                   f"{', '.join(plan.stimulus['modes'])}; seed {plan.seed}.")
     console.print("answers per τ: " + ", ".join(f"{t:g}: {n}" for t, n in per_tau.items()))
     console.print("participant codes: " + ", ".join(p.code for p in plan.participants))
+
+
+@study_app.command("serve")
+@clean_errors
+def serve_command(
+    study: Annotated[Path, typer.Argument(help="Study folder (from 'cttm study create').")],
+    host: Annotated[str, typer.Option(
+        help="Address to listen on. The default serves this machine only; any other "
+             "address lets other machines reach the page.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="Port to listen on.")] = 8765,
+) -> None:
+    """Serve the study as a local web page until Ctrl-C; answers go to answers.sqlite."""
+    from cttm.study.web import is_loopback, serve
+
+    if not is_loopback(host):
+        err_console.print(f"note: listening on {host}: other machines on the network can "
+                          "reach the study page.", highlight=False)
+    console.print(f"Study {study} at http://{'localhost' if is_loopback(host) else host}:"
+                  f"{port}/ (Ctrl-C stops; answers are saved as they are given).")
+    serve(study, host=host, port=port)
 
 
 def _text(path: Path | None, default: str) -> str:

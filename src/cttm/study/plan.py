@@ -231,6 +231,7 @@ def draw_plan(
     participant_subjects: Mapping[str, str | None] | None = None,
     break_every: int = 20,
     channels: Sequence[str] | None = None,
+    playback_rate: float = 1.0,
     videos: Mapping[tuple[str, str], Mapping[str, Any]] | None = None,
     instructions: str = DEFAULT_INSTRUCTIONS,
     consent: str = DEFAULT_CONSENT,
@@ -259,6 +260,8 @@ def draw_plan(
         A break is offered after this many clips (0: none).
     channels : sequence of str, optional
         Channels drawn as traces (default: see `cttm.study.stimulus.choose_channels`).
+    playback_rate : float
+        Speed of the playback: 1 is real time (the paper's videos), 0.5 half speed.
     videos : mapping, optional
         (subject, trial) -> {"path", "offset_s"} (`manifest_videos`).
     """
@@ -271,6 +274,11 @@ def draw_plan(
     if isinstance(break_every, bool) or not isinstance(break_every, int) or break_every < 0:
         raise ConfigError(f"The 'break_every' parameter must be an int >= 0 (0: no breaks). "
                           f"Got {break_every!r}.")
+    rate = float(playback_rate) if isinstance(playback_rate, int | float) and \
+        not isinstance(playback_rate, bool) else float("nan")
+    if not 0.1 <= rate <= 16.0:
+        raise ConfigError(f"The 'playback_rate' parameter must be a number in [0.1, 16] "
+                          f"(1 = real time). Got {playback_rate!r}.")
     if r > n:
         raise ConfigError(f"The 'raters_per_clip' parameter ({r}) exceeds the number of "
                           f"participants ({n}).")
@@ -360,7 +368,7 @@ def draw_plan(
         raters_per_clip=r, events_per_participant=k, break_every=int(break_every),
         clips=tuple(clips), participants=participants,
         stimulus={"modes": sorted(modes), "channels": trace_channels, "scales": scales,
-                  "axis_samples": axis},
+                  "axis_samples": axis, "playback_rate": rate},
         instructions=instructions, consent=consent, command=command)
     return plan, stimuli
 
