@@ -7,7 +7,6 @@ No logic lives here; see docs/study.md.
 from __future__ import annotations
 
 import shlex
-import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -101,7 +100,15 @@ def create_command(
                                                 if c.strip()],
         instructions=_text(instructions, DEFAULT_INSTRUCTIONS),
         consent=_text(consent, DEFAULT_CONSENT),
-        command=shlex.join(["cttm", "study", "create", *sys.argv[3:]]))
+        command=shlex.join(
+            ["cttm", "study", "create", dataset, "--out", str(out), "--participants",
+             str(participants), "--events-per-participant", str(events_per_participant),
+             "--raters-per-clip", str(raters_per_clip), "--taus", ",".join(
+                 f"{t:g}" for t in _taus(taus)), "--seed", str(seed), "--data-seed",
+             str(data_seed), "--break-every", str(break_every), "--playback-rate",
+             f"{playback_rate:g}"]
+            + ([] if participant_map is None else ["--participant-map", str(participant_map)])
+            + ([] if channels is None else ["--channels", channels])))
     per_tau = {t: sum(c.tau == t for c in plan.clips) * plan.raters_per_clip
                for t in plan.taus}
     console.print(f"{out}: {len(plan.clips)} clips of {info.name} for "
@@ -130,6 +137,85 @@ def serve_command(
     console.print(f"Study {study} at http://{'localhost' if is_loopback(host) else host}:"
                   f"{port}/ (Ctrl-C stops; answers are saved as they are given).")
     serve(study, host=host, port=port)
+
+
+@study_app.command("score")
+@clean_errors
+def score_command(
+    study: Annotated[Path, typer.Argument(help="Study folder.")],
+    out: Annotated[Path, typer.Option("--out", help="Folder for results.json, report.md, "
+                                                     "f1_curve.png and answers.tsv.")],
+    results: Annotated[Path | None, typer.Option(
+        help="results.json of the methods on the same dataset (e.g. runs/demo/results.json): "
+             "the human row is added beside them.")] = None,
+    n_boot: Annotated[int, typer.Option("--n-boot", help="Bootstrap replicates (≥ 1000; 0: "
+                                                         "no intervals).")] = 2000,
+    seed: Annotated[int | None, typer.Option(
+        help="Seed of the bootstrap (default: the plan's seed).")] = None,
+    unsure: Annotated[str, typer.Option(
+        help="What a 'not sure' answer counts as: 'exclude' (left out of the metrics, "
+             "counted apart), 'keep' or 'give'.")] = "exclude",
+    force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
+) -> None:
+    """Score the answers: the human row (F1(give), macro-F1, accuracy per τ with a
+    participant × subject bootstrap, Fleiss' κ, response times) beside the methods."""
+    output_path(out, force=force)
+    from rich.table import Table
+
+    from cttm.evaluation.results import read_results
+    from cttm.report import write_study_report
+    from cttm.study.plan import read_plan
+    from cttm.study.score import export_answers, merge_human, score_study
+
+    plan = read_plan(study)
+    previous = read_results(results) if results is not None else None
+    human = score_study(study, n_boot=n_boot, seed=seed, unsure=unsure)
+    merged = merge_human(plan, human, previous, results_path=str(results))
+    paths = write_study_report(merged, out)
+    tsv = export_answers(study, out / "answers.tsv")
+    table = Table(title=f"{human['label']}: {human['observers']['n_answers']} answers of "
+                        f"{human['observers']['n_participants']} participants")
+    table.add_column("τ", justify="right")
+    for name in ("answers", "not sure", "F1(give)", "macro-F1", "accuracy", "Fleiss' κ",
+                 "median ms"):
+        table.add_column(name, justify="right")
+
+    def num(v: float | None, pattern: str = "{:.3f}") -> str:
+        return "—" if v is None else pattern.format(v)
+
+    for i, tau in enumerate(human["taus"]):
+        table.add_row(f"{tau:g}", str(human["n_answers"][i]), str(human["n_unsure"][i]),
+                      num(human["f1_give"][i]), num(human["macro_f1"][i]),
+                      num(human["accuracy"][i]), num(human["fleiss_kappa"]["per_tau"][i]),
+                      num(human["response_ms"]["median"][i], "{:.0f}"))
+    console.print(table)
+    if human["observers"]["scripted"]:
+        console.print("[bold]These answers came from a headless browser (a script): they are "
+                      "labelled scripted, not human data.[/]")
+    console.print(f"wrote {paths['results']}, {paths['report']}, {paths['figure']}, {tsv}")
+
+
+@study_app.command("status")
+@clean_errors
+def status_command(
+    study: Annotated[Path, typer.Argument(help="Study folder.")],
+) -> None:
+    """Show each participant's progress."""
+    from rich.table import Table
+
+    from cttm.study.plan import read_plan
+    from cttm.study.store import AnswerStore
+
+    plan = read_plan(study)
+    with AnswerStore(study, plan, create=False) as store:
+        table = Table(title=f"{study}: {plan.dataset['name']}"
+                            f"{' (closed ' + store.closed_at + ')' if store.closed_at else ''}")
+        for name in ("participant", "subject", "answered", "of"):
+            table.add_column(name, justify="left" if name != "answered" else "right")
+        for p in plan.participants:
+            state = store.progress(p.code)
+            table.add_row(p.code, p.subject or "", str(state["answered"]), str(state["total"]))
+    console.print(table)
 
 
 def _text(path: Path | None, default: str) -> str:

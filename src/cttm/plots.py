@@ -269,7 +269,8 @@ def plot_trial(
 
 _METHOD_STYLE = {"cttm": ("tab:red", "o"), "dtw": ("tab:blue", "s"), "ishii": ("tab:green", "^"),
                  "snn-png": ("tab:purple", "D"), "prefix-lr": ("tab:gray", "v"),
-                 "cttm-plus": ("tab:orange", "P")}
+                 "cttm-plus": ("tab:orange", "P"), "snn-strings": ("tab:pink", "X")}
+_METHOD_STYLE["human"] = ("tab:brown", "h")  # an observer study's row (cttm.study)
 
 
 def plot_f1_curves(
@@ -295,12 +296,18 @@ def plot_f1_curves(
     for ax, metric in zip(axes[0], metrics, strict=True):
         for method, block in results["methods"].items():
             color, marker = _METHOD_STYLE.get(method, ("tab:orange", "x"))
-            values = np.asarray(block[metric])
-            ax.plot(taus, values, marker=marker, color=color, label=method, lw=1.6, ms=5)
+            # A row may have its own τ grid (an observer study's) and gaps (None: no
+            # answers at that τ yet), drawn as breaks in its line.
+            x = np.asarray(block.get("taus", taus), dtype=float)
+            values = np.asarray([np.nan if v is None else v for v in block[metric]],
+                                dtype=float)
+            ax.plot(x, values, marker=marker, color=color, label=block.get("label", method),
+                    lw=1.6, ms=5, ls="--" if method == "human" else "-")
             ci = block.get("ci", {}).get(metric)
             if ci is not None:
-                band = np.asarray(ci, dtype=float)
-                ax.fill_between(taus, band[:, 0], band[:, 1], color=color, alpha=0.15, lw=0)
+                band = np.asarray([[np.nan, np.nan] if c is None else c for c in ci],
+                                  dtype=float)
+                ax.fill_between(x, band[:, 0], band[:, 1], color=color, alpha=0.15, lw=0)
             elif metric == "f1_give" and "f1_give_fold_sd" in block and method == "cttm":
                 mean = np.asarray(block["f1_give_fold_mean"])
                 sd = np.asarray(block["f1_give_fold_sd"])

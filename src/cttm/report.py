@@ -10,14 +10,15 @@ import numpy as np
 from cttm.data.events import EventSet
 from cttm.evaluation.loso import EarlyEvaluation
 
-__all__ = ["markdown_table", "write_figures", "write_report"]
+__all__ = ["markdown_table", "write_figures", "write_report", "write_study_report"]
 
 PAPER_NOTE = (
     "The paper reports CTTM F1(give) 0.68 at τ = 0.1 and 0.87 at τ = 0.5 (journal version: "
     "0.683, 0.852, 0.894 at τ = 0.1, 0.5, 1.0) on its private surgical recordings; those "
     "are other data, drawn as reference points only. Human observers (button-press on "
     "paused videos) were beaten by CTTM for τ < 0.4 and led it by about 0.05 F1 after; "
-    "human performance cannot be computed here."
+    "no dataset holds human performance: 'cttm study' runs that benchmark with observers "
+    "(docs/study.md)."
 )
 
 
@@ -36,10 +37,29 @@ def _with_interval(value: float, interval: list[float] | None) -> str | float:
     return f"{value:.3f} [{interval[0]:.3f}, {interval[1]:.3f}]"
 
 
-def _with_intervals(values: list[float], intervals: list[list[float]] | None) -> list[Any]:
-    if intervals is None:
+def _on_grid(block: dict[str, Any], values: list[Any], taus: list[float]) -> list[Any]:
+    """A row's values on the table's τ: a row with a grid of its own (an observer study's)
+    is matched by τ, and a τ it lacks, or has no value at (None), shows as a dash."""
+    own = block.get("taus")
+    if own is None:
         return list(values)
-    return [_with_interval(v, ci) for v, ci in zip(values, intervals, strict=True)]
+    by_tau = {round(float(t), 9): v for t, v in zip(own, values, strict=True)}
+    return [by_tau.get(round(float(t), 9)) for t in taus]
+
+
+def _cells(block: dict[str, Any], metric: str, taus: list[float]) -> list[Any]:
+    values = _on_grid(block, block[metric], taus)
+    ci = block.get("ci", {}).get(metric)
+    intervals = None if ci is None else _on_grid(block, ci, taus)
+    out = []
+    for i, v in enumerate(values):
+        if v is None:
+            out.append("—")
+        elif intervals is None or intervals[i] is None:
+            out.append(float(v))
+        else:
+            out.append(_with_interval(v, intervals[i]))
+    return out
 
 
 def write_report(results: dict[str, Any], path: str | Path) -> Path:
@@ -73,8 +93,7 @@ def write_report(results: dict[str, Any], path: str | Path) -> Path:
                           ("balanced_accuracy", "balanced accuracy")):
         parts += ["", f"## {title}", ""]
         header = ["method"] + [f"τ={t:g}" for t in taus]
-        rows = [[name] + _with_intervals(block[metric], block.get("ci", {}).get(metric))
-                for name, block in methods.items()]
+        rows = [[name] + _cells(block, metric, taus) for name, block in methods.items()]
         if metric == "f1_give":
             rows.append(["all-give floor"] + [floor] * len(taus))
         parts.append(markdown_table(header, rows))
@@ -107,10 +126,13 @@ def write_report(results: dict[str, Any], path: str | Path) -> Path:
         parts.append(markdown_table(header, rows))
     parts += ["", "## F1(give) per fold: mean ± sd", ""]
     header = ["method"] + [f"τ={t:g}" for t in taus]
-    rows = [[name] + [f"{m:.3f} ± {s:.3f}" for m, s in zip(block["f1_give_fold_mean"],
-                                                          block["f1_give_fold_sd"], strict=True)]
+    rows = [[name] + ["—" if m is None else f"{m:.3f} ± {s:.3f}" for m, s in zip(
+        _on_grid(block, block["f1_give_fold_mean"], taus),
+        _on_grid(block, block["f1_give_fold_sd"], taus), strict=True)]
             for name, block in methods.items()]
     parts.append(markdown_table(header, rows))
+    if "human" in methods:
+        parts += _human_section(methods["human"])
     if results.get("early_decision_nested"):
         parts += ["", "## Early decisions", "",
                   "An event is decided at the first τ whose top class probability reaches the "
@@ -157,6 +179,63 @@ def write_report(results: dict[str, Any], path: str | Path) -> Path:
     parts += ["", "## The paper", "", PAPER_NOTE, ""]
     path.write_text("\n".join(parts), encoding="utf-8")
     return path
+
+
+def _human_section(block: dict[str, Any]) -> list[str]:
+    """The observer study's own table: answers, "not sure", agreement, response times."""
+    obs = block.get("observers", {})
+    kappa = block.get("fleiss_kappa", {})
+    rt = block.get("response_ms", {})
+    boot = block.get("bootstrap")
+    parts = ["", "## Human observers (cttm study)", ""]
+    if obs.get("scripted"):
+        parts += ["**These answers came from a scripted, headless browser: they demonstrate "
+                  "the tool and are not human data.**", ""]
+    parts.append(
+        f"{obs.get('n_answers', '?')} answers of {obs.get('n_participants', '?')} participants "
+        f"({obs.get('n_planned_answers', '?')} planned"
+        f"{', complete' if obs.get('complete') else ', not complete'}). "
+        f"In the tables above the row 'human' pools every answer per τ; per fold means per "
+        f"participant. \"Not sure\" answers: {block.get('unsure_policy', 'exclude')}d"
+        f"{' from the metrics' if block.get('unsure_policy') == 'exclude' else ''}. "
+        + (f"Intervals: {boot['level']:.0%} percentile intervals of a bootstrap over "
+           f"{boot['unit']} ({boot['n_boot']} replicates, seed {boot['seed']})."
+           if boot else ""))
+    k_all = kappa.get("all")
+    parts.append(f"\nFleiss' κ (keep, give, not sure) over the {kappa.get('n_clips', 0)} clips "
+                 f"judged by two or more participants: "
+                 f"{'—' if k_all is None else f'{k_all:.3f}'}.")
+    parts.append("")
+    header = ["τ"] + [f"{t:g}" for t in block["taus"]]
+
+    def fmt(values: list[Any], pattern: str = "{:.3f}") -> list[str]:
+        return ["—" if v is None else pattern.format(v) for v in values]
+
+    rows = [["answers"] + [str(n) for n in block.get("n_answers", [])],
+            ["not sure"] + [str(n) for n in block.get("n_unsure", [])],
+            ["Fleiss' κ"] + fmt(kappa.get("per_tau", [])),
+            ["response ms: median"] + fmt(rt.get("median", []), "{:.0f}"),
+            ["response ms: 25–75 %"] + [
+                "—" if a is None else f"{a:.0f}–{b:.0f}"
+                for a, b in zip(rt.get("q25", []), rt.get("q75", []), strict=True)]]
+    parts.append(markdown_table(header, rows))
+    return parts
+
+
+def write_study_report(results: dict[str, Any], out_dir: str | Path) -> dict[str, str]:
+    """results.json, report.md and the F1(τ) figure of a results object that holds the
+    human row of an observer study (`cttm.study.score.merge_human`)."""
+    from cttm.evaluation.results import write_results
+    from cttm.plots import plot_f1_curves
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figure = out / "f1_curve.png"
+    plot_f1_curves(results, metrics=("f1_give", "macro_f1"), out=figure)
+    results["figures"] = {"f1_curve": str(figure)}
+    paths = {"results": str(write_results(out / "results.json", results)),
+             "report": str(write_report(results, out / "report.md")), "figure": str(figure)}
+    return paths
 
 
 def write_figures(results: dict[str, Any], evaluations: dict[str, EarlyEvaluation],
