@@ -225,28 +225,38 @@ _STORED_KINDS = {"f": ("f", np.float64), "i": ("iu", np.int64), "b": ("b", np.bo
                  "U": ("U", np.str_)}
 
 
+def _check_stored(name: str, dtype: np.dtype, got: tuple[int, ...], *, kind: str,
+                  shape: Sequence[int | None] | None, owner: str) -> None:
+    if dtype.kind not in _STORED_KINDS[kind][0]:
+        raise DataError(f"The stored {owner} array {name!r} must have dtype kind "
+                        f"{kind!r}. Got {dtype}.")
+    if shape is not None and (len(got) != len(shape) or any(
+            want is not None and g != want for g, want in zip(got, shape, strict=True))):
+        want_text = "(" + ", ".join("n" if s is None else str(s) for s in shape) + \
+            ("," if len(shape) == 1 else "") + ")"
+        raise DataError(f"The stored {owner} array {name!r} must have shape {want_text}. "
+                        f"Got {tuple(got)}.")
+
+
 def stored_array(arrays: Any, name: str, *, kind: str, shape: Sequence[int | None] | None = None,
                  finite: bool = False, owner: str = "state") -> np.ndarray:
     """Array `name` of a fitted component's stored state (`from_arrays`), checked.
 
     `kind` is "f" (float64), "i" (int64), "b" (bool) or "U" (str); `shape` gives each
     dimension (None: any length). A missing entry, another dtype, another shape or a
-    non-finite float (with `finite`) is a DataError naming `owner` and `name`.
+    non-finite float (with `finite`) is a DataError naming `owner` and `name`. Where
+    `arrays` can tell an array's dtype and shape before reading it (a model file's
+    `declared`), they are checked first, so a wrong one is refused unread.
     """
     if not hasattr(arrays, "get") or name not in arrays:
         raise DataError(f"The stored {owner} has no array {name!r}.")
+    declared = getattr(arrays, "declared", None)
+    known = None if declared is None else declared(name)
+    if known is not None:  # a model file's arrays: refuse from the declaration, unread
+        _check_stored(name, *known, kind=kind, shape=shape, owner=owner)
     arr = np.asarray(arrays[name])
-    kinds, dtype = _STORED_KINDS[kind]
-    if arr.dtype.kind not in kinds:
-        raise DataError(f"The stored {owner} array {name!r} must have dtype kind "
-                        f"{kind!r}. Got {arr.dtype}.")
-    if shape is not None and (arr.ndim != len(shape) or any(
-            want is not None and got != want for got, want in zip(arr.shape, shape, strict=True))):
-        want_text = "(" + ", ".join("n" if s is None else str(s) for s in shape) + \
-            ("," if len(shape) == 1 else "") + ")"
-        raise DataError(f"The stored {owner} array {name!r} must have shape {want_text}. "
-                        f"Got {arr.shape}.")
-    out = arr.astype(dtype)
+    _check_stored(name, arr.dtype, arr.shape, kind=kind, shape=shape, owner=owner)
+    out = arr.astype(_STORED_KINDS[kind][1])
     if finite and not np.all(np.isfinite(out)):
         raise DataError(f"The stored {owner} array {name!r} holds non-finite values.")
     return out

@@ -27,6 +27,7 @@ from cttm.models import (
     IshiiClassifier,
     PrefixLogisticClassifier,
     SNNPNGClassifier,
+    SNNStringsClassifier,
     load_model,
     save_model,
 )
@@ -59,6 +60,8 @@ MAKERS = {
     "ishii-4": lambda ev: IshiiClassifier(taus=TAUS, n_features=3, search="path",
                                           neighbourhood=4, random_state=0),
     "snn-png": lambda ev: SNNPNGClassifier(FAST, taus=TAUS, n_templates=3, random_state=0),
+    "snn-strings": lambda ev: SNNStringsClassifier(FAST, taus=TAUS, n_templates=3,
+                                                   random_state=0),
     "prefix-lr": lambda ev: PrefixLogisticClassifier(taus=TAUS, channel_names=ev.channel_names,
                                                      sample_rate_hz=20.0, random_state=0),
     # CTTM+ with m, descriptor and readout chosen per τ among candidates; with one front end
@@ -166,7 +169,9 @@ def test_a_tampered_or_truncated_cttm_plus_file_is_refused_naming_it(tmp_path, f
     header = _header(path)
     header["fitted"]["choices"][1]["descriptor"] = "windowed"
     edited = _rewrite(path, tmp_path / "edited.npz", header=header)
-    with pytest.raises(ModelFileError, match="SHA-256 digest") as info:
+    # Arrays are read as the rebuild asks for them, so a choice the arrays contradict is
+    # refused by the rebuild's checks before the digest (over every array) is compared.
+    with pytest.raises(ModelFileError, match="SHA-256 digest|cannot be rebuilt") as info:
         load_model(edited)
     assert str(edited) in str(info.value)
     arrays = _members(path)
@@ -240,10 +245,16 @@ def _header(path):
 
 # -- integrity: each case below was accepted or crashed before -----------------------------------
 def test_a_header_edit_is_detected(tmp_path, fitted):
-    """The digest covers the header: a changed parameter is refused, not used."""
+    """The digest covers the header: a changed parameter is refused, not used (by the
+    rebuild's checks where the arrays contradict it, else by the digest)."""
     path = save_model(fitted["cttm"], tmp_path / "m.cttm.npz")
     header = _header(path)
     header["params"]["fusion"] = "average"
+    _rewrite(path, tmp_path / "edited.npz", header=header)
+    with pytest.raises(ModelFileError, match="cannot be rebuilt.*SVMs"):
+        load_model(tmp_path / "edited.npz")
+    header = _header(path)
+    header["params"]["random_state"] = 5  # nothing contradicts it: only the digest can tell
     _rewrite(path, tmp_path / "edited.npz", header=header)
     with pytest.raises(ModelFileError, match="SHA-256 digest"):
         load_model(tmp_path / "edited.npz")

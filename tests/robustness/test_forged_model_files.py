@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import struct
 import sys
+import tracemalloc
 import zipfile
 from pathlib import Path
 
@@ -219,3 +220,67 @@ def test_ordinary_nesting_in_the_extra_section_loads(setup, tmp_path):
     header["extra"] = {"card": value}
     path = _signed(tmp_path / "nested.cttm.npz", header, arrays)
     assert load_model_file(path).extra == header["extra"]
+
+
+# -- arrays no component uses, and arrays larger than their component can need --------------
+def _peak_bytes_while(call) -> tuple[BaseException | None, int]:
+    """(the exception `call()` raised, or None; the peak of traced allocations meanwhile)."""
+    tracemalloc.start()
+    try:
+        call()
+        error = None
+    except Exception as exc:  # returned to the test, which checks it
+        error = exc
+    finally:
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+    return error, peak
+
+
+def test_an_unknown_all_zero_array_is_refused_unread(setup, tmp_path):
+    """Before: 64 MiB of zeros (a 65 KB file) with a valid digest loaded, and cost its size
+    three times over; no component uses the array."""
+    header, arrays = _split(setup["good"])
+    arrays["junk"] = np.zeros(64 * 2**20, dtype=np.uint8)
+    path = _signed(tmp_path / "junk.cttm.npz", header, arrays)
+    assert path.stat().st_size < 2**20
+    error, peak = _peak_bytes_while(lambda: load_model(path))
+    assert isinstance(error, ModelFileError), error
+    assert_names(str(error), ["junk.cttm.npz", "['junk']",
+                              "not part of a PrefixLogisticClassifier's state"])
+    assert peak < 8 * 2**20, peak
+
+
+def test_an_array_larger_than_its_component_needs_is_refused_unread(setup, tmp_path):
+    """A readout's scale must have one entry per feature: a forged 64 MiB one is refused
+    from its declared shape, before it is decompressed."""
+    header, arrays = _split(setup["good"])
+    d = arrays["lr1/mean"].shape[0]
+    arrays["lr1/scale"] = np.zeros(8 * 2**20)
+    path = _signed(tmp_path / "wide.cttm.npz", header, arrays)
+    error, peak = _peak_bytes_while(lambda: load_model(path))
+    assert isinstance(error, ModelFileError), error
+    assert_names(str(error), ["wide.cttm.npz", "'scale'", f"must have shape ({d},)",
+                              "Got (8388608,)"])
+    assert peak < 8 * 2**20, peak
+
+
+def test_a_good_file_reads_each_array_once_and_verifies_every_one(setup, tmp_path,
+                                                                   monkeypatch):
+    """The lazy reading still covers every array with the digest: an edited array that
+    the model would accept is refused by the digest, and each array is read once."""
+    reads = []
+    real = _modelfile.StoredArrays._load
+    monkeypatch.setattr(_modelfile.StoredArrays, "_load",
+                        lambda self, name: reads.append(name) or real(self, name))
+    model = load_model(setup["good"])
+    _, arrays = _split(setup["good"])
+    assert sorted(reads) == sorted(arrays)
+    np.testing.assert_array_equal(model.predict_proba_taus(setup["X"], [1.0]),
+                                  setup["model"].predict_proba_taus(setup["X"], [1.0]))
+    header, arrays = _split(setup["good"])
+    arrays["lr1/intercept"] = arrays["lr1/intercept"] + 1.0
+    edited = tmp_path / "edited.cttm.npz"
+    np.savez_compressed(edited, __header__=np.array(json.dumps(header)), **arrays)
+    with pytest.raises(ModelFileError, match="SHA-256 digest"):
+        load_model(edited)

@@ -30,6 +30,7 @@ anyone who can write the file can also write a matching digest.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import json
@@ -39,7 +40,7 @@ import struct
 import zipfile
 import zlib
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -51,8 +52,10 @@ __all__ = [
     "HEADER_MEMBER",
     "MAX_BYTES",
     "MAX_HEADER_BYTES",
+    "StoredArrays",
     "canonical_json",
     "digest",
+    "open_container",
     "read_container",
     "write_container",
 ]
@@ -92,8 +95,8 @@ def digest(header: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> str:
         meta = canonical_json([name, arr.dtype.str, list(arr.shape)])
         h.update(len(meta).to_bytes(8, "little"))
         h.update(meta)
-        payload = arr.tobytes()
-        h.update(len(payload).to_bytes(8, "little"))
+        payload = arr.reshape(-1).view(np.uint8)  # the bytes of tobytes(), not copied
+        h.update(payload.size.to_bytes(8, "little"))
         h.update(payload)
     return h.hexdigest()
 
@@ -327,13 +330,133 @@ def _expected_arrays(spec: Any) -> dict[str, tuple[np.dtype, tuple[int, ...]]]:
     return out
 
 
-def read_container(path: str | Path, *, max_bytes: int = MAX_BYTES,
-                   check_header: Callable[[dict[str, Any]], None] | None = None,
-                   ) -> tuple[dict[str, Any], dict[str, np.ndarray], str]:
-    """Read and verify a model file: (header, arrays, sha256). See the module docstring.
+class StoredArrays(Mapping[str, np.ndarray]):
+    """The arrays of an open model file, each read when first asked for.
 
-    `check_header(header)`, when given, runs on the parsed header before any array is
-    read (e.g. the format version check); it raises ModelFileError to refuse the file.
+    Names, dtypes and shapes come from the file's header (checked against the archive);
+    `declared` gives them without decompressing anything, so a reader may refuse a member
+    from its declaration alone. An array is decompressed (into an array of its declared
+    size, never more) and parsed only when looked up; `unread` names those never looked
+    up, and `verify` compares the digest over all of them.
+    """
+
+    def __init__(self, path: Path, zf: zipfile.ZipFile, header: dict[str, Any],
+                 members: dict[str, zipfile.ZipInfo],
+                 expected: dict[str, tuple[np.dtype, tuple[int, ...]]]) -> None:
+        self._path, self._zf, self._header = path, zf, header
+        self._members, self._expected = members, expected
+        self._read: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self._expected:
+            raise KeyError(name)
+        if name not in self._read:
+            self._read[name] = self._load(name)
+        return self._read[name]
+
+    def __contains__(self, name: object) -> bool:  # Mapping's would read the array
+        return name in self._expected
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(sorted(self._expected))
+
+    def __len__(self) -> int:
+        return len(self._expected)
+
+    def declared(self, name: str) -> tuple[np.dtype, tuple[int, ...]]:
+        """The dtype and shape the header declares for array `name` (nothing is read)."""
+        return self._expected[name]
+
+    def unread(self) -> list[str]:
+        """The arrays never looked up, sorted."""
+        return sorted(set(self._expected) - set(self._read))
+
+    def verify(self) -> str:
+        """Read what was not read yet and check the digest; return it (ModelFileError)."""
+        actual = digest(self._header, {name: self[name] for name in self._expected})
+        if actual != self._header["sha256"]:
+            raise _refuse(self._path, "the header or the arrays do not match the file's "
+                                      "SHA-256 digest; the file was altered or corrupted, so "
+                                      "it is refused.")
+        return actual
+
+    def _load(self, name: str) -> np.ndarray:
+        try:
+            with self._zf.open(self._members[name]) as fh:
+                return _read_npy(fh, self._members[name].file_size, f"array {name!r}",
+                                 self._expected[name])
+        except (ValueError, zipfile.BadZipFile, zlib.error, EOFError, OSError,
+                NotImplementedError, RuntimeError, OverflowError, MemoryError) as exc:
+            raise _refuse(self._path, f"array {name!r} cannot be read ({exc}); the file is "
+                                      "corrupt or was edited.") from None
+
+
+class _CountingReader:
+    """A file's `read`, counting the bytes it returned (the .npy header's length)."""
+
+    def __init__(self, fh: Any) -> None:
+        self.fh, self.count = fh, 0
+
+    def read(self, size: int = -1) -> bytes:
+        data = self.fh.read(size)
+        self.count += len(data)
+        return data
+
+
+_READ_CHUNK = 2**20
+
+
+def _read_npy(fh: Any, size: int, what: str, expected: tuple[np.dtype, tuple[int, ...]]
+              ) -> np.ndarray:
+    """One .npy member of `size` bytes, its header checked before its array is allocated.
+
+    The payload is read straight into the array in chunks, so reading costs the array's
+    declared size and no copy of it.
+    """
+    counted = _CountingReader(fh)
+    try:
+        version = np.lib.format.read_magic(counted)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(counted)
+        elif version in ((2, 0), (3, 0)):
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(counted)
+        else:
+            raise ValueError(f"unknown .npy version {version}")
+    except (ValueError, SyntaxError, TypeError, EOFError) as exc:
+        raise ValueError(f"{what} is not a valid .npy member ({exc})") from None
+    want_dtype, want_shape = expected
+    if dtype != want_dtype or tuple(shape) != want_shape or fortran:
+        raise ValueError(f"{what} is {dtype.str} {tuple(shape)}"
+                         f"{' in Fortran order' if fortran else ''} but the header says "
+                         f"{want_dtype.str} {want_shape}")
+    payload = math.prod(shape) * dtype.itemsize
+    if size - counted.count != payload:
+        raise ValueError(f"{what} holds {size - counted.count} data bytes where its shape "
+                         f"needs {payload}")
+    arr = np.empty(shape, dtype=dtype)
+    flat = arr.reshape(-1).view(np.uint8)
+    done = 0
+    while done < flat.size:
+        n = fh.readinto(flat[done:done + _READ_CHUNK])
+        if not n:
+            break
+        done += n
+    if done != flat.size or fh.read(1):
+        raise ValueError(f"{what} holds {done} data bytes, not the {payload} it declares")
+    return arr
+
+
+@contextlib.contextmanager
+def open_container(path: str | Path, *, max_bytes: int = MAX_BYTES,
+                   check_header: Callable[[dict[str, Any]], None] | None = None,
+                   ) -> Iterator[tuple[dict[str, Any], StoredArrays]]:
+    """Open a model file: (header, arrays) with the header checked and no array read yet.
+
+    Steps 1 and 2 of the module docstring run on entering; each array is read (step 3)
+    when looked up, and ``arrays.verify()`` (step 4) returns the digest once the caller
+    has what it needs. `check_header(header)`, when given, runs on the parsed header
+    before anything else is read (e.g. the format version check); it raises
+    ModelFileError to refuse the file.
     """
     path = Path(path)
     if not path.exists():
@@ -347,8 +470,12 @@ def read_container(path: str | Path, *, max_bytes: int = MAX_BYTES,
         if not zipfile.is_zipfile(path):
             raise _refuse(path, f"not a cttm model file: {_sniff(path)}.")
         _check_directory(path)
-        with zipfile.ZipFile(path) as zf:
-            return _read_archive(path, zf, max_bytes, check_header)
+        zf = zipfile.ZipFile(path)
+        try:
+            opened = _open_archive(path, zf, max_bytes, check_header)
+        except BaseException:
+            zf.close()
+            raise
     except ModelFileError:
         raise
     except PermissionError:
@@ -357,11 +484,23 @@ def read_container(path: str | Path, *, max_bytes: int = MAX_BYTES,
             NotImplementedError, RuntimeError, OverflowError, MemoryError) as exc:
         # The archive itself is damaged (directory, local headers, compressed streams).
         raise _refuse(path, f"the file is corrupt or not a cttm model file ({exc}).") from None
+    with zf:
+        yield opened
 
 
-def _read_archive(path: Path, zf: zipfile.ZipFile, max_bytes: int,
+def read_container(path: str | Path, *, max_bytes: int = MAX_BYTES,
+                   check_header: Callable[[dict[str, Any]], None] | None = None,
+                   ) -> tuple[dict[str, Any], dict[str, np.ndarray], str]:
+    """Read and verify a whole model file: (header, arrays, sha256); see `open_container`."""
+    with open_container(path, max_bytes=max_bytes, check_header=check_header) as (
+            header, arrays):
+        sha = arrays.verify()
+        return header, dict(arrays), sha
+
+
+def _open_archive(path: Path, zf: zipfile.ZipFile, max_bytes: int,
                   check_header: Callable[[dict[str, Any]], None] | None
-                  ) -> tuple[dict[str, Any], dict[str, np.ndarray], str]:
+                  ) -> tuple[dict[str, Any], StoredArrays]:
     infos = zf.infolist()
     if len(infos) > MAX_MEMBERS:
         raise _refuse(path, f"the archive has {len(infos)} members, more than {MAX_MEMBERS}.")
@@ -428,16 +567,4 @@ def _read_archive(path: Path, zf: zipfile.ZipFile, max_bytes: int,
     if claimed > max_bytes:
         raise _refuse(path, f"its header declares {claimed} bytes of arrays, more than the "
                             f"{max_bytes} allowed.")
-    arrays: dict[str, np.ndarray] = {}
-    for name in sorted(names):
-        try:
-            data = _read_member(zf, members[name], max_bytes)
-            arrays[name] = _parse_npy(data, f"array {name!r}", expected[name])
-        except (ValueError, zipfile.BadZipFile, zlib.error, EOFError) as exc:
-            raise _refuse(path, f"array {name!r} cannot be read ({exc}); the file is corrupt "
-                                "or was edited.") from None
-    actual = digest(header, arrays)
-    if actual != header["sha256"]:
-        raise _refuse(path, "the header or the arrays do not match the file's SHA-256 "
-                            "digest; the file was altered or corrupted, so it is refused.")
-    return header, arrays, actual
+    return header, StoredArrays(path, zf, header, members, expected)

@@ -9,7 +9,7 @@ check is a DataError; `cttm.models.persist` reports it as a ModelFileError namin
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -26,10 +26,39 @@ def prefixed(prefix: str, arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndar
     return {f"{prefix}{name}": value for name, value in arrays.items()}
 
 
-def sub_arrays(arrays: Mapping[str, np.ndarray], prefix: str) -> dict[str, np.ndarray]:
-    """The arrays whose names start with `prefix`, with the prefix removed."""
-    return {name[len(prefix):]: value for name, value in arrays.items()
-            if name.startswith(prefix)}
+def sub_arrays(arrays: Mapping[str, np.ndarray], prefix: str) -> Mapping[str, np.ndarray]:
+    """The arrays whose names start with `prefix`, with the prefix removed.
+
+    A view: an array is looked up in `arrays` only when asked for, so a model file's
+    arrays (`cttm.models._modelfile.StoredArrays`) are read only when a component uses
+    them, and their declared dtypes and shapes stay visible (`declared`).
+    """
+    return _Prefixed(arrays, prefix)
+
+
+class _Prefixed(Mapping[str, np.ndarray]):
+    def __init__(self, arrays: Mapping[str, np.ndarray], prefix: str) -> None:
+        self._arrays, self._prefix = arrays, prefix
+        self._names = [name[len(prefix):] for name in arrays if name.startswith(prefix)]
+
+    def declared(self, name: str) -> tuple[np.dtype, tuple[int, ...]] | None:
+        """The dtype and shape `arrays` declares for `name` unread, if it can tell."""
+        declared = getattr(self._arrays, "declared", None)
+        return None if declared is None else declared(self._prefix + name)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if not isinstance(name, str) or self._prefix + name not in self._arrays:
+            raise KeyError(name)
+        return self._arrays[self._prefix + name]
+
+    def __contains__(self, name: object) -> bool:
+        return isinstance(name, str) and self._prefix + name in self._arrays
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
 
 
 def meta_value(meta: Mapping[str, Any], key: str, kind: type | tuple[type, ...]) -> Any:

@@ -35,7 +35,13 @@ from cttm.config import (
     config_to_dict,
 )
 from cttm.exceptions import CTTMError, ModelFileError
-from cttm.models._modelfile import MAX_BYTES, canonical_json, read_container, write_container
+from cttm.models._modelfile import (
+    MAX_BYTES,
+    StoredArrays,
+    canonical_json,
+    open_container,
+    write_container,
+)
 from cttm.models.cttm import CTTMClassifier
 from cttm.models.cttm_plus import DESCRIPTORS, READOUTS, SELECTIONS, CTTMPlusClassifier
 from cttm.models.dtw import DTWClassifier
@@ -377,8 +383,13 @@ def load_model_file(path: str | Path, *, max_bytes: int = MAX_BYTES) -> ModelFil
     bytes read and decompressed before the digest is verified.
     """
     path = Path(path)
-    header, arrays, sha = read_container(path, max_bytes=max_bytes,
-                                         check_header=_check_version(path))
+    with open_container(path, max_bytes=max_bytes, check_header=_check_version(path)) as (
+            header, arrays):
+        return _rebuild(path, header, arrays)
+
+
+def _rebuild(path: Path, header: dict[str, Any], arrays: StoredArrays) -> ModelFile:
+    """The estimator of an open model file; its arrays are read as its components ask."""
     try:
         name = header.get("estimator")
         if name not in _CLASSES:
@@ -400,10 +411,20 @@ def load_model_file(path: str | Path, *, max_bytes: int = MAX_BYTES) -> ModelFil
             params["neighbourhood"] = 8  # files from before the option: the 8-neighbour climb
         _check_params(cls, params)
         model = cls.from_model_state(params, meta, arrays)
+    except ModelFileError:
+        raise
     except (ValueError, TypeError, KeyError, IndexError, CTTMError) as exc:
         raise ModelFileError(f"{path}: the model cannot be rebuilt ({exc}); the file is "
                              "corrupt, was edited, or was not written by cttm.") from None
-    return ModelFile(model=model, header=header, extra=extra, sha256=sha)
+    # What the rebuilt estimator would save is what the file may hold: an array no
+    # component read is refused, never decompressed.
+    unknown = sorted(set(arrays) - set(model.model_state()[1]))
+    if unknown:
+        more = f" and {len(unknown) - 5} more" if len(unknown) > 5 else ""
+        raise ModelFileError(f"{path}: the file holds array(s) {unknown[:5]}{more} that are "
+                             f"not part of a {name}'s state; the file was edited or was not "
+                             "written by cttm.")
+    return ModelFile(model=model, header=header, extra=extra, sha256=arrays.verify())
 
 
 def load_model(path: str | Path) -> Any:
