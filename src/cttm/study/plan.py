@@ -58,9 +58,9 @@ DEFAULT_INSTRUCTIONS = (
     "N = not sure; or click the buttons."
 )
 DEFAULT_CONSENT = (
-    "I agree to take part in this study. I understand that my answers and response times "
-    "are stored under my participant code only, that no other information about me is "
-    "recorded, and that I may stop at any time."
+    "I agree to take part in this study. I understand that my answers, my response times "
+    "and the name of my web browser are stored under my participant code only, that no "
+    "other information about me is recorded, and that I may stop at any time."
 )
 
 
