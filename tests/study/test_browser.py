@@ -252,3 +252,72 @@ def test_three_scripted_participants_complete_the_study(browser, study):
     assert len(stored(folder)) == 18
     context.close()
     other.close()
+
+
+RECORD_WEBM = """async (seconds) => {
+  // A test video made in the browser itself: a canvas whose colour and printed clock
+  // change over `seconds`, recorded as WebM.
+  const c = document.createElement('canvas'); c.width = 160; c.height = 120;
+  const g = c.getContext('2d');
+  const recorder = new MediaRecorder(c.captureStream(25), {mimeType: 'video/webm'});
+  const chunks = []; recorder.ondataavailable = (e) => chunks.push(e.data);
+  recorder.start();
+  const t0 = performance.now();
+  await new Promise((done) => { const frame = () => {
+    const t = (performance.now() - t0) / 1000;
+    g.fillStyle = `hsl(${t * 120}, 80%, 50%)`; g.fillRect(0, 0, 160, 120);
+    g.fillStyle = '#000'; g.fillText(t.toFixed(2), 10, 60);
+    if (t < seconds) requestAnimationFrame(frame); else done(); }; frame(); });
+  recorder.stop(); await new Promise((r) => { recorder.onstop = r; });
+  const bytes = new Uint8Array(await new Blob(chunks).arrayBuffer());
+  let text = ''; for (const b of bytes) text += String.fromCharCode(b);
+  return btoa(text);
+}"""
+
+
+def test_a_video_clip_plays_from_the_event_start_to_its_pause_point(browser, tiny_events,
+                                                                    tmp_path_factory):
+    import base64
+
+    page = browser.new_page()
+    page.set_content("<p>recording</p>")
+    data = tmp_path_factory.mktemp("video-data")
+    (data / "clip.webm").write_bytes(base64.b64decode(page.evaluate(RECORD_WEBM, 2.5)))
+    page.close()
+    options = dict(dataset={"name": "tiny"}, n_participants=1, events_per_participant=4,
+                   taus=(0.5, 1.0), raters_per_clip=1, seed=5)
+    first = draw_plan(tiny_events, **options)[0]
+    clip = first.clip(first.participant("P01").clips[0])
+    # The trial's video starts 0.4 s before the first clip's event (recording time =
+    # video time + offset).
+    offset = clip.onset_s - 0.4
+    (data / "dataset.toml").write_text(
+        f'[[trials]]\nsubject = "{clip.subject}"\ntrial = "{clip.trial}"\npath = "t"\n'
+        f'video = "clip.webm"\nvideo_offset_s = {offset!r}\n')
+    from cttm.study.stimulus import manifest_videos
+
+    folder = tmp_path_factory.mktemp("video-study")
+    plan, stimuli = draw_plan(tiny_events, videos=manifest_videos(data), **options)
+    assert plan.participant("P01").clips[0] == clip.clip_id
+    stimulus = stimuli[clip.clip_id]
+    assert stimulus["mode"] == "video" and stimulus["start_s"] == pytest.approx(0.4)
+    write_study(folder, plan, stimuli)
+    server = Server(folder, free_port())
+    server.start()
+    try:
+        page = browser.new_page()
+        sign_in(page, server.url, "P01")
+        assert current_clip(page) == clip.clip_id
+        assert page.is_hidden("#figure") and page.is_hidden("#traces")
+        played = page.evaluate("""() => { const v = document.getElementById('video');
+            return {paused: v.paused, now: v.currentTime,
+                    start: v.played.length ? v.played.start(0) : null}; }""")
+        assert played["paused"]
+        assert played["start"] == pytest.approx(stimulus["start_s"], abs=0.15)
+        assert stimulus["stop_s"] - 0.05 <= played["now"] <= stimulus["stop_s"] + 0.25
+        page.keyboard.press("g")
+        page.wait_for_function("() => document.querySelector('#progress-text').textContent"
+                               " === '1 / 4'", timeout=10_000)
+        assert stored(folder) == [("P01", clip.clip_id, "give")]
+    finally:
+        server.stop()

@@ -87,6 +87,10 @@ function play(data) {
   const video = $("video");
   $("figure").hidden = s.mode !== "figure";
   video.hidden = s.mode !== "video";
+  // A video is the whole stimulus (as the paper's observers saw it): no traces beside it,
+  // which would run on the page's clock rather than the video's.
+  $("traces").hidden = s.mode === "video";
+  cancelAnimationFrame(state.frame);
   if (s.mode === "video") {
     video.src = `/api/clip/${encodeURIComponent(data.clip)}/video?code=` +
                 encodeURIComponent(state.code);
@@ -95,11 +99,16 @@ function play(data) {
       video.currentTime = s.start_s;
       video.play().catch(() => {});
       const watch = () => {
-        if (video.currentTime >= s.stop_s) { video.pause(); paused(); }
-        else state.frame = requestAnimationFrame(watch);
+        if (video.currentTime >= s.stop_s || video.ended) {
+          video.pause();
+          paused();
+        } else {
+          state.frame = requestAnimationFrame(watch);
+        }
       };
       state.frame = requestAnimationFrame(watch);
     };
+    return;
   }
   const rate = s.sample_rate_hz * state.playbackRate;
   const t0 = performance.now();
@@ -113,7 +122,6 @@ function play(data) {
       state.frame = requestAnimationFrame(tick);
     }
   };
-  cancelAnimationFrame(state.frame);
   state.frame = requestAnimationFrame(tick);
 }
 
