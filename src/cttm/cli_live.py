@@ -17,6 +17,7 @@ from rich.table import Table
 from rich.text import Text
 
 from cttm._cli_common import app, clean_errors, console, err_console, progress_bar
+from cttm.exceptions import ModelFileError, ModelOutputError
 
 __all__ = ["evaluate_online_command", "live_command", "replay_command", "train_live_command"]
 
@@ -269,6 +270,8 @@ def live_command(
                 view.update(_live_view(loop))
     except KeyboardInterrupt:
         pass
+    except ModelOutputError as exc:
+        raise ModelFileError(f"{model_path}: {exc}") from None
     finally:
         loop.close()
     lat = sorted(loop.latencies_s)

@@ -25,7 +25,13 @@ import pandas as pd
 
 from cttm._version import __version__
 from cttm.config import PAPER_TAUS, CTTMConfig
-from cttm.exceptions import ConfigError, DataError, DatasetFormatError
+from cttm.exceptions import (
+    ConfigError,
+    DataError,
+    DatasetFormatError,
+    ModelFileError,
+    ModelOutputError,
+)
 
 __all__ = ["PredictionInput", "PredictionResult", "TrainedModel", "card_markdown",
            "card_path_for", "model_card", "predict_data", "read_prediction_input",
@@ -557,7 +563,9 @@ def predict_data(
     from cttm.evaluation.metrics import classification_metrics
     from cttm.models.persist import load_model
 
+    source = None
     if isinstance(model, str | Path):
+        source = model
         model = load_model(model)
     for t in taus:
         if not (isinstance(t, int | float) and math.isfinite(t)):
@@ -568,7 +576,12 @@ def predict_data(
         data, events=events, sample_rate_hz=rate, max_samples=max_samples, seed=seed)
     order = model.column_order(inp.channel_names, inp.sample_rate_hz)
     X = [x[:, order] for x in inp.X]
-    labels, proba = model.predict_with_proba_taus(X, list(taus))
+    try:
+        labels, proba = model.predict_with_proba_taus(X, list(taus))
+    except ModelOutputError as exc:
+        if source is None:
+            raise
+        raise ModelFileError(f"{source}: {exc}") from None
     parts = []
     for t, tau in enumerate(taus):
         part = inp.table.copy()

@@ -10,6 +10,7 @@ __all__ = [
     "DataError",
     "DatasetFormatError",
     "ModelFileError",
+    "ModelOutputError",
     "NotFittedError",
     "OptionalDependencyError",
 ]
@@ -45,6 +46,11 @@ class DatasetFormatError(DataError):
 
 class ModelFileError(CTTMError, ValueError):
     """A saved model file is corrupt, tampered with or from an incompatible version."""
+
+
+class ModelOutputError(CTTMError, ValueError):
+    """A fitted model gave an answer that cannot be used (a non-finite probability): its
+    fitted state is broken, e.g. forged or overflowing values in a model file."""
 
 
 class NotFittedError(CTTMError, ValueError, AttributeError):

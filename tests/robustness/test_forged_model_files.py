@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _kit import assert_cli_error, assert_names, run_cli, write_tiny_dataset
 
 from cttm.data.tables import load_dataset
-from cttm.exceptions import ModelFileError
+from cttm.exceptions import ModelFileError, ModelOutputError
 from cttm.models import _modelfile
 from cttm.models._modelfile import digest
 from cttm.models.persist import load_model, load_model_file, save_model
@@ -284,3 +284,90 @@ def test_a_good_file_reads_each_array_once_and_verifies_every_one(setup, tmp_pat
     np.savez_compressed(edited, __header__=np.array(json.dumps(header)), **arrays)
     with pytest.raises(ModelFileError, match="SHA-256 digest"):
         load_model(edited)
+
+
+# -- finite but absurd values: never a silent label ----------------------------------------
+def _forge_readouts(setup, tmp_path, name, **changes) -> Path:
+    """prefix-lr's readouts with `changes` (array suffix -> function of the array)."""
+    header, arrays = _split(setup["good"])
+    for key in list(arrays):
+        for suffix, change in changes.items():
+            if key.startswith("lr") and key.endswith(f"/{suffix}"):
+                arrays[key] = change(arrays[key])
+    return _signed(tmp_path / name, header, arrays)
+
+
+def _overflowing_scale(setup, tmp_path) -> Path:
+    """A z-score scale of 1e-300 about a mean far from the data: every z overflows to ±inf
+    and the regression's sum of opposite infinities is NaN; each value is finite."""
+    return _forge_readouts(setup, tmp_path, "scale.cttm.npz",
+                           scale=lambda a: np.full_like(a, 1e-300),
+                           mean=lambda a: np.where(np.arange(a.size) % 2, 1e10, -1e10))
+
+
+def test_an_overflowing_scale_is_an_error_naming_the_model_file(setup, tmp_path):
+    """Before: `cttm predict` wrote empty P(give) cells and label 0, exit 0."""
+    path = _overflowing_scale(setup, tmp_path)
+    model = load_model(path)  # every stored value is finite and in bounds
+    with pytest.raises(ModelOutputError) as info:
+        model.predict_with_proba_taus(setup["X"], [1.0])
+    assert_names(str(info.value), ["PrefixLogisticClassifier", "non-finite probability",
+                                   "event 0 at τ = 1"])
+    with pytest.raises(ModelOutputError):
+        model.predict_proba(setup["X"][:2])
+    out = tmp_path / "pred.tsv"
+    assert_cli_error(run_cli(["predict", path, setup["ds"], "--out", out]),
+                     ["scale.cttm.npz", "non-finite probability"])
+    assert not out.exists()
+
+
+def test_an_overflowing_scale_stops_the_streaming_predictor(setup, tmp_path):
+    from cttm.stream.predictor import StreamingPredictor, StreamingSpec
+
+    model = load_model(_overflowing_scale(setup, tmp_path))
+    spec = StreamingSpec(mode="window", channel_names=tuple(model.channel_names_in_),
+                         sample_rate_hz=20.0, window_samples=5, method="prefix-lr")
+    predictor = StreamingPredictor(model, spec)
+    x = setup["X"][0]
+    with pytest.raises(ModelOutputError, match="non-finite probability"):
+        predictor.update(x[:10], np.arange(10) / 20.0)
+
+
+def test_regression_coefficients_that_overflow_are_refused_at_load(setup, tmp_path):
+    """Before: the file loaded; its decisions were finite only while the data were small."""
+    path = _forge_readouts(setup, tmp_path, "coef.cttm.npz", coef=lambda a: a * 1e308)
+    with pytest.raises(ModelFileError) as info:
+        load_model(path)
+    assert_names(str(info.value), ["coef.cttm.npz", "Σ|coef / scale| overflows"])
+    assert_cli_error(run_cli(["predict", path, setup["ds"]]),
+                     ["coef.cttm.npz", "Σ|coef / scale| overflows"])
+
+
+@pytest.fixture(scope="module")
+def svm_file(setup, tmp_path_factory):
+    """An Ishii model (RBF SVM readout with Platt probabilities), saved."""
+    from cttm.models.ishii import IshiiClassifier
+
+    events = load_dataset(setup["ds"]).events
+    model = IshiiClassifier(taus=(1.0,), n_features=2, grid=((0, 2), (-2, 0)),
+                            random_state=0).fit(list(events.X), events.y,
+                                                groups=events.groups)
+    return save_model(model, tmp_path_factory.mktemp("svm") / "ishii.cttm.npz")
+
+
+def test_an_svm_whose_decisions_overflow_is_refused_at_load(svm_file, setup, tmp_path):
+    """Dual coefficients of 1e308 and a Platt slope of 0. Before: the file loaded and
+    `cttm predict` wrote empty P(give) cells (0·inf), exit 0."""
+    header, arrays = _split(svm_file)
+    for key in list(arrays):
+        if key.endswith("/dual_coef"):
+            arrays[key] = np.full_like(arrays[key], 1e308)
+        if key.startswith("svm") and key.endswith("/scalars"):
+            arrays[key] = arrays[key].copy()
+            arrays[key][3] = 0.0  # the Platt slope
+    path = _signed(tmp_path / "svm.cttm.npz", header, arrays)
+    with pytest.raises(ModelFileError) as info:
+        load_model(path)
+    assert_names(str(info.value), ["svm.cttm.npz", "Σ|dual_coef| + |intercept|"])
+    assert_cli_error(run_cli(["predict", path, setup["ds"]]),
+                     ["svm.cttm.npz", "Σ|dual_coef| + |intercept|"])

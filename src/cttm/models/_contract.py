@@ -30,10 +30,10 @@ import numpy as np
 from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import check_events, check_fitted, check_fraction, check_taus
-from cttm.exceptions import ConfigError, DataError
+from cttm.exceptions import ConfigError, DataError, ModelOutputError
 
 __all__ = ["EarlyPredictionMixin", "EncodedPrefixMixin", "FitPiece", "check_random_state",
-           "resolve_seed"]
+           "finite_probabilities", "resolve_seed"]
 
 _FIT_HINT = "Pass the same raw channels, in the same order, as in fit."
 # Grouped folds of the inner validation of methods without an inner CV of their own.
@@ -81,6 +81,27 @@ def check_sample_rate(value: Any, name: str = "sample_rate_hz") -> float | None:
         raise ConfigError(f"The '{name}' parameter must be a positive number of Hz. "
                           f"Got {value!r}.")
     return rate
+
+
+def finite_probabilities(proba: Any, estimator: Any, taus: Any = None) -> FloatArray:
+    """`proba` as float64 when every probability is finite, else one ModelOutputError.
+
+    A label is never given for a NaN probability: a model whose fitted state overflows
+    (e.g. a forged scale of 1e-300) must fail loudly rather than report "keep".
+    `proba` is (n, 2), or (n_τ, n, 2) with `taus` naming each row.
+    """
+    out = np.asarray(proba, dtype=np.float64)
+    if np.isfinite(out).all():
+        return out
+    where = tuple(int(i) for i in np.argwhere(~np.isfinite(out))[0])
+    at = ""
+    if out.ndim == 3:
+        at = f" at τ = {float(np.asarray(taus)[where[0]]):g}" if taus is not None else ""
+        where = where[1:]
+    raise ModelOutputError(
+        f"This {type(estimator).__name__} gave a non-finite probability ({out[where]!r}) "
+        f"for event {where[0]}{at}: its fitted state cannot give probabilities (values "
+        "that overflow, e.g. a forged scale or coefficient), so it gives no labels.")
 
 
 @dataclass(frozen=True, eq=False)
@@ -398,7 +419,7 @@ class EarlyPredictionMixin:
         events = self._checked_events(X)
         t = self._resolve_tau(tau)
         labels, proba = self._predict_tau(events, t)
-        return np.asarray(labels, dtype=np.int64), np.asarray(proba, dtype=np.float64)
+        return np.asarray(labels, dtype=np.int64), finite_probabilities(proba, self)
 
     def predict_with_proba_taus(self, X: Any, taus: Sequence[float]) -> tuple[np.ndarray,
                                                                                FloatArray]:
@@ -426,7 +447,7 @@ class EarlyPredictionMixin:
         for t, tau in enumerate(taus_arr):
             labels[t], proba[t] = self._predict_tau(truncate_events(events, float(tau)),
                                                     float(tau))
-        return labels, proba
+        return labels, finite_probabilities(proba, self, taus_arr)
 
     def predict_proba_taus(self, X: Any, taus: Sequence[float]) -> FloatArray:
         """P(keep), P(give) of every event's τ-prefix for every τ: (n_taus, n_events, 2)."""
@@ -486,4 +507,4 @@ class EncodedPrefixMixin:
         encoded = self.feature_extractor_.transform_prefixes(events, taus_arr)
         for t, tau in enumerate(taus_arr):
             labels[t], proba[t] = self._predict_encoded(encoded[t], float(tau))
-        return labels, proba
+        return labels, finite_probabilities(proba, self, taus_arr)

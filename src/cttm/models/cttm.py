@@ -29,7 +29,12 @@ from cttm._validation import (
 )
 from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.exceptions import ConfigError, DataError
-from cttm.models._contract import EarlyPredictionMixin, FitPiece, resolve_seed
+from cttm.models._contract import (
+    EarlyPredictionMixin,
+    FitPiece,
+    finite_probabilities,
+    resolve_seed,
+)
 from cttm.models.snn_bank import SNNBank, fit_snn_front_end, restore_snn_front_end
 from cttm.models.svm import (
     DEFAULT_NEIGHBOURHOOD,
@@ -345,7 +350,8 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         H = self._descriptors(events, taus_arr)
         scores = [self._scores_from_descriptors(H[t], float(tau))
                   for t, tau in enumerate(taus_arr)]
-        return np.stack([s[0] for s in scores]), np.stack([s[1] for s in scores])
+        return np.stack([s[0] for s in scores]), finite_probabilities(
+            np.stack([s[1] for s in scores]), self, taus_arr)
 
     def responses(self, X: Sequence[Any], feature: int = 0, tau: float = 1.0):
         """The firing maps (RasterBatch) of network `feature` for the τ-prefix of each event."""

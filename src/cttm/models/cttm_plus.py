@@ -37,7 +37,12 @@ from cttm.descriptors.nhnf import nhnf_from_counts
 from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import ConfigError, DataError
 from cttm.features.extractor import FeatureExtractor
-from cttm.models._contract import EarlyPredictionMixin, FitPiece, resolve_seed
+from cttm.models._contract import (
+    EarlyPredictionMixin,
+    FitPiece,
+    finite_probabilities,
+    resolve_seed,
+)
 from cttm.models.prefix_lr import LogisticState
 from cttm.models.snn_bank import SNNBank, restore_snn_front_end, train_snn_bank
 from cttm.models.svm import (
@@ -744,7 +749,9 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         """
         events = self._checked_events(X)
         taus_arr = self._checked_taus(taus)
-        return self._predict_positions(events, taus_arr, self._positions(taus_arr), True)
+        labels, proba = self._predict_positions(events, taus_arr, self._positions(taus_arr),
+                                                True)
+        return labels, finite_probabilities(proba, self, taus_arr)
 
     def _predict_tau(self, X: list[np.ndarray], tau: float) -> tuple[np.ndarray, np.ndarray]:
         """(labels, proba) of already-cut, validated prefixes with the readout of τ."""

@@ -9,6 +9,7 @@ the z-scored statistics, one per τ, trained on training prefixes at that τ.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -114,6 +115,13 @@ class LogisticState:
             raise DataError(f"The stored {owner} needs d >= 1 features with positive scales.")
         coef = stored_array(arrays, "coef", kind="f", shape=(1, d), finite=True, owner=owner)
         b = stored_array(arrays, "intercept", kind="f", shape=(1,), finite=True, owner=owner)
+        # The decision's slope in the raw input, Σ|coef_j / scale_j|: where it overflows,
+        # most inputs give an infinite or NaN decision.
+        with np.errstate(over="ignore", divide="ignore"):
+            slope = float(np.sum(np.abs(coef[0]) / scale))
+        if not math.isfinite(slope):
+            raise DataError(f"The stored {owner}'s decision is unbounded in float64: "
+                            "Σ|coef / scale| overflows.")
         return cls(mean=mean, scale=scale, coef=coef, intercept=float(b[0]))
 
 

@@ -16,6 +16,7 @@ turn-giving class. Two things here go beyond calling scikit-learn's GridSearchCV
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -219,6 +220,13 @@ class RBFSVMState:
         if not s[1] > 0 or not s[2] > 0:
             raise DataError(f"The stored SVM needs gamma > 0 and C > 0. Got "
                             f"gamma={float(s[1])!r}, C={float(s[2])!r}.")
+        # An RBF kernel lies in (0, 1], so |decision| <= Σ|α| + |b| for every input: a bound
+        # that overflows would let a decision (and 0·inf in the Platt sigmoid) be NaN.
+        with np.errstate(over="ignore"):
+            bound = float(np.sum(np.abs(coef)) + abs(s[0]))
+        if not math.isfinite(bound) or not math.isfinite(float(s[3]) * bound):
+            raise DataError("The stored SVM's decision values are unbounded in float64: "
+                            "Σ|dual_coef| + |intercept| (times the Platt slope) overflows.")
         return cls(mean=mean, scale=scale, support_vectors=np.ascontiguousarray(sv),
                    dual_coef=np.ascontiguousarray(coef), intercept=float(s[0]),
                    gamma=float(s[1]), C=float(s[2]), platt_a=float(s[3]), platt_b=float(s[4]))
