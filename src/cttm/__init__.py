@@ -37,6 +37,7 @@ _LAZY = {
     "DTWClassifier": "cttm.models.dtw",
     "IshiiClassifier": "cttm.models.ishii",
     "SNNPNGClassifier": "cttm.models.snn_png",
+    "SNNStringsClassifier": "cttm.models.snn_strings",
     "PrefixLogisticClassifier": "cttm.models.prefix_lr",
     "save_model": "cttm.models.persist",
     "load_model": "cttm.models.persist",

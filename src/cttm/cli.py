@@ -153,7 +153,7 @@ def _available_methods() -> list[str]:
     from cttm.experiment import METHODS
 
     modules = {"cttm": "cttm", "dtw": "dtw", "ishii": "ishii", "snn-png": "snn_png",
-               "prefix-lr": "prefix_lr", "cttm-plus": "cttm_plus"}
+               "prefix-lr": "prefix_lr", "cttm-plus": "cttm_plus", "snn-strings": "snn_strings"}
     found = []
     for name in METHODS:
         try:
@@ -220,7 +220,7 @@ def evaluate(
     dataset: Annotated[str, typer.Argument(help="'synthetic', a dataset folder, 'hri:PATH', "
                                                 "'watch' or 'blink'.")],
     methods: Annotated[str, typer.Option(help="Comma-separated: cttm,dtw,ishii,snn-png,"
-                                              "prefix-lr,cttm-plus.")] = "cttm",
+                                              "prefix-lr,cttm-plus,snn-strings.")] = "cttm",
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("runs/evaluate"),
     taus: Annotated[str | None, typer.Option(help="Comma-separated τ (default 0.1..1.0).")]
     = None,

@@ -49,7 +49,8 @@ def train_command(
     out: Annotated[Path, typer.Option("--out", help="Model file to write (*.cttm.npz); the "
                                                     "Markdown card goes beside it (*.cttm.md).")],
     method: Annotated[str, typer.Option("--method", help="cttm, dtw, ishii, snn-png, "
-                                                         "prefix-lr or cttm-plus.")] = "cttm",
+                                                         "snn-strings, prefix-lr or "
+                                                         "cttm-plus.")] = "cttm",
     taus: Annotated[str | None, typer.Option(help="Comma-separated τ with their own readout "
                                                   "(default 0.1..1.0).")] = None,
     cv: Annotated[bool, typer.Option("--cv", help="First score the method per τ by "
@@ -57,7 +58,7 @@ def train_command(
                                                   "subjects (one refit per subject) and store "
                                                   "the scores in the card.")] = False,
     config: Annotated[Path | None, typer.Option(
-        "--config", help="CTTM configuration as TOML (cttm, snn-png and cttm-plus; "
+        "--config", help="CTTM configuration as TOML (cttm, snn-png, snn-strings and cttm-plus; "
                          "default: the paper's).")] = None,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     n_jobs: Annotated[int, typer.Option("--n-jobs", help="Threads (-1: all cores).")] = -1,
@@ -182,8 +183,8 @@ def predict_command(
 @app.command("raster")
 @clean_errors
 def raster_command(
-    model_path: Annotated[Path, typer.Argument(help="A cttm, snn-png or cttm-plus model "
-                                                    "file.")],
+    model_path: Annotated[Path, typer.Argument(help="A cttm, snn-png, snn-strings or "
+                                                    "cttm-plus model file.")],
     dataset: Annotated[str, typer.Argument(help="Dataset folder (or another dataset spec).")],
     out: Annotated[Path, typer.Option("--out", help="PNG file to write.")],
     event: Annotated[int, typer.Option(help="Event index.")] = 0,
@@ -209,7 +210,7 @@ def raster_command(
             "feature_extractor_", "quantizer_", "bank_"))
     if bank is None:
         raise ConfigError(f"{model_path} holds a {type(model).__name__}, which has no spiking "
-                          "networks; raster needs a cttm, snn-png or cttm-plus model.")
+                          "networks; raster needs a cttm, snn-png, snn-strings or cttm-plus model.")
     ev = resolve_dataset(dataset, seed=seed).events
     if not 0 <= event < len(ev):
         raise ConfigError(f"--event must be in [0, {len(ev)}). Got {event}.")

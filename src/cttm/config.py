@@ -28,6 +28,7 @@ __all__ = [
     "STDPConfig",
     "TrainingConfig",
     "DescriptorConfig",
+    "PolychronyConfig",
     "EvaluationConfig",
     "CTTMConfig",
     "PAPER_TAUS",
@@ -199,6 +200,45 @@ class DescriptorConfig:
     n_bins: int = cited(50, "§V-C: B = 50")
     tail_ms: int = cited(50, "§IV-C.1: 50 ms without input")
     fixed_duration_ms: int | None = cited(None, "not in paper: docs/methods.md §6, T = 5n + 50")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PolychronyConfig:
+    """Polychronous-group search and activation (SNN-PNG, §V-C; Izhikevich 2006).
+
+    The search follows Izhikevich's published polychron.m / polygroup.m (revised 2008);
+    docs/methods.md §8 says where it departs from them and why.
+    """
+
+    weight_fraction: float = cited(
+        0.95, "Izhikevich 2006, polychron.m: strong synapse s > 0.95·s_max (9.5 of 10)")
+    anchor_width: int = cited(3, "Izhikevich 2006, polychron.m: anchor_width = 3")
+    min_path_length: int = cited(
+        3, "not in paper: docs/methods.md §8; polychron.m's 7 (1000 neurons) finds no group "
+        "in CTTM's 250-neuron networks, whose cascades end by path 6")
+    max_group_ms: int = cited(100, "Izhikevich 2006, polychron.m: T = 100 ms")
+    psp_window_ms: int = cited(
+        10, "Izhikevich 2006, polygroup.m: a link is a PSP arriving in the last 10 ms")
+    min_anchor_links: int = cited(2, "Izhikevich 2006, polychron.m: every anchor useful >= 2")
+    prune_weak_excitatory: bool = cited(
+        True, "Izhikevich 2006, polychron.m (2008 revision): weak E->E synapses set to 0")
+    jitter_ms: int = cited(1, "Izhikevich 2006: time-locked with millisecond precision")
+    min_activation: float = cited(
+        0.5, "not in paper: docs/methods.md §8, half of a group's firings reproduced")
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.weight_fraction <= 1.0:
+            raise ConfigError("The 'weight_fraction' parameter must be in (0, 1]. "
+                              f"Got {self.weight_fraction!r}.")
+        for name, low in (("anchor_width", 1), ("min_path_length", 1), ("max_group_ms", 1),
+                          ("psp_window_ms", 1), ("min_anchor_links", 0), ("jitter_ms", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ConfigError(f"The '{name}' parameter must be an int >= {low}. "
+                                  f"Got {value!r}.")
+        if not 0.0 < self.min_activation <= 1.0:
+            raise ConfigError("The 'min_activation' parameter must be in (0, 1]. "
+                              f"Got {self.min_activation!r}.")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -28,7 +28,7 @@ __all__ = ["METHODS", "DatasetInfo", "check_experiment_options",
            "make_estimator", "resolve_dataset", "run_experiment"]
 
 # Every method can be evaluated, trained for deployment and saved (cttm.models.persist).
-METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr", "cttm-plus")
+METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr", "cttm-plus", "snn-strings")
 
 
 @dataclass(frozen=True)
@@ -161,6 +161,11 @@ def _estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: 
 
         return SNNPNGClassifier(config, channel_names=names, sample_rate_hz=sample_rate_hz,
                                 random_state=seed, n_jobs=n_jobs)
+    if method == "snn-strings":
+        from cttm.models.snn_strings import SNNStringsClassifier
+
+        return SNNStringsClassifier(config, channel_names=names, sample_rate_hz=sample_rate_hz,
+                                    random_state=seed, n_jobs=n_jobs)
     if method == "prefix-lr":
         from cttm.models.prefix_lr import PrefixLogisticClassifier
 

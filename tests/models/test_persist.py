@@ -27,6 +27,7 @@ from cttm.models import (
     IshiiClassifier,
     PrefixLogisticClassifier,
     SNNPNGClassifier,
+    SNNStringsClassifier,
     load_model,
     save_model,
 )
@@ -59,6 +60,8 @@ MAKERS = {
     "ishii-4": lambda ev: IshiiClassifier(taus=TAUS, n_features=3, search="path",
                                           neighbourhood=4, random_state=0),
     "snn-png": lambda ev: SNNPNGClassifier(FAST, taus=TAUS, n_templates=3, random_state=0),
+    "snn-strings": lambda ev: SNNStringsClassifier(FAST, taus=TAUS, n_templates=3,
+                                                   random_state=0),
     "prefix-lr": lambda ev: PrefixLogisticClassifier(taus=TAUS, channel_names=ev.channel_names,
                                                      sample_rate_hz=20.0, random_state=0),
     # CTTM+ with m, descriptor and readout chosen per τ among candidates; with one front end

@@ -21,6 +21,7 @@ from cttm.models import (
     IshiiClassifier,
     PrefixLogisticClassifier,
     SNNPNGClassifier,
+    SNNStringsClassifier,
     load_model,
     save_model,
 )
@@ -55,6 +56,7 @@ def _estimators():
         "dtw": DTWClassifier(n_templates=4, n_features=2, **kw),
         "ishii": IshiiClassifier(taus=TAUS, n_features=2, grid=GRID, inner_folds=2, **kw),
         "snn-png": SNNPNGClassifier(SMALL, taus=TAUS, n_templates=3, **kw),
+        "snn-strings": SNNStringsClassifier(SMALL, taus=TAUS, n_templates=3, **kw),
         "prefix-lr": PrefixLogisticClassifier(taus=TAUS, **kw),
         "cttm-plus": CTTMPlusClassifier(SMALL, taus=TAUS, n_features=2,
                                         readout=("svm-macro", "lr"), grid=GRID, **kw),

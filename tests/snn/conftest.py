@@ -80,3 +80,17 @@ def helpers():
         encode_schedule = staticmethod(encode_schedule)
 
     return H
+
+
+@pytest.fixture(scope="session")
+def trained_network() -> Network:
+    """One paper-sized network after 200 STDP presentations of random level sequences."""
+    from cttm.config import NetworkConfig, TrainingConfig
+    from cttm.snn.simulate import train_network
+    from cttm.snn.topology import build_network
+
+    rng = np.random.default_rng(5)
+    net = build_network(NetworkConfig(), rng)
+    levels = random_levels(rng, 40)
+    return train_network(net, levels, random_level_neurons(rng),
+                         training_config=TrainingConfig(n_presentations=200), rng=rng)

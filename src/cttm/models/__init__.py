@@ -13,6 +13,7 @@ from cttm.models.persist import load_model, save_model
 from cttm.models.prefix_lr import PrefixLogisticClassifier, prefix_statistics
 from cttm.models.snn_bank import SNNBank, fit_snn_front_end, train_snn_bank
 from cttm.models.snn_png import SNNPNGClassifier
+from cttm.models.snn_strings import SNNStringsClassifier
 from cttm.models.svm import RBFSVMState, fit_rbf_svm
 
 __all__ = [
@@ -26,6 +27,7 @@ __all__ = [
     "RBFSVMState",
     "SNNBank",
     "SNNPNGClassifier",
+    "SNNStringsClassifier",
     "dtw_distance",
     "fit_rbf_svm",
     "fit_snn_front_end",

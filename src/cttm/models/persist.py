@@ -2,17 +2,17 @@
 
 A model file (conventionally ``*.cttm.npz``) holds a fitted estimator of any method
 (`METHOD_OF`: CTTMClassifier, DTWClassifier, IshiiClassifier, SNNPNGClassifier,
-PrefixLogisticClassifier, CTTMPlusClassifier) as named numeric and string arrays plus a
-JSON header: the format and cttm versions, the
-estimator's class and method name, its parameters (configs as plain values), small fitted
-values (τ grid, search records, channel names, sample rate), an optional user section
-``extra`` (e.g. a model card or streaming settings) and a SHA-256 digest over the header
-and every array (`cttm.models._modelfile`). Each fitted component turns itself into arrays
-(`to_arrays`) and back (`from_arrays`), so loading runs no code from the file, unpickles
-nothing and sets no component's attributes from outside. Every value read from the header
-is checked (types and bounds) before anything runs, and every failure is a ModelFileError
-that names the file and the reason. The digest detects corruption and edits; it is not a
-signature (docs/architecture.md, "Model files").
+SNNStringsClassifier, PrefixLogisticClassifier, CTTMPlusClassifier) as named numeric and
+string arrays plus a JSON header: the format and cttm versions, the estimator's class and
+method name, its parameters (configs as plain values), small fitted values (τ grid, search
+records, channel names, sample rate), an optional user section ``extra`` (e.g. a model card
+or streaming settings) and a SHA-256 digest over the header and every array
+(`cttm.models._modelfile`). Each fitted component turns itself into arrays (`to_arrays`) and
+back (`from_arrays`), so loading runs no code from the file, unpickles nothing and sets no
+component's attributes from outside. Every value read from the header is checked (types and
+bounds) before anything runs, and every failure is a ModelFileError that names the file and
+the reason. The digest detects corruption and edits; it is not a signature
+(docs/architecture.md, "Model files").
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from cttm._version import __version__
 from cttm.config import (
     CTTMConfig,
     FeatureConfig,
+    PolychronyConfig,
     PreprocessConfig,
     config_from_dict,
     config_to_dict,
@@ -48,6 +49,7 @@ from cttm.models.dtw import DTWClassifier
 from cttm.models.ishii import IshiiClassifier
 from cttm.models.prefix_lr import PrefixLogisticClassifier
 from cttm.models.snn_png import SNNPNGClassifier
+from cttm.models.snn_strings import SNNStringsClassifier
 from cttm.models.svm import NEIGHBOURHOODS, SEARCHES
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "METHOD_OF", "ModelFile", "decode_params",
@@ -63,11 +65,13 @@ METHOD_OF: dict[type, str] = {
     DTWClassifier: "dtw",
     IshiiClassifier: "ishii",
     SNNPNGClassifier: "snn-png",
+    SNNStringsClassifier: "snn-strings",
     PrefixLogisticClassifier: "prefix-lr",
     CTTMPlusClassifier: "cttm-plus",
 }
 _CLASSES = {cls.__name__: cls for cls in METHOD_OF}
-_CONFIG_CLASSES = {cls.__name__: cls for cls in (CTTMConfig, PreprocessConfig, FeatureConfig)}
+_CONFIG_CLASSES = {cls.__name__: cls for cls in (CTTMConfig, PreprocessConfig, FeatureConfig,
+                                                  PolychronyConfig)}
 
 
 class ModelFile(NamedTuple):
@@ -135,6 +139,12 @@ _CONFIG_BOUNDS: dict[str, tuple[float, float]] = {
     "descriptor.fixed_duration_ms": (1, 100_000),
     "evaluation.inner_folds": (2, 1_000),
     "stdp.update_interval_ms": (1, 1_000_000),
+    "polychrony.anchor_width": (1, 16),
+    "polychrony.min_path_length": (1, 10_000),
+    "polychrony.max_group_ms": (1, 10_000),
+    "polychrony.psp_window_ms": (1, 1_000),
+    "polychrony.min_anchor_links": (0, 10_000),
+    "polychrony.jitter_ms": (0, 1_000),
 }
 _DEFAULT_BOUND = 1e9
 
@@ -253,6 +263,7 @@ _PARAM_CHECKS: dict[str, Callable[[Any], bool]] = {
     "config": _is_config(CTTMConfig),
     "preprocess": _is_config(PreprocessConfig),
     "features": _is_config(FeatureConfig),
+    "polychrony": _is_config(PolychronyConfig),
     "taus": _taus,
     "grid": _grid,
     "search": _choice(*SEARCHES),
