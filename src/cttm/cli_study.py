@@ -134,9 +134,8 @@ def serve_command(
     if not is_loopback(host):
         err_console.print(f"note: listening on {host}: other machines on the network can "
                           "reach the study page.", highlight=False)
-    console.print(f"Study {study} at http://{'localhost' if is_loopback(host) else host}:"
-                  f"{port}/ (Ctrl-C stops; answers are saved as they are given).")
-    serve(study, host=host, port=port)
+    serve(study, host=host, port=port, on_ready=lambda url: console.print(
+        f"Study {study} at {url} (Ctrl-C stops; answers are saved as they are given)."))
 
 
 @study_app.command("score")

@@ -92,3 +92,21 @@ def test_create_refuses_bad_options_with_one_line(tmp_path):
     r = runner.invoke(app, ["study", "score", str(tmp_path / "s"), "--out",
                             str(tmp_path / "o")])
     assert r.exit_code == 1 and "no answers yet" in r.output
+
+
+def test_serve_refuses_a_busy_or_impossible_port(tmp_path):
+    import socket
+
+    study = tmp_path / "study"
+    assert runner.invoke(app, [*CREATE, "--out", str(study)]).exit_code == 0
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        r = runner.invoke(app, ["study", "serve", str(study), "--port", str(port)])
+    assert r.exit_code == 1
+    assert f"Cannot listen on 127.0.0.1:{port}" in r.output and "another --port" in r.output
+    r = runner.invoke(app, ["study", "serve", str(study), "--port", "70000"])
+    assert r.exit_code == 1 and "--port must be an int in [1, 65535]" in r.output
+    r = runner.invoke(app, ["study", "serve", str(tmp_path / "none")])
+    assert r.exit_code == 1 and "no such study folder" in r.output

@@ -19,15 +19,17 @@ functions here only (`pip install 'cttm[study]'`).
 from __future__ import annotations
 
 import json
+import socket
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from cttm.exceptions import OptionalDependencyError
+from cttm.exceptions import ConfigError, OptionalDependencyError
 from cttm.study.plan import StudyPlan, read_plan, read_stimuli
 from cttm.study.store import AnswerStore, StudyRequestError
 
-__all__ = ["LOOPBACK_HOSTS", "create_app", "is_loopback", "serve"]
+__all__ = ["LOOPBACK_HOSTS", "check_address", "create_app", "is_loopback", "serve"]
 
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
 STATIC_FILES = {"app.js": "text/javascript", "style.css": "text/css"}
@@ -195,9 +197,27 @@ def create_app(folder: str | Path, *, allowed_hosts: list[str] | None = None,
     return app
 
 
+def check_address(host: str, port: Any) -> None:
+    """ConfigError unless `port` is a port number and (host, port) can be listened on now."""
+    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+        raise ConfigError(f"The 'port' parameter must be an int in [1, 65535]. Got {port!r}.")
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            raise ConfigError(f"Cannot listen on {host}:{port} ({exc.strerror or exc}); is "
+                              "another server using the port? Choose another --port.") \
+                from None
+
+
 def serve(folder: str | Path, *, host: str = "127.0.0.1", port: int = 8765,
-          log_level: str = "warning") -> None:
-    """Serve the study in `folder` until interrupted (Ctrl-C)."""
+          log_level: str = "warning", on_ready: Callable[[str], None] | None = None) -> None:
+    """Serve the study in `folder` until interrupted (Ctrl-C).
+
+    `on_ready(url)` is called once the study is read and the address is free.
+    """
     try:
         import uvicorn
     except ImportError:
@@ -207,6 +227,10 @@ def serve(folder: str | Path, *, host: str = "127.0.0.1", port: int = 8765,
     hosts = list(LOOPBACK_HOSTS) if is_loopback(host) else ["*"]
     app = create_app(folder, allowed_hosts=hosts)
     try:
+        check_address(host, port)
+        if on_ready is not None:
+            shown = "localhost" if is_loopback(host) else host
+            on_ready(f"http://{shown}:{port}/")
         uvicorn.run(app, host=host, port=port, log_level=log_level)
     finally:
         app.state.store.close()
