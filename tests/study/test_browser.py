@@ -214,11 +214,26 @@ def test_three_scripted_participants_complete_the_study(browser, study):
         answer_one(page2, plan, "P02", "mouse")
     page2.wait_for_selector("#done:not([hidden])")
 
-    # P03 mixes keys and buttons in a fresh browser context.
+    # P03 mixes keys and buttons in a fresh browser context, and opens a second tab: the
+    # clip answered in one tab is refused in the other, which moves on to the next clip.
     other = browser.new_context()
     page3 = other.new_page()
     sign_in(page3, server.url, "P03")
-    for i in range(6):
+    answer_one(page3, plan, "P03", "mouse")
+    twin = other.new_page()
+    sign_in(twin, server.url, "P03")
+    shared = current_clip(twin)
+    assert shared == current_clip(page3) == plan.participant("P03").clips[1]
+    answer_one(page3, plan, "P03", "keys")
+    twin.keyboard.press(KEYS[rule("P03", plan.clip(shared))])
+    twin.wait_for_function("prev => document.querySelector('#trial').dataset.clip !== prev",
+                           arg=shared, timeout=10_000)
+    assert "already answered" in twin.text_content("#message")
+    assert current_clip(twin) == plan.participant("P03").clips[2]
+    twin.close()
+    assert [r[1] for r in stored(folder) if r[0] == "P03"] == \
+        list(plan.participant("P03").clips[:2])
+    for i in range(2, 6):
         answer_one(page3, plan, "P03", "keys" if i % 2 else "mouse")
     page3.wait_for_selector("#done:not([hidden])")
     assert errors == []

@@ -64,7 +64,8 @@ def test_bad_requests_are_refused_and_write_nothing(study):
         (("P01", mine[0], "give", float("nan")), "response_ms", 400),
         (("P01", mine[0], "give", "12"), "response_ms", 400),
         (("P01", ["x"], "give", 1.0), "not one of", 403),
-        ((None, mine[0], "give", 1.0), "Unknown participant", 403),
+        ((None, mine[0], "give", 1.0), "No participant code was given", 400),
+        (("", mine[0], "give", 1.0), "No participant code was given", 400),
     ]
     for args, words, status in cases:
         with pytest.raises(StudyRequestError, match=words) as e:

@@ -154,10 +154,12 @@ class AnswerStore:
                                     "answers are taken.", status=403)
 
     def _clips_of(self, code: Any) -> tuple[str, ...]:
-        if not isinstance(code, str) or code not in self._order:
-            shown = code if isinstance(code, str) and len(code) <= 40 else "that code"
-            raise StudyRequestError(f"Unknown participant code {shown!r}: check the code on "
-                                    "your sheet.", status=403)
+        if not isinstance(code, str) or not code.strip():
+            raise StudyRequestError("No participant code was given: enter the code on your "
+                                    "sheet.")
+        if code not in self._order:
+            raise StudyRequestError(f"Unknown participant code {code[:40]!r}: check the code "
+                                    "on your sheet.", status=403)
         return self._order[code]
 
     def _answered(self, code: str) -> int:

@@ -30,7 +30,11 @@ async function call(method, url, body) {
                     "Reload the page when it is running again.");
   }
   const data = await response.json().catch(() => ({}));
-  if (!response.ok) throw new Error(data.error || `The server answered ${response.status}.`);
+  if (!response.ok) {
+    const err = new Error(data.error || `The server answered ${response.status}.`);
+    err.status = response.status;
+    throw err;
+  }
   return data;
 }
 
@@ -94,6 +98,7 @@ function play(data) {
   if (s.mode === "video") {
     video.src = `/api/clip/${encodeURIComponent(data.clip)}/video?code=` +
                 encodeURIComponent(state.code);
+    video.defaultPlaybackRate = state.playbackRate;  // loading resets playbackRate to it
     video.playbackRate = state.playbackRate;
     video.onloadedmetadata = () => {
       video.currentTime = s.start_s;
@@ -143,8 +148,14 @@ async function answer(choice) {
     await next();
   } catch (err) {
     message(err.message);
-    // The clip stays on screen: the same answer can be sent again once the cause is fixed.
-    setReady(true);
+    if (err.status === 409) {
+      // This clip was answered already (say, in another tab): the server knows which clip
+      // is current now.
+      try { await next(); } catch (again) { message(again.message); }
+    } else {
+      // The clip stays on screen: the answer can be sent again once the cause is fixed.
+      setReady(true);
+    }
   } finally {
     state.sending = false;
   }
