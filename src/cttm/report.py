@@ -51,7 +51,7 @@ def _cells(block: dict[str, Any], metric: str, taus: list[float]) -> list[Any]:
     values = _on_grid(block, block[metric], taus)
     ci = block.get("ci", {}).get(metric)
     intervals = None if ci is None else _on_grid(block, ci, taus)
-    out = []
+    out: list[Any] = []
     for i, v in enumerate(values):
         if v is None:
             out.append("—")

@@ -166,7 +166,7 @@ class AnswerStore:
         return int(self._db.execute("SELECT COUNT(*) FROM answers WHERE participant = ?",
                                     (code,)).fetchone()[0])
 
-    def has_consented(self, code: str) -> bool:
+    def has_consented(self, code: Any) -> bool:
         self._clips_of(code)
         return self._db.execute("SELECT 1 FROM participants WHERE code = ?",
                                 (code,)).fetchone() is not None
