@@ -100,3 +100,66 @@ def test_a_stream_whose_clock_is_reset_far_back_restarts_the_grid():
     assert g.n_restarts == 1
     rows = np.concatenate([c1.times_s, c2.times_s])
     assert rows.size and rows.max() < 1.0
+
+
+def _rows(*chunks):
+    return [c for c in chunks if len(c)]
+
+
+def test_a_restart_whose_chunk_has_no_rows_flags_the_first_rows_after_it():
+    """A 5 s common clock jump with 'b' 10 ms behind 'a': the push that restarts the grid
+    emits no row yet. Before: its flag was lost with it, so the live loop never reset the
+    predictor and a give came from a prefix spanning the jump."""
+    g = _grid()
+    t = np.arange(20) * 0.05
+    g.push(1, t, np.ones((20, 1)))
+    g.push(0, t, np.ones((20, 2)))
+    a_later = 6.0 + np.arange(20) * 0.05
+    b_later = a_later - 0.01
+    g.push(1, b_later[:1], np.ones((1, 1)))  # 'a' is stale meanwhile: rows, no restart
+    restart = g.push(0, a_later[:1], np.ones((1, 2)))
+    assert g.n_restarts == 1 and len(restart) == 0
+    chunks = [g.push(1, b_later[1:], np.ones((19, 1))),
+              g.push(0, a_later[1:], np.ones((19, 2))), g.flush()]
+    with_rows = _rows(*chunks)
+    assert with_rows and with_rows[0].restarted
+    assert [c.restarted for c in with_rows[1:]] == [False] * (len(with_rows) - 1)
+    assert with_rows[0].times_s[0] >= 6.0 - 0.01
+
+
+@pytest.mark.parametrize("first", [0, 1], ids=["a-first", "b-first"])
+@pytest.mark.parametrize("pause_s", [600.0, 5.0])
+def test_streams_out_of_phase_restart_after_a_common_pause_instead_of_filling_it(pause_s,
+                                                                                 first):
+    """'b' samples half a period after 'a'. Before: when 'b' delivered first after a
+    common 600 s pause (or forward jump), the gap was filled row by row, 12 040 rows."""
+    g = _grid()
+    times = {0: np.arange(40) * 0.05, 1: np.arange(40) * 0.05 + 0.025}
+    values = {0: np.ones((40, 2)), 1: np.ones((40, 1))}
+    order = (first, 1 - first)
+    # As the live loop pulls them: both streams delivered just now, so neither is stale.
+    fresh = (False, False)
+    for s in order:
+        g.push(s, times[s], values[s], stale_ok=fresh)
+    resume_s = 2.0 + pause_s
+    chunks = [g.push(s, times[s] + resume_s, values[s], stale_ok=fresh) for s in order]
+    chunks.append(g.flush(fresh))
+    rows = np.concatenate([c.times_s for c in chunks])
+    assert g.n_restarts == 1
+    assert rows.size <= 41 and not np.any((rows > 2.0) & (rows < resume_s))
+    assert np.concatenate([c.valid for c in chunks]).all()
+    assert [c.restarted for c in _rows(*chunks)].count(True) == 1
+
+
+def test_a_pause_inside_one_push_is_not_filled():
+    """Both streams deliver a 600 s pause inside one chunk each: at most the rows before
+    the pause, then a restart after it; nothing is filled across it."""
+    g = _grid()
+    t = np.concatenate([np.arange(40) * 0.05, 602.0 + np.arange(40) * 0.05])
+    chunks = [g.push(1, t + 0.025, np.ones((80, 1))), g.push(0, t, np.ones((80, 2))),
+              g.flush()]
+    rows = np.concatenate([c.times_s for c in chunks])
+    assert rows.size <= 80
+    assert not np.any((rows > 2.0 + g.max_gap_s) & (rows < 602.0))
+    restarted = [c for c in _rows(*chunks) if c.restarted]
+    assert len(restarted) == 1 and restarted[0].times_s[0] >= 602.0

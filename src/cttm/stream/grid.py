@@ -13,7 +13,9 @@ timestamps (data time), not on the wall clock, so it behaves the same at any rep
   that instant is emitted with the stale stream's held values and marked invalid;
 - NaN or ±inf in a sample: the grid rows holding it are marked invalid;
 - a clock that jumps back: samples not later than the stream's last one are dropped and
-  counted; a jump ahead of more than `max_gap_s` for every stream restarts the grid there;
+  counted; a jump ahead (or a pause) of more than `max_gap_s` for every stream restarts
+  the grid there, whatever the streams' phases, and the first rows after it are flagged
+  (`GridChunk.restarted`), so nothing is ever filled across such a gap;
 - a stream that comes back: its new samples are used as soon as they arrive.
 
 Invalid rows reach the predictor flagged, which makes no decision from them
@@ -72,7 +74,9 @@ class GridChunk:
 
     times_s : (k,) grid times; values : (k, M) in the model's channel order;
     valid : (k,) False where a stream was stale or a value non-finite;
-    restarted : the grid restarted before these rows (clock jump); notes : what happened.
+    restarted : the grid restarted before the first of these rows (clock jump or common
+    pause), also when the restart itself came with an earlier chunk that had no rows;
+    notes : what happened.
     """
 
     times_s: np.ndarray
@@ -130,6 +134,7 @@ class SampleGrid:
         self.n_stale_rows = 0
         self.n_restarts = 0
         self.stale = [False] * n
+        self._restart_pending = False  # a restart not yet reported with rows
 
     @property
     def origin_s(self) -> float:
@@ -191,9 +196,27 @@ class SampleGrid:
     def _latest(self) -> list[float]:
         return [t[-1] if t.size else -math.inf for t in self._times]
 
+    def _resume_after_gap(self, g: float) -> float | None:
+        """Where the grid restarts when every stream's next sample after instant `g` lies
+        more than `max_gap_s` ahead (a common clock jump, or all streams back after a
+        pause), whatever their phases: the latest of those samples. None while a stream
+        has a sample within the gap or has not sent its next one yet."""
+        nexts = []
+        for t in self._times:
+            i = int(np.searchsorted(t, g + _TOLERANCE_S, side="right"))
+            if i >= t.size or t[i] - g <= self.max_gap_s:
+                return None
+            nexts.append(float(t[i]))
+        return max(nexts)
+
+    def _restart(self, at_s: float, g: float, notes: list[str]) -> None:
+        notes.append(f"grid restarted at {at_s:.3f} (gap or clock jump of {at_s - g:+.3f} s)")
+        self._origin, self._k = at_s, 0
+        self.n_restarts += 1
+        self._restart_pending = True
+
     def _emit(self, stale_ok: Sequence[bool] | None = None) -> GridChunk:
         notes: list[str] = []
-        restarted = False
         latest = self._latest()
         if self._origin is None:
             if any(t.size == 0 for t in self._times):
@@ -201,27 +224,20 @@ class SampleGrid:
             self._origin = max(float(t[0]) for t in self._times)
             self._k = 0
         g = self.next_time_s
-        # Every stream's next sample lies far ahead (a common clock jump, or all streams
-        # back after a pause), or every stream is far behind the grid (clocks reset):
-        # restart the grid there rather than fill the gap.
-        firsts = []
-        for t in self._times:
-            i = int(np.searchsorted(t, g - 1.0 / self.rate + _TOLERANCE_S, side="right"))
-            firsts.append(float(t[i]) if i < t.size else math.inf)
-        jumped = all(math.isfinite(f) for f in firsts) and min(firsts) - g > self.max_gap_s
-        behind = all(t.size for t in self._times) and g - max(latest) > self.max_gap_s
-        if jumped or behind:
-            restart = max(firsts) if jumped else max(float(t[0]) for t in self._times)
-            notes.append(f"grid restarted at {restart:.3f} (gap or clock jump of "
-                         f"{restart - g:+.3f} s)")
-            self._origin, self._k = restart, 0
-            self.n_restarts += 1
-            restarted = True
+        # Every stream far behind the grid (clocks reset): restart at their samples.
+        if all(t.size for t in self._times) and g - max(latest) > self.max_gap_s:
+            self._restart(max(float(t[0]) for t in self._times), g, notes)
         lead = max(latest)
         laggard = min(latest)
         out_t = []
         while True:
             g = self.next_time_s
+            resume = self._resume_after_gap(g)
+            if resume is not None:
+                if out_t:  # these rows first; the restart comes with the next call
+                    break
+                self._restart(resume, g, notes)
+                continue
             behind = [s for s, t in enumerate(latest) if t < g - _TOLERANCE_S]
             may = stale_ok is None or all(stale_ok[s] for s in behind)
             if behind and (lead - g <= self.max_wait_s or g - laggard > self.max_gap_s
@@ -232,7 +248,8 @@ class SampleGrid:
             out_t.append(g)
             self._k += 1
         if not out_t:
-            return self._empty(notes, restarted)
+            return self._empty(notes)
+        restarted, self._restart_pending = self._restart_pending, False
         grid = np.asarray(out_t)
         values = np.full((grid.size, self.n_channels), np.nan)
         valid = np.ones(grid.size, dtype=bool)
@@ -265,6 +282,6 @@ class SampleGrid:
         self.n_stale_rows += int(np.count_nonzero(~valid))
         return GridChunk(grid, values, valid, restarted, notes)
 
-    def _empty(self, notes: list[str], restarted: bool = False) -> GridChunk:
+    def _empty(self, notes: list[str]) -> GridChunk:
         return GridChunk(np.empty(0), np.empty((0, self.n_channels)), np.empty(0, dtype=bool),
-                         restarted, notes)
+                         False, notes)
