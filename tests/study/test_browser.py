@@ -133,7 +133,8 @@ def current_clip(page) -> str:
 
 
 def answer_one(page, plan, code: str, by: str) -> str:
-    """Answer the clip on screen by the participant's rule; returns the clip id."""
+    """Answer the clip on screen by the participant's rule; returns the clip id, or
+    "break" when a break screen followed (and was dismissed)."""
     clip_id = current_clip(page)
     choice = rule(code, plan.clip(clip_id))
     if by == "keys":
@@ -148,6 +149,7 @@ def answer_one(page, plan, code: str, by: str) -> str:
         arg=clip_id, timeout=10_000)
     if page.is_visible("#pause"):
         page.click("#resume")
+        return "break"
     return clip_id
 
 
@@ -191,8 +193,9 @@ def test_three_scripted_participants_complete_the_study(browser, study):
     clip_id = current_clip(page)
     assert clip_id == plan.participant("P01").clips[3]
     assert page.text_content("#progress-text") == "3 / 6"
-    for _ in range(3):
-        answer_one(page, plan, "P01", "keys")
+    # A break after every 4 clips (break_every=4): after the 4th answer, not before.
+    assert [answer_one(page, plan, "P01", "keys") == "break" for _ in range(3)] == \
+        [True, False, False]
     page.wait_for_selector("#done:not([hidden])")
     assert "All 6 clips are answered" in page.text_content("#done-text")
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from cttm._prefix import prefix_length
+from cttm.data.events import EventSet
 from cttm.exceptions import ConfigError, DataError
 from cttm.study.plan import draw_plan, read_plan, read_stimuli, write_study
 from cttm.study.stimulus import FIGURE_ROLES, manifest_videos
@@ -139,3 +140,24 @@ def test_videos_named_in_the_manifest(tiny_events, tmp_path):
         '[[trials]]\nsubject = "P01"\ntrial = "1"\npath = "x"\nvideo = "missing.mp4"\n')
     with pytest.raises(DataError, match="missing.mp4"):
         manifest_videos(tmp_path)
+
+
+def test_other_recordings_are_shown_as_their_channels(tiny_events):
+    names = [c for c in tiny_events.channel_names if c.startswith("Epoc.")][:8]
+    cols = [tiny_events.channel_names.index(c) for c in names]
+    events = EventSet(X=[x[:, cols] for x in tiny_events.X], y=tiny_events.y,
+                      subjects=tiny_events.subjects, trials=tiny_events.trials,
+                      onsets_s=tiny_events.onsets_s, channel_names=names,
+                      sample_rate_hz=tiny_events.sample_rate_hz)
+    plan, stimuli = plan_of(events)
+    assert plan.stimulus["modes"] == ["traces"]
+    assert plan.stimulus["channels"] == names[:6]  # the first six when none are chosen
+    c = plan.clips[0]
+    s = stimuli[c.clip_id]
+    assert "figure" not in s and len(s["traces"][0]) == 6
+    lo, hi = plan.stimulus["scales"][names[0]]
+    np.testing.assert_allclose([row[0] for row in s["traces"]],
+                               np.clip((events.X[c.event][: c.n_shown, 0] - lo) / (hi - lo),
+                                       -0.25, 1.25), atol=1e-4)
+    chosen, _ = plan_of(events, channels=names[5:7])
+    assert chosen.stimulus["channels"] == names[5:7]
