@@ -137,3 +137,31 @@ def test_import_and_agreement_commands(tmp_path):
     assert "Cohen's κ = 0.789" in result.output and "87.5 %" in result.output
     bad = runner.invoke(app, ["import", str(tmp_path / "none.csv"), "--out", str(tmp_path)])
     assert bad.exit_code == 1 and "manifest not found" in bad.output
+
+
+def test_a_session_video_reaches_the_dataset_manifest(tmp_path):
+    from cttm.data.tables import read_toml
+
+    session_xdf(tmp_path / "a.xdf", seed=0)
+    session_xdf(tmp_path / "b.xdf", seed=1)
+    (tmp_path / "a.webm").write_bytes(b"\x1a\x45\xdf\xa3")
+    (tmp_path / "m.toml").write_text(
+        'streams = ["EMG", "Markers"]\n'
+        '[[sessions]]\nxdf = "a.xdf"\nsubject = "S1"\nvideo = "a.webm"\n'
+        'video_offset_s = -1.25\n'
+        '[[sessions]]\nxdf = "b.xdf"\nsubject = "S2"\n')
+    import_manifest(tmp_path / "m.toml", tmp_path / "out")
+    trials = read_toml(tmp_path / "out" / "dataset.toml")["trials"]
+    assert trials[0]["video"] == "../a.webm" and trials[0]["video_offset_s"] == -1.25
+    assert (tmp_path / "out" / trials[0]["video"]).resolve() == (tmp_path / "a.webm").resolve()
+    assert "video" not in trials[1]
+    assert len(load_dataset(tmp_path / "out").recordings) == 2  # the loader ignores it
+    (tmp_path / "m.toml").write_text(
+        '[[sessions]]\nxdf = "a.xdf"\nsubject = "S1"\nvideo = "none.mp4"\n')
+    with pytest.raises(DatasetFormatError, match="video 'none.mp4' not found"):
+        read_manifest(tmp_path / "m.toml")
+    (tmp_path / "m.toml").write_text(
+        '[[sessions]]\nxdf = "a.xdf"\nsubject = "S1"\nvideo = "a.webm"\n'
+        'video_offset_s = "soon"\n')
+    with pytest.raises(DatasetFormatError, match="video_offset_s 'soon' is not a number"):
+        read_manifest(tmp_path / "m.toml")

@@ -20,12 +20,17 @@ A manifest is TOML or CSV. TOML::
     offset_s = -2.5              # recording time = annotation time + offset_s (default 0)
     streams = ["EMG"]            # optional per-session override
     tier = "coder1"              # optional per-session override
+    video = "S01/run1.mp4"       # optional: the session's video, for `cttm study`
+    video_offset_s = 0.0         # recording time = video time + video_offset_s (default 0)
 
 CSV: one row per session with columns ``xdf, annotations, subject, trial, offset_s,
-streams`` (``streams`` separated by ``;``) and optionally ``tier``; empty cells take the
-defaults. Errors name the session (row) and say what is wrong: unknown streams, no
-labelled events, events outside the recording, or a clock offset that puts every event
-outside it (mismatched clocks).
+streams`` (``streams`` separated by ``;``) and optionally ``tier``, ``video`` and
+``video_offset_s``; empty cells take the defaults. A session's video is named in the
+dataset folder's manifest (`cttm.data.tables`) for the observer study to show.
+
+Errors name the session (row) and say what is wrong: unknown streams, no labelled events,
+events outside the recording, or a clock offset that puts every event outside it
+(mismatched clocks).
 """
 
 from __future__ import annotations
@@ -62,6 +67,8 @@ class Session:
     streams: tuple[str, ...] | None = None
     tier: str | None = None
     where: str = "session"
+    video: Path | None = None
+    video_offset_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -130,6 +137,18 @@ def _session(entry: Any, root: Path, defaults: Mapping[str, Any], where: str) ->
     else:
         streams = defaults.get("streams")
     annotations = _cell(entry.get("annotations"))
+    video = _cell(entry.get("video"))
+    if video is not None and not (root / video).is_file():
+        raise DatasetFormatError(f"{where}: video {video!r} not found ({root / video}).")
+    video_offset_text = _cell(entry.get("video_offset_s"))
+    try:
+        video_offset = float(video_offset_text) if video_offset_text is not None else 0.0
+    except ValueError:
+        raise DatasetFormatError(f"{where}: video_offset_s {video_offset_text!r} is not a "
+                                 "number of seconds.") from None
+    if not math.isfinite(video_offset):
+        raise DatasetFormatError(f"{where}: video_offset_s must be finite. Got "
+                                 f"{video_offset}.")
     return Session(
         xdf=root / xdf,
         subject=subject,
@@ -139,6 +158,8 @@ def _session(entry: Any, root: Path, defaults: Mapping[str, Any], where: str) ->
         streams=tuple(streams) if streams else None,
         tier=_cell(entry.get("tier")) or _cell(defaults.get("tier")),
         where=where,
+        video=root / video if video else None,
+        video_offset_s=video_offset,
     )
 
 
@@ -302,7 +323,9 @@ def import_manifest(
     dup = sorted({k for k in keys if keys.count(k) > 1})
     if dup:
         raise DataError(f"{man.path}: subject/trial pairs listed twice: {dup}.")
-    path = save_dataset(out, recordings, tables, name=man.name, signal_format=signal_format)
+    videos = [None if s.video is None else (s.video, s.video_offset_s) for s in man.sessions]
+    path = save_dataset(out, recordings, tables, name=man.name, signal_format=signal_format,
+                        videos=videos if any(v is not None for v in videos) else None)
     return ImportSummary(path=path, name=man.name, channel_names=recordings[0].channel_names,
                          sample_rate_hz=man.sample_rate_hz, sessions=pd.DataFrame(rows),
                          messages=tuple(messages))

@@ -12,13 +12,16 @@ Layout::
                                     then any extra per-event columns
 
 `dataset.toml` lists each trial as a `[[trials]]` table with `subject`, `trial` and `path`
-(relative to the dataset folder). Signals are float64 and round-trip exactly; every bad
+(relative to the dataset folder), and optionally `video` (a video of the trial, relative to
+the dataset folder) with `video_offset_s` (recording time = video time + offset), which the
+observer study (`cttm.study`) shows. Signals are float64 and round-trip exactly; every bad
 file fails with its path and the row at fault.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import posixpath
 import tomllib
 from collections.abc import Callable, Sequence
@@ -79,8 +82,13 @@ def save_dataset(
     units: Sequence[str] | None = None,
     signal_format: str = "parquet",
     progress: Callable[[int, int], None] | None = None,
+    videos: Sequence[tuple[str | Path, float] | None] | None = None,
 ) -> Path:
-    """Write recordings and annotations in the dataset layout; returns the folder."""
+    """Write recordings and annotations in the dataset layout; returns the folder.
+
+    `videos` gives, per recording, None or (video file, offset s: recording time = video
+    time + offset); the manifest names each file relative to the folder.
+    """
     if signal_format not in ("parquet", "csv"):
         raise ConfigError(f"signal_format must be 'parquet' or 'csv'. Got {signal_format!r}.")
     if len(recordings) != len(annotations) or not recordings:
@@ -94,6 +102,9 @@ def save_dataset(
     units = tuple(units) if units is not None else ("",) * len(first.channel_names)
     if len(units) != len(first.channel_names):
         raise DataError(f"{len(units)} units given for {len(first.channel_names)} channels.")
+    if videos is not None and len(videos) != len(recordings):
+        raise DataError(f"{len(videos)} videos given for {len(recordings)} recordings (None "
+                        "where a recording has none).")
     subjects = sorted({r.subject for r in recordings})
     lines = [
         f"name = {_toml_str(name)}",
@@ -121,8 +132,13 @@ def save_dataset(
             f"subject = {_toml_str(rec.subject)}",
             f"trial = {_toml_str(str(rec.trial))}",
             f"path = {_toml_str(rel.as_posix())}",
-            "",
         ]
+        if videos is not None and videos[i] is not None:
+            video, offset = videos[i]
+            where = Path(os.path.relpath(Path(video).resolve(), root.resolve())).as_posix()
+            lines += [f"video = {_toml_str(where)}",
+                      f"video_offset_s = {float(offset)!r}"]
+        lines += [""]
         if progress is not None:
             progress(i + 1, len(recordings))
     (root / "dataset.toml").write_text("\n".join(lines), encoding="utf-8")
