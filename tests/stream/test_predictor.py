@@ -185,3 +185,36 @@ def test_tau_schedule_follows_the_training_lengths():
     assert taus[4] == 0.25 and taus[9] == 0.5 and taus[14] == 0.75 and taus[19] == 1.0
     assert list(taus) == sorted(taus)
     assert not math.isnan(sum(taus))
+
+
+def _by_values():
+    """P(give) from the prefix's values (the mean of its first channel, squashed)."""
+    return _ByLength(lambda n, x: float(1 / (1 + np.exp(-x[:, 0].mean()))))
+
+
+@pytest.mark.parametrize("mode", ["window", "event"])
+def test_a_caller_that_reuses_its_sample_buffer_gets_the_same_p_give(mode):
+    """Before: the predictor kept views of the caller's arrays, so a caller that refilled
+    one buffer changed the samples it held; P(give) was wrong from the second sample on."""
+    rng = np.random.default_rng(0)
+    t = np.arange(12) / 20.0
+    X = rng.normal(size=(12, 2))
+    spec = _spec(mode, threshold=1.0)
+    whole = StreamingPredictor(_by_values(), spec)
+    reused = StreamingPredictor(_by_values(), spec)
+    stepped = StreamingPredictor(_by_values(), spec)
+    if mode == "event":
+        for pred in (whole, reused, stepped):
+            pred.onset(t[0])
+    whole.update(X, t)
+    buffer = np.empty((1, 2))
+    got, by_step = [], []
+    for i in range(t.size):
+        buffer[:] = X[i]
+        reused.update(buffer, t[i:i + 1])
+        got.append(reused.probabilities[0])
+        by_step.append(stepped.step(buffer[0], float(t[i]))[0])
+    np.testing.assert_array_equal(got, whole.probabilities)
+    np.testing.assert_array_equal(by_step, whole.probabilities)
+    assert np.isfinite(whole.probabilities).sum() >= 9
+

@@ -358,6 +358,8 @@ class StreamingPredictor:
     def step(self, sample: np.ndarray, time_s: float, valid: bool = True) -> tuple[
             float, Decision | None]:
         """One grid sample: (P(give) or NaN, the decision it produced or None)."""
+        # A copy: the caller may refill its buffer for the next sample.
+        sample = np.array(sample, dtype=np.float64).reshape(-1)
         self._history.append((time_s, sample, valid))
         self._since_reset += 1
         if self.spec.mode == "window":
