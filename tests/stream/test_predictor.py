@@ -218,3 +218,15 @@ def test_a_caller_that_reuses_its_sample_buffer_gets_the_same_p_give(mode):
     np.testing.assert_array_equal(by_step, whole.probabilities)
     assert np.isfinite(whole.probabilities).sum() >= 9
 
+
+def test_window_mode_refuses_a_min_samples_it_could_never_reach():
+    """Before: min_samples above the window length was accepted and never decided."""
+    with pytest.raises(ConfigError) as info:
+        _spec("window", min_samples=6)
+    assert "min_samples" in str(info.value) and "6" in str(info.value) and \
+        "4" in str(info.value)
+    spec = _spec("window", min_samples=4)  # the window itself: allowed
+    with pytest.raises(ConfigError, match=r"min_samples.*6.*4"):
+        spec.with_policy(TriggerPolicy(min_samples=6))
+    pred = StreamingPredictor(_ByLength(lambda n, x: 0.9), spec)
+    assert pred.update(np.zeros((4, 2)), np.arange(4) / 20.0)

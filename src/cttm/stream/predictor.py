@@ -184,6 +184,12 @@ class StreamingSpec:
                 raise ConfigError(f"hop_samples must be an int >= 1. Got {self.hop_samples!r}.")
             if not np.any(np.isclose(self.taus, 1.0, rtol=0, atol=1e-9)):
                 raise ConfigError("A window-mode model needs a readout at τ = 1.")
+            if self.policy.min_samples > W:
+                raise ConfigError(
+                    f"The policy's min_samples ({self.policy.min_samples}) exceeds the "
+                    f"window of {W} samples, so window mode would never decide. Give "
+                    f"min_samples at most {W} (it counts samples since an onset in event "
+                    "mode) or a longer window.")
 
     def tau_at(self, n_samples: int) -> float:
         """The readout τ for a prefix of n samples (event mode) or a window (τ = 1)."""
