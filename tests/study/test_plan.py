@@ -4,6 +4,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from cttm._prefix import prefix_length
 from cttm.data.events import EventSet
@@ -161,3 +163,31 @@ def test_other_recordings_are_shown_as_their_channels(tiny_events):
                                        -0.25, 1.25), atol=1e-4)
     chosen, _ = plan_of(events, channels=names[5:7])
     assert chosen.stimulus["channels"] == names[5:7]
+
+
+@settings(max_examples=30, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(n=st.integers(1, 6), k=st.integers(1, 14), r=st.integers(1, 4),
+       n_taus=st.integers(1, 4), mapped=st.integers(0, 3), seed=st.integers(0, 10_000))
+def test_every_plan_keeps_the_rules_or_says_why_not(tiny_events, n, k, r, n_taus, mapped,
+                                                    seed):
+    taus = (0.1, 0.4, 0.7, 1.0)[:n_taus]
+    mapping = {f"Q{i}": (f"P0{i + 1}" if i < mapped else None) for i in range(n)}
+    try:
+        plan, stimuli = plan_of(tiny_events, n_participants=n, events_per_participant=k,
+                                raters_per_clip=r, taus=taus, seed=seed,
+                                participant_subjects=mapping)
+    except ConfigError:
+        return  # an impossible combination, refused with a message
+    raters: dict[str, int] = {}
+    for p in plan.participants:
+        assert len(p.clips) == k and len(set(p.clips)) == k
+        for c in p.clips:
+            assert plan.clip(c).subject != p.subject
+            raters[c] = raters.get(c, 0) + 1
+    assert set(raters.values()) == {r} and set(raters) == set(plan.clip_index)
+    assert len({c.event for c in plan.clips}) == len(plan.clips)
+    cells = [(c.label, c.tau) for c in plan.clips]
+    counts = [cells.count((lab, t)) for lab in (0, 1) for t in taus]
+    assert min(counts) >= 1 and max(counts) - min(counts) <= 1
+    assert set(stimuli) == set(plan.clip_index)
