@@ -210,7 +210,8 @@ def raster_command(
             "feature_extractor_", "quantizer_", "bank_"))
     if bank is None:
         raise ConfigError(f"{model_path} holds a {type(model).__name__}, which has no spiking "
-                          "networks; raster needs a cttm, snn-png, snn-strings or cttm-plus model.")
+                          "networks; raster needs a cttm, snn-png, snn-strings or cttm-plus "
+                          "model.")
     ev = resolve_dataset(dataset, seed=seed).events
     if not 0 <= event < len(ev):
         raise ConfigError(f"--event must be in [0, {len(ev)}). Got {event}.")
@@ -226,4 +227,36 @@ def raster_command(
                           n_neurons=batch.n_neurons, n_bins=bank.descriptor.n_bins,
                           title=f"{ev.describe(event)}, {label}, τ = {tau:g}, network of "
                                 f"{extractor.selected_names_[feature]}", out=out)
+    console.print(f"wrote {out}", highlight=False, markup=False)
+
+
+@app.command("groups")
+@clean_errors
+def groups_command(
+    model_path: Annotated[Path, typer.Argument(help="An snn-png model file.")],
+    dataset: Annotated[str, typer.Argument(help="Dataset folder (or another dataset spec).")],
+    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")],
+    feature: Annotated[int, typer.Option(help="Network (selected feature) index.")] = 0,
+    give_event: Annotated[int | None, typer.Option(
+        "--give-event", help="Give event shown (default: the first).")] = None,
+    keep_event: Annotated[int | None, typer.Option(
+        "--keep-event", help="Keep event shown (default: the first).")] = None,
+    n_groups: Annotated[int, typer.Option("--n-groups", help="Strongest groups drawn.")] = 4,
+    tau: Annotated[float, typer.Option(help="Observed fraction of the two events.")] = 1.0,
+    seed: Annotated[int, typer.Option(help="Seed when DATASET is 'synthetic'.")] = 0,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing file.")] = False,
+) -> None:
+    """Plot one network's strongest polychronous groups and those a give and a keep event
+    activate (SNN-PNG's features)."""
+    from cttm.deploy import group_figure
+
+    if not (math.isfinite(tau) and 0 < tau <= 1):
+        raise ConfigError(f"--tau must be a number in (0, 1]. Got {tau}.")
+    if n_groups < 1:
+        raise ConfigError(f"--n-groups must be at least 1. Got {n_groups}.")
+    output_path(out, force=force, kind="file")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    summary = group_figure(model_path, dataset, out, feature=feature, give_event=give_event,
+                           keep_event=keep_event, n_groups=n_groups, tau=tau, seed=seed)
+    console.print(summary, highlight=False, markup=False)
     console.print(f"wrote {out}", highlight=False, markup=False)

@@ -71,6 +71,20 @@ def _selected(model: Any) -> list[dict[str, Any]]:
     return [] if ex is None else _encodings(ex)
 
 
+def polychronous_groups(model: Any) -> list[dict[str, Any]] | None:
+    """Per network of an SNN-PNG model: its encoding, group count, longest path and the
+    median group size and span (None for a model without groups)."""
+    groups = getattr(model, "groups_", None)
+    if groups is None:
+        return None
+    names = model.feature_extractor_.selected_names_
+    return [{"network": i, "encoding": str(names[i]), "groups": len(g),
+             "longest_path": int(g.longest_path.max()) if len(g) else 0,
+             "median_firings": float(np.median(g.sizes)) if len(g) else 0.0,
+             "median_span_ms": float(np.median(g.spans_ms)) if len(g) else 0.0}
+            for i, g in enumerate(groups)]
+
+
 def _encodings(ex: Any) -> list[dict[str, Any]]:
     chi2: dict[str, float] = {}
     if ex.ranking_ is not None:
@@ -219,6 +233,7 @@ def train_model(
         "inner_search": _search(estimator),
         "inner_choice": _choices(estimator),
         "cross_validation": cv_block,
+        "polychronous_groups": polychronous_groups(estimator),
     }
     path = save_model(estimator, out, extra={**(extra or {}), "card": card})
     loaded = load_model_file(path)  # verify what was written, and get its digest
@@ -253,6 +268,7 @@ def model_card(path: str | Path) -> dict[str, Any]:
         "n_channels": int(model.n_channels_in_),
         "sample_rate_hz": getattr(model, "sample_rate_hz_", None),
         "extra_sections": sorted((loaded.extra or {}).keys()),
+        "polychronous_groups": polychronous_groups(model),
         "card": card,
     }
 
@@ -352,6 +368,15 @@ def card_markdown(header: dict[str, Any], card: dict[str, Any] | None, sha256: s
             lines.append(f"| {r.get('tau', 1.0):g} | {r.get('descriptor')} | {r.get('m')} | "
                          f"{r.get('readout')} | {_fmt(r.get('C'))} | {_fmt(r.get('gamma'))} | "
                          f"{_fmt(r.get('score_cv'))} |")
+    groups = card.get("polychronous_groups")
+    if groups:
+        lines += ["", "## Polychronous groups (SNN-PNG's features)", "",
+                  "| network | encoding | groups | longest path | median firings | "
+                  "median span (ms) |", "|---|---|---|---|---|---|"]
+        for g in groups:
+            lines.append(f"| {g['network']} | {g['encoding']} | {g['groups']} | "
+                         f"{g['longest_path']} | {_fmt(g['median_firings'])} | "
+                         f"{_fmt(g['median_span_ms'])} |")
     lines += ["", "## Configuration", "", *_params_lines(header.get("params", {}))]
     for name, value in sorted(header.get("params", {}).items()):
         if isinstance(value, dict) and "$config" in value:
@@ -596,3 +621,58 @@ def predict_data(
         metrics = [{"tau": float(tau), **classification_metrics(inp.y, labels[t])}
                    for t, tau in enumerate(taus)]
     return PredictionResult(frame=pd.concat(parts, ignore_index=True), metrics=metrics)
+
+
+# -- figures of a saved model --------------------------------------------------------------------
+def group_figure(model_path: str | Path, dataset: str, out: str | Path, *, feature: int = 0,
+                 give_event: int | None = None, keep_event: int | None = None,
+                 n_groups: int = 4, tau: float = 1.0, seed: int = 0) -> str:
+    """Draw an SNN-PNG model's groups of one network and those two events activate.
+
+    Loads the model, resolves the dataset, puts its channels in the model's order, and
+    draws `cttm.plots.plot_polychronous_groups` for network `feature` with the first give
+    and keep events (or the ones named) observed at τ. Returns a one-line summary.
+    """
+    from cttm._prefix import truncate_events
+    from cttm.experiment import resolve_dataset
+    from cttm.models.persist import load_model
+    from cttm.plots import plot_polychronous_groups
+
+    model = load_model(model_path)
+    groups = getattr(model, "groups_", None)
+    if groups is None:
+        raise ConfigError(f"{model_path} holds a {type(model).__name__}, which has no "
+                          "polychronous groups; groups needs an snn-png model.")
+    if not 0 <= feature < len(groups):
+        raise ConfigError(f"--feature must be in [0, {len(groups)}). Got {feature}.")
+    ev = resolve_dataset(dataset, seed=seed).events
+    chosen = {}
+    for label, value, name in ((1, give_event, "--give-event"), (0, keep_event,
+                                                                 "--keep-event")):
+        if value is None:
+            members = np.flatnonzero(ev.y == label)
+            if not members.size:
+                raise ConfigError(f"The dataset has no {'give' if label else 'keep'} event.")
+            value = int(members[0])
+        if not 0 <= value < len(ev):
+            raise ConfigError(f"{name} must be in [0, {len(ev)}). Got {value}.")
+        if ev.y[value] != label:
+            raise ConfigError(f"{name} {value} is a {'give' if ev.y[value] else 'keep'} event.")
+        chosen[label] = value
+    order = model.column_order(ev.channel_names, ev.sample_rate_hz)
+    responses = []
+    for label in (1, 0):
+        k = chosen[label]
+        x = truncate_events([ev.X[k][:, order]], tau)
+        levels = model.quantizer_.transform(model.feature_extractor_.transform(x))
+        batch = model.bank_.responses([[levels[0]]], feature)
+        acts = model.describe(batch, feature)
+        responses.append((f"{'give' if label else 'keep'} event {k}",
+                          batch.spikes_of(0), int(batch.durations_ms[0]), acts.activations(0)))
+    name = model.feature_extractor_.selected_names_[feature]
+    plot_polychronous_groups(groups[feature], n_groups=n_groups, responses=responses,
+                             title=f"SNN-PNG network of {name}: {len(groups[feature])} "
+                                   f"groups, τ = {tau:g}", out=out)
+    return (f"network {feature} ({name}): {len(groups[feature])} groups; give event "
+            f"{chosen[1]} activates {len(responses[0][3])}, keep event {chosen[0]} "
+            f"{len(responses[1][3])}")

@@ -24,7 +24,9 @@ __all__ = [
     "plot_firing_map",
     "plot_firing_maps_grid",
     "plot_nhnf_over_raster",
+    "plot_polychronous_groups",
     "plot_trial",
+    "strongest_groups",
     "trial_channels",
 ]
 
@@ -373,6 +375,102 @@ def plot_nhnf_over_raster(
              color="tab:green")
     axh.set_xlabel("NHNF h_b (firings / ms)")
     axh.set_title(f"NHNF, B = {n_bins}", fontsize=9)
+    fig.tight_layout()
+    if out is not None:
+        fig.savefig(out, dpi=90)
+    return fig
+
+
+def strongest_groups(groups: Any, n: int) -> np.ndarray:
+    """Indices of the `n` strongest groups: longest path, then most firings, then index;
+    a group firing the same neurons as one already chosen (the same cascade reached from
+    other anchors) is skipped."""
+    order = np.lexsort((np.arange(len(groups)), -groups.sizes, -groups.longest_path))
+    chosen: list[int] = []
+    seen: set[frozenset[int]] = set()
+    for g in order.tolist():
+        key = frozenset(groups.firings(g)[:, 1].tolist())
+        if key not in seen:
+            seen.add(key)
+            chosen.append(g)
+        if len(chosen) == n:
+            break
+    return np.array(chosen, dtype=np.int64)
+
+
+def plot_polychronous_groups(
+    groups: Any,
+    *,
+    n_groups: int = 4,
+    responses: Sequence[tuple[str, np.ndarray, int, np.ndarray]] = (),
+    title: str = "",
+    out: str | Path | None = None,
+):
+    """A network's strongest polychronous groups and the groups responses activate.
+
+    Top row: the `n_groups` strongest groups (`strongest_groups`), each drawn as
+    Izhikevich (2006) draws them: a dot per firing (anchors larger), a line per synaptic
+    link from the pre-synaptic firing to the firing it helped cause. Bottom row, one panel
+    per response: its firing map in grey and, in colour, the firings of every group it
+    activates, placed at the activation's offset.
+
+    Parameters
+    ----------
+    groups : PolychronousGroups
+    responses : sequence of (label, spikes (K, 2) as (t_ms, neuron), duration_ms,
+        activations (A, 2) as (offset_ms, group))
+    """
+    _, Figure = _matplotlib()
+    chosen = strongest_groups(groups, n_groups)
+    n_top = max(len(chosen), 1)
+    n_bottom = len(responses)
+    n_cols = max(n_top, 2) * max(n_bottom, 1)  # both rows split the same width evenly
+    fig = Figure(figsize=(3.0 * max(n_top, 2), 3.0 + (3.2 if n_bottom else 0.0)))
+    grid = fig.add_gridspec(2 if n_bottom else 1, n_cols)
+    top_w = n_cols // n_top
+    bottom_w = n_cols // max(n_bottom, 1)
+    for k, g in enumerate(chosen):
+        ax = fig.add_subplot(grid[0, k * top_w:(k + 1) * top_w])
+        fir = groups.firings(int(g))
+        anchors = set(groups.anchors[g].tolist())
+        for pre, t_pre, post, t_post in groups.group_links(int(g)).tolist():
+            ax.plot([t_pre, t_post], [pre, post], color="0.6", lw=0.6, zorder=1)
+        is_anchor = np.array([n in anchors for n in fir[:, 1]])
+        ax.scatter(fir[~is_anchor, 0], fir[~is_anchor, 1], s=10, color=_EXC_COLOR, zorder=2)
+        ax.scatter(fir[is_anchor, 0], fir[is_anchor, 1], s=28, color="tab:orange", zorder=3,
+                   label="anchors")
+        ax.set_title(f"group {int(g)}: {fir.shape[0]} firings, path "
+                     f"{int(groups.longest_path[g])}", fontsize=8)
+        ax.set_xlabel("time (ms)", fontsize=8)
+        if k == 0:
+            ax.set_ylabel("neuron", fontsize=8)
+            ax.legend(fontsize=7, loc="upper left")
+        ax.tick_params(labelsize=7)
+    if not len(chosen):
+        ax = fig.add_subplot(grid[0, :])
+        ax.text(0.5, 0.5, "no polychronous group", ha="center", va="center")
+        ax.set_axis_off()
+    colors = ["tab:red", "tab:green", "tab:purple", "tab:brown", "tab:cyan", "tab:olive"]
+    for k, (label, spikes, duration, acts) in enumerate(responses):
+        ax = fig.add_subplot(grid[1, k * bottom_w:(k + 1) * bottom_w])
+        spikes = np.asarray(spikes).reshape(-1, 2)
+        ax.scatter(spikes[:, 0], spikes[:, 1], s=3, color="0.75", zorder=1)
+        acts = np.asarray(acts).reshape(-1, 2)
+        for a, (offset, g) in enumerate(acts.tolist()):
+            fir = groups.firings(int(g))
+            ax.scatter(fir[:, 0] + offset, fir[:, 1], s=9, color=colors[a % len(colors)],
+                       zorder=2)
+        ax.set_xlim(0, duration)
+        ax.set_ylim(-0.5, groups.n_neurons - 0.5)
+        shown = ", ".join(str(g) for g in acts[:8, 1].tolist())
+        more = "…" if acts.shape[0] > 8 else ""
+        ax.set_title(f"{label}: {acts.shape[0]} activations\n(groups {shown}{more})",
+                     fontsize=8)
+        ax.set_xlabel("time (ms)", fontsize=8)
+        ax.set_ylabel("neuron", fontsize=8)
+        ax.tick_params(labelsize=7)
+    if title:
+        fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     if out is not None:
         fig.savefig(out, dpi=90)

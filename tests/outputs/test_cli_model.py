@@ -272,3 +272,24 @@ def test_train_svm_neighbourhood_option_reaches_the_model_and_its_card(workspace
                               str(tmp_path / "x.cttm.npz"), "--svm-neighbourhood", "6"])
     assert bad.exit_code == 1 and "--svm-neighbourhood must be one of 8, 4" in bad.output
     assert not (tmp_path / "x.cttm.npz").exists()
+
+
+def test_groups_draws_an_snn_png_network_and_its_card_counts_the_groups(workspace, trained):
+    out = workspace / "groups.png"
+    result = runner.invoke(app, ["groups", str(trained["snn-png"]), str(workspace / "ds"),
+                                 "--out", str(out), "--feature", "1", "--n-groups", "2"])
+    assert result.exit_code == 0, result.output
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "network 1 (" in result.output and "groups; give event" in result.output
+    info = json.loads(runner.invoke(app, ["inspect", str(trained["snn-png"]), "--json"]).output)
+    model = load_model(trained["snn-png"])
+    assert [g["groups"] for g in info["polychronous_groups"]] == model.n_groups_
+    card = runner.invoke(app, ["inspect", str(trained["snn-png"])]).output
+    assert "## Polychronous groups (SNN-PNG's features)" in card
+    for args, words in (
+            (["groups", str(trained["cttm"]), str(workspace / "ds"), "--out",
+              str(workspace / "g2.png")], "has no polychronous groups"),
+            (["groups", str(trained["snn-png"]), str(workspace / "ds"), "--out",
+              str(workspace / "g3.png"), "--keep-event", "-1"], "--keep-event must be in")):
+        result = runner.invoke(app, args)
+        assert result.exit_code == 1 and words in result.output, result.output

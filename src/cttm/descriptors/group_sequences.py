@@ -4,11 +4,12 @@ A response (the firing map G of one network for one presentation, §IV-C.2) *act
 polychronous group (`cttm.snn.polychrony`) at offset o when at least a fraction
 ``min_activation`` of the group's firings (t_j, n_j) recur in G: neuron n_j fires within
 ±``jitter_ms`` of o + t_j. Candidate offsets are o = t − t_j + δ, |δ| ≤ jitter, for every
-spike (t, n_j) of a group neuron, so every alignment that could match is tried. Matching offsets each
-within 2·jitter of the previous one form a run, one activation (the same cascade seen at
-shifted alignments), placed at the run's best alignment: most firings matched, then the
-smallest summed timing error, then the earliest. Each response becomes the sequence of its activated groups in order of
-activation (offset, then group index): `GroupSequences`.
+spike (t, n_j) of a group neuron, so every alignment that could match is tried. Matching
+offsets each within 2·jitter of the previous one form a run, one activation (the same
+cascade seen at shifted alignments), placed at the run's best alignment: most firings
+matched, then the smallest summed timing error, then the earliest. Each response becomes
+the sequence of its activated groups in order of activation (offset, then group index):
+`GroupSequences`.
 
 Two responses are compared as Rekabdar et al. compare presentations (§V-C: "PNG extracted
 from G_ki were used as features, and the Jaccard similarity and Longest Common Sequence

@@ -97,6 +97,12 @@ class SpikingTemplateClassifier(TemplateVoteMixin, EarlyPredictionMixin):
         return n_templates, k
 
     # -- encoding ----------------------------------------------------------------------
+    def describe(self, batch: Any, feature: int) -> Any:
+        """The descriptor records of responses `batch` of network `feature` (one per
+        response, in batch order): what templates and queries are compared by."""
+        check_fitted(self, self._fitted_attributes)
+        return self._describe(batch, feature)
+
     def _descriptors(self, events: list[np.ndarray], taus: np.ndarray) -> list[list[Any]]:
         """Descriptors of each τ-prefix of each event, each prefix encoded from its own
         samples; returns [τ][network] records with one entry per event, in event order."""
