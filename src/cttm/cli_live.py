@@ -16,7 +16,14 @@ from rich.console import Group
 from rich.table import Table
 from rich.text import Text
 
-from cttm._cli_common import app, clean_errors, console, err_console, progress_bar
+from cttm._cli_common import (
+    app,
+    clean_errors,
+    console,
+    err_console,
+    output_path,
+    progress_bar,
+)
 from cttm.exceptions import ModelFileError, ModelOutputError
 
 __all__ = ["evaluate_online_command", "live_command", "replay_command", "train_live_command"]
@@ -303,11 +310,15 @@ def evaluate_online_command(
     holdoff_s: Annotated[float, typer.Option(help="Window mode: seconds between "
                                                   "decisions.")] = 2.0,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    force: Annotated[bool, typer.Option("--force", help="Write even if the output exists "
+                                                        "(files of the same name are "
+                                                        "replaced).")] = False,
 ) -> None:
     """Leave-one-subject-out streaming evaluation: detection, lead time, false decisions."""
     from cttm.stream.evaluate import evaluate_online, load_recordings, write_online
 
     _check_mode(mode)
+    output_path(out, force=force)
     name, recs, anns = load_recordings(dataset, seed=seed, n_subjects=subjects)
     policy = _policy(threshold, min_samples, holdoff_s)
     results = {}

@@ -90,3 +90,22 @@ def test_evaluate_online_writes_the_sweep_the_plot_and_a_results_section(tmp_pat
 def test_online_commands_reject_bad_input_with_one_line(args, message):
     result = runner.invoke(app, args)
     assert result.exit_code == 1 and message in result.output
+
+
+def test_evaluate_online_refuses_a_non_empty_output_folder_without_force(tmp_path):
+    """Before: a second run merged its results into the first run's folder."""
+    out = tmp_path / "online"
+    out.mkdir()
+    (out / "results.json").write_text('{"online": {"methods": {"cttm": {}}}}')
+    before = (out / "results.json").read_text()
+    args = ["evaluate-online", "synthetic", "--method", "prefix-lr", "--subjects", "2",
+            "--out", str(out), "--taus", "0.5,1.0"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 1
+    assert "already exists and is not empty; pass --force" in result.output
+    assert (out / "results.json").read_text() == before and sorted(
+        p.name for p in out.iterdir()) == ["results.json"]
+    result = runner.invoke(app, [*args, "--force"])
+    assert result.exit_code == 0, result.output
+    methods = json.loads((out / "results.json").read_text())["online"]["methods"]
+    assert list(methods) == ["prefix-lr"]  # the earlier run's section is not merged in

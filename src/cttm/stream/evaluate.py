@@ -11,9 +11,9 @@ the decisions of the trigger policy at every threshold of a sweep:
 - false decisions per minute: give decisions outside every request, per minute of
   recording time outside requests.
 
-Results go into ``results.json`` (section ``online``, merged into an existing file of
-``cttm evaluate``), ``online_sweep.tsv``, ``online_requests.tsv`` (each request at the
-default threshold) and the trade-off plot ``online_tradeoff.png``.
+Results go into ``results.json`` (section ``online``, this run's only; added to an existing
+file of ``cttm evaluate``), ``online_sweep.tsv``, ``online_requests.tsv`` (each request at
+the default threshold) and the trade-off plot ``online_tradeoff.png``.
 """
 
 from __future__ import annotations
@@ -195,7 +195,11 @@ def _json_safe(value: Any) -> Any:
 
 def write_online(results: dict[str, dict[str, Any]], out: str | Path, *,
                  dataset: str, seed: int) -> dict[str, Path]:
-    """Write results.json (``online`` section), the sweep and request tables, the plot."""
+    """Write results.json (``online`` section), the sweep and request tables, the plot.
+
+    An existing results.json keeps its other sections; its ``online`` section is replaced
+    by this run's, never merged with an earlier run's methods.
+    """
     import pandas as pd
 
     out = Path(out)
@@ -208,13 +212,9 @@ def write_online(results: dict[str, dict[str, Any]], out: str | Path, *,
         except json.JSONDecodeError:
             raise DataError(f"{path} exists but is not valid JSON; pass another --out.") \
                 from None
-    section = data.get("online", {})
-    section["dataset"] = dataset
-    section["seed"] = seed
-    methods = section.setdefault("methods", {})
-    for name, block in results.items():
-        methods[name] = {k: v for k, v in block.items() if k != "requests"}
-    data["online"] = section
+    methods = {name: {k: v for k, v in block.items() if k != "requests"}
+               for name, block in results.items()}
+    data["online"] = {"dataset": dataset, "seed": seed, "methods": methods}
     path.write_text(json.dumps(_json_safe(data), indent=2, allow_nan=False), encoding="utf-8")
     sweep_rows = [{"method": n, **row} for n, b in methods.items() for row in b["sweep"]]
     pd.DataFrame(sweep_rows).to_csv(out / "online_sweep.tsv", sep="\t", index=False)
