@@ -48,10 +48,11 @@ def test_each_clip_has_r_raters_and_each_participant_k_distinct_clips(tiny_event
         for c in p.clips:
             raters[c] = raters.get(c, 0) + 1
     assert set(raters.values()) == {2} and len(raters) == len(plan.clips)
-    # Each participant's (class, τ) mix is spread: every cell at least once.
+    # Each participant's (class, τ) mix is spread: every cell, within 2 of each other.
     for p in plan.participants:
-        assert {(plan.clip(c).label, plan.clip(c).tau) for c in p.clips} == \
-            {(lab, t) for lab in (0, 1) for t in TAUS}
+        cells = [(plan.clip(c).label, plan.clip(c).tau) for c in p.clips]
+        counts = [cells.count((lab, t)) for lab in (0, 1) for t in TAUS]
+        assert min(counts) >= 1 and max(counts) - min(counts) <= 2
 
 
 def test_nobody_judges_their_own_recordings(tiny_events):

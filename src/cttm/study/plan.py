@@ -305,18 +305,14 @@ def draw_plan(
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     per_cell = np.full(len(cells), n_clips // len(cells))
     per_cell[rng.permutation(len(cells))[: n_clips % len(cells)]] += 1
-    # The events of each class, spread over subjects, take the τ of their class's cells in
-    # turn, so every subject's events spread over the grid too.
+    # The events of each class, drawn round-robin over subjects, take their class's τ in
+    # a random order: handing them out in turn would tie subject to τ whenever the number
+    # of subjects and of τ share a factor (subject 1 always at τ = 0.1, ...).
     clip_cells: list[tuple[int, int, float]] = []
     for label in (1, 0):
-        remaining = {t: int(m) for (lab, t), m in zip(cells, per_cell, strict=True)
-                     if lab == label}
-        spread: list[float] = []  # τ in turn: event i of the draw gets the i-th
-        while any(remaining.values()):
-            for t in remaining:
-                if remaining[t]:
-                    spread.append(t)
-                    remaining[t] -= 1
+        spread = [t for (lab, t), m in zip(cells, per_cell, strict=True) if lab == label
+                  for _ in range(int(m))]
+        spread = [spread[i] for i in rng.permutation(len(spread))]
         drawn = _draw_events(events, label, len(spread), usable, rng)
         if len(drawn) < len(spread):
             name = "give" if label == 1 else "keep"
@@ -377,19 +373,29 @@ def _assign(clips: Sequence[Clip], codes: Sequence[tuple[str, str | None]], k: i
             rng: np.random.Generator) -> dict[str, list[str]]:
     """Each clip to R participants who are not its subject; K clips each.
 
-    Clips whose subject is a participant go first (they have the fewest candidates); each
-    clip goes to the eligible participants with the most room left (ties in random order),
-    which also spreads the (class, τ) cells evenly over participants.
+    Clips whose subject is a participant go first (they have the fewest candidates), the
+    rest in turn over the (class, τ) cells; each clip goes to the eligible participants
+    with the most room left and, among those, the fewest clips of its cell so far (ties in
+    random order), so every participant's clips spread over the cells.
     """
     subject_of = dict(codes)
     constrained = {s for s in subject_of.values() if s is not None}
-    order = sorted(range(len(clips)), key=lambda i: (clips[i].subject not in constrained, i))
+    rank: dict[tuple[int, float], int] = {}
+    turn = []
+    for clip in clips:
+        cell = (clip.label, clip.tau)
+        turn.append(rank.get(cell, 0))
+        rank[cell] = turn[-1] + 1
+    order = sorted(range(len(clips)), key=lambda i: (
+        clips[i].subject not in constrained, turn[i], clips[i].tau, clips[i].label))
     room = {code: k for code, _ in codes}
+    in_cell: dict[tuple[str, int, float], int] = {}
     assigned: dict[str, list[str]] = {code: [] for code, _ in codes}
     for i in order:
         clip = clips[i]
         priority = rng.permutation(len(codes))
-        eligible = [(room[code], priority[j], code) for j, (code, subject) in enumerate(codes)
+        eligible = [(room[code], -in_cell.get((code, clip.label, clip.tau), 0), priority[j],
+                     code) for j, (code, subject) in enumerate(codes)
                     if room[code] > 0 and subject != clip.subject]
         if len(eligible) < r:
             raise ConfigError(
@@ -398,8 +404,10 @@ def _assign(clips: Sequence[Clip], codes: Sequence[tuple[str, str | None]], k: i
                 f"{len(eligible)} have: with this participant↔subject mapping the "
                 "cross-participant rule cannot be kept; map fewer participants to recorded "
                 "subjects, add participants, or lower raters_per_clip.")
-        for _, _, code in sorted(eligible, reverse=True)[:r]:
+        for *_, code in sorted(eligible, reverse=True)[:r]:
             room[code] -= 1
+            key = (code, clip.label, clip.tau)
+            in_cell[key] = in_cell.get(key, 0) + 1
             assigned[code].append(clip.clip_id)
     return assigned
 
