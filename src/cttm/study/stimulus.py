@@ -2,7 +2,8 @@
 
 A clip is event k cut at its pause point τ: the first n_τ = max(1, ⌈τ·L_k⌉) samples
 (`cttm._prefix`), the same prefix every method sees. Nothing after the cut is written into
-a clip's stimulus, so nothing after it can reach the browser.
+a clip's stimulus, so for the figure and the traces nothing after it can reach the browser;
+a video file is served whole and the page stops it at the pause point.
 
 Three kinds of stimulus (docs/study.md):
 
