@@ -139,3 +139,47 @@ def test_sequences_round_trip_and_take():
     bad["group"] = np.array([4, 9, 2])
     with pytest.raises(DataError, match="outside \\[0, 8\\)"):
         GroupSequences.from_arrays(bad)
+
+
+def _reference_activations(spikes, duration, pattern, jitter, fraction):
+    """Every offset o in [−jitter, duration) scored directly, runs chained as documented."""
+    fired = {(t, n) for t, n in spikes}
+    need = max(1, int(np.ceil(fraction * len(pattern) - 1e-9)))
+    matches = []
+    for o in range(-jitter, duration):
+        count = error = 0
+        for t, n in pattern:
+            dists = [d for d in range(jitter + 1)
+                     if any((c, n) in fired and 0 <= c < duration
+                            for c in (o + t - d, o + t + d))]
+            if dists:
+                count += 1
+                error += dists[0]
+        if count >= need:
+            matches.append((o, count * (jitter * len(pattern) + 1) - error))
+    out, run = [], []
+    for o, score in matches:
+        if run and o > run[-1][0] + 2 * jitter:
+            out.append(max(run, key=lambda r: (r[1], -r[0]))[0])
+            run = []
+        run.append((o, score))
+    if run:
+        out.append(max(run, key=lambda r: (r[1], -r[0]))[0])
+    return out
+
+
+@settings(max_examples=40, deadline=None)
+@given(data=st.data(), jitter=st.integers(0, 2),
+       fraction=st.sampled_from([0.3, 0.5, 0.75, 1.0]))
+def test_activations_equal_scoring_every_offset_directly(data, jitter, fraction):
+    size = data.draw(st.integers(1, 6))
+    times = sorted(data.draw(st.lists(st.integers(0, 20), min_size=size, max_size=size)))
+    neurons = data.draw(st.lists(st.integers(0, 5), min_size=size, max_size=size))
+    pattern = [(t - times[0], n) for t, n in zip(times, neurons, strict=True)]
+    spikes = sorted(set(data.draw(st.lists(st.tuples(st.integers(0, 59), st.integers(0, 5)),
+                                           max_size=40))))
+    groups = _groups([pattern])
+    seq = activated_groups(_batch([spikes], duration=60), groups, jitter_ms=jitter,
+                           min_activation=fraction)
+    assert seq.activations(0)[:, 0].tolist() == _reference_activations(
+        spikes, 60, pattern, jitter, fraction)

@@ -166,7 +166,9 @@ def _activate(spikes, bounds, durations, n_neurons, g_ptr, g_t, g_n, need, jitte
             if b == a:
                 continue
             n_off = 0
-            for j in range(a, b):
+            # An alignment matching `need` firings matches one of the first
+            # size − need + 1 (pigeonhole): their spikes give every candidate offset.
+            for j in range(a, b - need[g] + 1):
                 i = g_n[j]
                 for q in range(n_ptr[i], n_ptr[i + 1]):
                     for delta in range(-jitter, jitter + 1):
@@ -209,6 +211,8 @@ def _activate(spikes, bounds, durations, n_neurons, g_ptr, g_t, g_n, need, jitte
                             count += 1
                             error += dist
                             break
+                    if count + (b - j - 1) < need[g]:
+                        break  # the rest cannot reach the threshold
                 if count >= need[g]:
                     # most firings matched, then the smallest total timing error
                     score = count * (jitter * (b - a) + 1) - error
