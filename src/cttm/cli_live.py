@@ -8,6 +8,8 @@ is drawn here; everything it shows comes from `cttm.stream.live.LiveLoop`.
 from __future__ import annotations
 
 import math
+import signal
+import threading
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -238,7 +240,8 @@ def live_command(
                                                     "(default: this machine only).")]
     = False,
 ) -> None:
-    """Predict live from LSL streams: P(give), decisions and stream health; Ctrl-C ends."""
+    """Predict live from LSL streams: P(give), decisions and stream health; Ctrl-C or SIGTERM
+    ends it (streams closed, summary printed, exit status 0)."""
     from rich.live import Live
 
     from cttm.stream.live import LiveLoop
@@ -252,6 +255,8 @@ def live_command(
     console.print(f"model {model_path.name} (sha256 {sha[:12]}…), {spec.method} "
                   f"{spec.mode} mode, policy {spec.policy.describe()}; publishing "
                   f"'{prefix}-decisions' and '{prefix}-probability'")
+    stopped_by: list[str] = []
+    previous = _stop_on_signals(loop, stopped_by)
     try:
         if plain:
             seen = 0
@@ -280,11 +285,31 @@ def live_command(
     except ModelOutputError as exc:
         raise ModelFileError(f"{model_path}: {exc}") from None
     finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         loop.close()
+    if stopped_by:
+        console.print(f"stopped by {stopped_by[0]}")
     lat = sorted(loop.latencies_s)
     p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1e3 if lat else math.nan
     console.print(f"ended: {loop.n_rows} rows, {loop.n_invalid_rows} invalid, "
                   f"{loop.n_decisions} decisions; p99 row-to-push {p99:.1f} ms")
+
+
+def _stop_on_signals(loop: Any, stopped_by: list[str]) -> dict[int, Any]:
+    """Make SIGTERM (a service manager's stop) and SIGINT (Ctrl-C) end the loop after its
+    current poll, so the command closes its streams and prints its summary (exit 0).
+
+    Returns the handlers replaced, to restore. Signals reach only the main thread; where
+    the command runs in another one, nothing is installed.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def stop(signum: int, _frame: Any) -> None:
+        stopped_by.append(signal.Signals(signum).name)
+        loop.stop()
+    return {signum: signal.signal(signum, stop) for signum in (signal.SIGTERM, signal.SIGINT)}
 
 
 @app.command("evaluate-online")

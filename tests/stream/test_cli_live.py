@@ -1,7 +1,10 @@
 """The live commands end to end: replay, live (with a saved model), evaluate-online."""
 
 import json
+import os
+import signal
 import threading
+import time
 
 import pytest
 from typer.testing import CliRunner
@@ -109,3 +112,51 @@ def test_evaluate_online_refuses_a_non_empty_output_folder_without_force(tmp_pat
     assert result.exit_code == 0, result.output
     methods = json.loads((out / "results.json").read_text())["online"]["methods"]
     assert list(methods) == ["prefix-lr"]  # the earlier run's section is not merged in
+
+
+class _SignalReachedTheTest(Exception):
+    pass
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_ends_live_cleanly_with_its_summary(pylsl_loopback, unique_name,
+                                                     cttm_event_model, held_out_trial,
+                                                     tmp_path, signum):
+    """Before: SIGTERM ended `cttm live` with status 143 and no summary. The signal is sent
+    to this process once rows flow; a handler of the test's own catches it should the
+    command not handle it (so the test fails instead of ending pytest)."""
+    model, spec = cttm_event_model
+    path = save_streaming_model(model, spec, tmp_path / "live.cttm.npz")
+    rec, ann = held_out_trial
+    player = Replayer(streams_from_recording(rec, ann), speed=1.0)
+    player.open()
+    thread = threading.Thread(target=player.run, kwargs={"lead_in_s": 0.5})
+    thread.start()
+
+    def reached(_signum, _frame):
+        raise _SignalReachedTheTest(signal.Signals(_signum).name)
+    previous = signal.signal(signum, reached)
+    timer = threading.Timer(3.0, os.kill, args=(os.getpid(), signum))
+    timer.start()
+    started = time.monotonic()
+    try:
+        result = runner.invoke(app, ["live", str(path), "--stream", "Epoc", "--stream",
+                                     "Kinect", "--stream", "Myo", "--onset-stream",
+                                     "cttm-events", "--duration", "30", "--plain",
+                                     "--prefix", unique_name("cttm"), "--timeout", "5"])
+    finally:
+        timer.cancel()
+        timer.join(timeout=5)
+        signal.signal(signum, previous)
+        player.stop()
+        thread.join(timeout=5)
+        player.close()
+    took_s = time.monotonic() - started
+    assert result.exception is None or isinstance(result.exception, SystemExit), \
+        repr(result.exception)
+    assert result.exit_code == 0, result.output
+    assert took_s < 20, took_s  # ended by the signal, not by --duration
+    assert f"stopped by {signal.Signals(signum).name}" in result.output
+    assert "ended:" in result.output
+    assert int(result.output.split("ended:")[1].split("rows")[0]) > 10
+    assert signal.getsignal(signum) is previous  # the command restored the handler
