@@ -103,3 +103,48 @@ def test_xdf_streams_are_replayed_with_the_times_and_values_the_reader_uses(tmp_
     np.testing.assert_array_equal(streams["Acc"].values, rec.signals)
     assert streams["Events"].values == ["give_start", "give_end"]
     assert ann.onset_s[0] == pytest.approx(streams["Events"].times_s[0] - t[0])
+
+
+@pytest.fixture
+def slow_answers(monkeypatch, pylsl_loopback):
+    """Streams that take 0.1 s to answer a query (a loaded machine, a network): a resolve
+    given less time than that finds nothing."""
+    for fname in ("resolve_byprop", "resolve_bypred", "resolve_streams"):
+        real = getattr(pylsl_loopback, fname)
+
+        def slow(*args, _real=real, **kwargs):
+            timeout = kwargs.get("timeout", args[-1] if args else 1.0)
+            if timeout < 0.1:
+                time.sleep(timeout)
+                return []
+            return _real(*args, **kwargs)
+        monkeypatch.setattr(pylsl_loopback, fname, slow)
+
+
+@pytest.mark.parametrize("by", ["name", "type"])
+def test_a_stream_is_found_by_name_or_by_type_within_the_same_timeout(
+        pylsl_loopback, unique_name, slow_answers, by):
+    """Before: the type was asked for 0.05 s per round, so a stream answering in 0.1 s was
+    never found by its type, and the error listed that very stream as visible."""
+    name, kind = unique_name("Tracker"), unique_name("Gaze")
+    outlet = lsl.make_outlet(lsl.OutletSpec(name, kind, ("x",), 20.0, "double64"))
+    try:
+        start = time.monotonic()
+        found = lsl.find_stream(name if by == "name" else kind, timeout_s=2.0)
+        took_s = time.monotonic() - start
+    finally:
+        del outlet
+    assert found.name() == name and found.type() == kind
+    assert took_s < 2.0
+
+
+def test_a_stream_named_as_another_streams_type_is_preferred(pylsl_loopback, unique_name):
+    """'--stream X' means the stream named X when there is one, else one of type X."""
+    word = unique_name("Myo")
+    typed = lsl.make_outlet(lsl.OutletSpec(unique_name("arm"), word, ("x",), 20.0,
+                                           "double64"))
+    named = lsl.make_outlet(lsl.OutletSpec(word, "EMG", ("x",), 20.0, "double64"))
+    try:
+        assert lsl.find_stream(word, timeout_s=2.0).name() == word
+    finally:
+        del named, typed

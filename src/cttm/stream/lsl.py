@@ -187,6 +187,10 @@ def make_outlet(spec: OutletSpec, *, chunk_size: int = 0, max_buffered_s: int = 
 def find_stream(name_or_type: str, *, timeout_s: float = 5.0) -> Any:
     """Resolve one stream by name, else by type, waiting at most `timeout_s` in all.
 
+    One query asks for either (an XPath predicate), so a stream found by its type gets the
+    same time to answer as one found by its name. When the first answer is a stream of
+    that type only, a stream of that name, if one answers within a moment, is preferred.
+
     Raises
     ------
     DataError
@@ -194,13 +198,19 @@ def find_stream(name_or_type: str, *, timeout_s: float = 5.0) -> Any:
     """
     pylsl = _pylsl()
     deadline = time.monotonic() + timeout_s
+    predicate = _name_or_type_predicate(name_or_type)
     while True:
         left = max(0.05, deadline - time.monotonic())
-        found = pylsl.resolve_byprop("name", name_or_type, 1, min(left, 0.3))
-        if not found:
-            found = pylsl.resolve_byprop("type", name_or_type, 1, 0.05)
+        if predicate is not None:
+            found = pylsl.resolve_bypred(predicate, 1, min(left, 0.5))
+        else:  # a value no XPath literal can hold: ask for each in turn, equal time
+            found = (pylsl.resolve_byprop("name", name_or_type, 1, min(left, 0.5) / 2)
+                     or pylsl.resolve_byprop("type", name_or_type, 1, min(left, 0.5) / 2))
         if found:
-            return found[0]
+            named = [s for s in found if s.name() == name_or_type]
+            if not named:
+                named = pylsl.resolve_byprop("name", name_or_type, 1, _PREFER_NAME_S)
+            return (named or found)[0]
         if time.monotonic() >= deadline:
             visible = pylsl.resolve_streams(0.4)
             names = sorted({f"'{s.name()}' (type '{s.type()}')" for s in visible})
@@ -208,6 +218,19 @@ def find_stream(name_or_type: str, *, timeout_s: float = 5.0) -> Any:
                 f"No LSL stream named or typed {name_or_type!r} appeared within "
                 f"{timeout_s:g} s. Visible streams: {', '.join(names) or 'none'}."
             )
+
+
+# How long a stream of the given name may take to answer once one of that type has: a
+# few of the loopback configuration's round trips (MulticastMinRTT above).
+_PREFER_NAME_S = 0.2
+
+
+def _name_or_type_predicate(value: str) -> str | None:
+    """liblsl's XPath predicate for "name or type is `value`", None if no literal fits."""
+    for quote in ("'", '"'):
+        if quote not in value:
+            return f"name={quote}{value}{quote} or type={quote}{value}{quote}"
+    return None
 
 
 def _channel_labels(info: Any) -> tuple[str, ...]:
