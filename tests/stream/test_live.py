@@ -6,8 +6,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cttm.data.segment import Recording
+from cttm.exceptions import DataError
 from cttm.stream import lsl
 from cttm.stream.live import LiveLoop
 from cttm.stream.online import stream_recording
@@ -151,3 +153,40 @@ def test_a_stream_that_stops_and_sends_nan_is_reported_and_the_loop_recovers(
     finally:
         loop.close()
         out_a = out_b = None
+
+
+@pytest.mark.parametrize("rate_hz", [10.0, 40.0])
+def test_a_stream_at_another_rate_than_the_models_is_refused_at_start(pylsl_loopback,
+                                                                       unique_name, rate_hz):
+    """Before: a 10 Hz stream into a 20 Hz model was held onto the grid silently, which
+    changed P(give) (an extra false give)."""
+    a, b = unique_name("A"), unique_name("B")
+    spec = StreamingSpec(mode="window", channel_names=(f"{a}.x", f"{b}.y"),
+                         sample_rate_hz=20.0, window_samples=4, hop_samples=1)
+    out_a = lsl.make_outlet(lsl.OutletSpec(a, "T", ("x",), 20.0, "double64"))
+    out_b = lsl.make_outlet(lsl.OutletSpec(b, "T", ("y",), rate_hz, "double64"))
+    try:
+        with pytest.raises(DataError) as info:
+            LiveLoop(_Constant(), spec, "0" * 64, [a, b], timeout_s=5.0,
+                     prefix=unique_name("cttm"))
+    finally:
+        del out_a, out_b  # outlets after the loop's inlets (closed by the refusal)
+    message = str(info.value)
+    assert "\n" not in message
+    for needle in (f"'{b}'", f"{rate_hz:g} Hz", "20 Hz"):
+        assert needle in message, message
+    assert a not in message  # the stream at the model's rate is not blamed
+
+
+def test_a_stream_without_a_nominal_rate_is_noted(pylsl_loopback, unique_name):
+    a = unique_name("A")
+    spec = StreamingSpec(mode="window", channel_names=(f"{a}.x",), sample_rate_hz=20.0,
+                         window_samples=4, hop_samples=1)
+    out_a = lsl.make_outlet(lsl.OutletSpec(a, "T", ("x",), 0.0, "double64"))
+    loop = LiveLoop(_Constant(), spec, "0" * 64, [a], timeout_s=5.0,
+                    prefix=unique_name("cttm"))
+    try:
+        assert any(f"'{a}' announces no nominal rate" in n for n in loop.notes)
+    finally:
+        loop.close()
+        del out_a

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from cttm.exceptions import ConfigError, ModelFileError
+from cttm.exceptions import ConfigError, DataError, ModelFileError
 from cttm.stream.grid import SampleGrid, match_channels
 from cttm.stream.lsl import DecisionOutlets, MarkerInlet, SensorInlet, configure_lsl, local_clock
 from cttm.stream.modelfile import model_description
@@ -39,6 +39,7 @@ __all__ = ["LiveLoop", "parse_marker"]
 _START = re.compile(r"^\s*(?:(?P<label>.+?)\s*[_\- ]\s*)?start\s*$|^\s*onset\s*$", re.I)
 _END = re.compile(r"^\s*(?:(?P<label>.+?)\s*[_\- ]\s*)?end\s*$", re.I)
 _TOLERANCE_S = 1e-6
+_RATE_TOLERANCE = 1e-6  # relative, as the estimators compare rates
 
 
 def parse_marker(text: str) -> str | None:
@@ -61,6 +62,22 @@ class _Row:
     valid: bool
     arrived: float  # wall clock (monotonic)
     restarted: bool
+
+
+def _check_rates(inlets: Sequence[Any], model_rate_hz: float) -> None:
+    """Refuse a sensor stream whose nominal rate is not the model's (one line, naming it).
+
+    Held onto the model's grid, a stream at another rate would change the prefixes the
+    model sees (repeated or skipped samples) without any sign. A stream announcing no
+    nominal rate (irregular) cannot be checked; it is noted instead.
+    """
+    for inlet in inlets:
+        rate = float(inlet.nominal_srate_hz)
+        if rate > 0 and abs(rate - model_rate_hz) > _RATE_TOLERANCE * model_rate_hz:
+            raise DataError(
+                f"Stream '{inlet.name}' is sampled at {rate:g} Hz but the model was trained "
+                f"at {model_rate_hz:g} Hz; stream it at {model_rate_hz:g} Hz or train a "
+                "model at its rate.")
 
 
 class LiveLoop:
@@ -114,6 +131,7 @@ class LiveLoop:
                 self.markers = MarkerInlet(onset_stream, timeout_s=timeout_s)
             columns = match_channels(spec.channel_names,
                                      [inlet.channel_names for inlet in self.inlets])
+            _check_rates(self.inlets, spec.sample_rate_hz)
             rates = [i.nominal_srate_hz for i in self.inlets if i.nominal_srate_hz > 0]
             wait = max([2.0 / spec.sample_rate_hz] + [2.0 / r for r in rates])
             self.grid = SampleGrid(columns, len(spec.channel_names), spec.sample_rate_hz,
@@ -134,6 +152,10 @@ class LiveLoop:
         self.decisions: deque[Decision] = deque(maxlen=50)
         self.recent_p: deque[tuple[float, float]] = deque(maxlen=history)
         self.notes: deque[str] = deque(maxlen=12)
+        for inlet in self.inlets:
+            if not inlet.nominal_srate_hz > 0:
+                self._note(f"'{inlet.name}' announces no nominal rate; its samples are held "
+                           f"onto the {spec.sample_rate_hz:g} Hz grid by their timestamps")
         self.n_rows = 0
         self.n_invalid_rows = 0
         self.n_decisions = 0
