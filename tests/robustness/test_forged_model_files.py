@@ -195,15 +195,12 @@ def test_a_deeply_nested_parameter_is_a_model_file_error(setup, tmp_path, depth,
     for _ in range(depth):
         value = [value]
     header["params"]["taus"] = value
-
-    def nested_text(h: dict) -> str:  # json.dumps itself may not reach this depth
-        inner = "[" * depth + "0.5" + "]" * depth
-        return json.dumps({**h, "params": {**h["params"], "taus": "@"}}).replace('"@"', inner)
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(limit + 4 * depth)  # so the digest of the forgery can be made
     try:
         path = _signed(tmp_path / "deep.cttm.npz", header, arrays)
-    except RecursionError:  # the digest cannot be computed: the file is unsigned
-        header["params"]["taus"] = [0.5]
-        path = _signed(tmp_path / "deep.cttm.npz", header, arrays, header_text=nested_text)
+    finally:
+        sys.setrecursionlimit(limit)
     if via == "api":
         with pytest.raises(ModelFileError) as info:
             load_model(path)

@@ -8,7 +8,8 @@ followed by every array (name, dtype, shape, bytes), so an edit to any array *or
 header value is detected. This module knows nothing of estimators (see
 `cttm.models.persist`); docs/architecture.md describes the layering.
 
-Reading never trusts the file before its digest is verified:
+Reading bounds all it does before the digest is verified (the digest is checked last,
+over everything; every value is checked by its reader whether or not it matches):
 
 1. the archive's end records are read first: the directory they declare is bounded in
    entries (`MAX_MEMBERS`) and bytes (`MAX_DIRECTORY_BYTES`) before zipfile parses it;
@@ -18,10 +19,13 @@ Reading never trusts the file before its digest is verified:
    parsed as strict JSON (no repeated key) and must be an object naming exactly the
    archive's members, each with a permitted dtype (bool, integers, floats, unicode
    strings — never objects, so no pickle) and a shape;
-3. each member is decompressed with its size bounded by its declaration; its `.npy` header
-   must agree with the JSON header's dtype and shape and its payload with that size; it is
-   parsed by `numpy.lib.format.read_array(..., allow_pickle=False)`;
-4. the digest is recomputed and compared.
+3. each array is decompressed only when a reader asks for it (`StoredArrays`, so that a
+   reader may refuse an array from its declared dtype and shape, or never ask for one it
+   does not know), with its size bounded by its declaration: its `.npy` header must agree
+   with the JSON header's dtype and shape before the array is allocated, and its payload
+   is read straight into it (no pickle is ever possible: only numeric, boolean and
+   string dtypes pass);
+4. the digest is recomputed over every array and compared (`StoredArrays.verify`).
 
 Any failure is a `ModelFileError` that names the file and the reason. The digest is not a
 signature: it detects accidental corruption and edits made without recomputing it, but
@@ -273,9 +277,8 @@ def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, limit: int) -> byte
     return data
 
 
-def _parse_npy(data: bytes, what: str, expected: tuple[np.dtype, tuple[int, ...]] | None
-               ) -> np.ndarray:
-    """Parse one .npy payload after checking its header against `expected` (dtype, shape)."""
+def _parse_npy(data: bytes, what: str) -> np.ndarray:
+    """Parse one .npy payload held in memory (the header member), its header checked first."""
     buf = io.BytesIO(data)
     try:
         version = np.lib.format.read_magic(buf)
@@ -293,11 +296,6 @@ def _parse_npy(data: bytes, what: str, expected: tuple[np.dtype, tuple[int, ...]
                          "loaded)")
     if fortran:
         raise ValueError(f"{what} is stored in Fortran order; cttm writes C order")
-    if expected is not None:
-        want_dtype, want_shape = expected
-        if dtype != want_dtype or tuple(shape) != want_shape:
-            raise ValueError(f"{what} is {dtype.str} {tuple(shape)} but the header says "
-                             f"{want_dtype.str} {want_shape}")
     payload = math.prod(shape) * dtype.itemsize
     if len(data) - buf.tell() != payload:
         raise ValueError(f"{what} holds {len(data) - buf.tell()} data bytes where its shape "
@@ -527,7 +525,7 @@ def _open_archive(path: Path, zf: zipfile.ZipFile, max_bytes: int,
         raise _refuse(path, "no header; not a cttm model file.")
     try:
         raw = _read_member(zf, members[HEADER_MEMBER], MAX_HEADER_BYTES)
-        text_arr = _parse_npy(raw, "the header member", None)
+        text_arr = _parse_npy(raw, "the header member")
     except ValueError as exc:
         raise _refuse(path, f"the header cannot be read ({exc}); the file is corrupt.") \
             from None
