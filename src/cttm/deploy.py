@@ -586,6 +586,7 @@ def predict_data(
         F1(give), macro-F1, balanced accuracy where labels are known, else None.
     """
     from cttm.evaluation.metrics import classification_metrics
+    from cttm.models._contract import finite_probabilities
     from cttm.models.persist import load_model
 
     source = None
@@ -603,6 +604,8 @@ def predict_data(
     X = [x[:, order] for x in inp.X]
     try:
         labels, proba = model.predict_with_proba_taus(X, list(taus))
+        # Checked here too: a method may override the contract's method.
+        proba = finite_probabilities(proba, model, taus)
     except ModelOutputError as exc:
         if source is None:
             raise

@@ -17,6 +17,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -368,3 +369,29 @@ def test_an_svm_whose_decisions_overflow_is_refused_at_load(svm_file, setup, tmp
     assert_names(str(info.value), ["svm.cttm.npz", "Σ|dual_coef| + |intercept|"])
     assert_cli_error(run_cli(["predict", path, setup["ds"]]),
                      ["svm.cttm.npz", "Σ|dual_coef| + |intercept|"])
+
+
+def test_predict_data_and_the_streaming_predictor_refuse_a_non_finite_probability(setup):
+    """Whatever the estimator (here one whose contract method is replaced, as a method
+    with its own override could be), a NaN never becomes a label downstream."""
+    from cttm.deploy import PredictionInput, predict_data
+    from cttm.stream.predictor import StreamingPredictor, StreamingSpec
+
+    model = load_model(setup["good"])
+
+    def nan_proba(X, taus):
+        return (np.zeros((len(taus), len(X)), dtype=np.int64),
+                np.full((len(taus), len(X), 2), np.nan))
+    model.predict_with_proba_taus = nan_proba
+    model.predict_proba = lambda X, tau=None: np.full((len(X), 2), np.nan)
+    events = load_dataset(setup["ds"]).events
+    data = PredictionInput(X=tuple(events.X), channel_names=tuple(events.channel_names),
+                           sample_rate_hz=float(events.sample_rate_hz),
+                           table=pd.DataFrame({"subject": events.subjects}), y=None,
+                           source="tiny")
+    with pytest.raises(ModelOutputError, match="PrefixLogisticClassifier.*non-finite"):
+        predict_data(model, data)
+    spec = StreamingSpec(mode="window", channel_names=tuple(model.channel_names_in_),
+                         sample_rate_hz=20.0, window_samples=5, method="prefix-lr")
+    with pytest.raises(ModelOutputError, match="PrefixLogisticClassifier.*non-finite"):
+        StreamingPredictor(model, spec).update(setup["X"][0][:10], np.arange(10) / 20.0)

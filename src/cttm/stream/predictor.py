@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from cttm._prefix import prefix_length
-from cttm.exceptions import ConfigError, DataError
+from cttm.exceptions import ConfigError, DataError, ModelOutputError
 
 __all__ = [
     "Decision",
@@ -426,4 +426,10 @@ class StreamingPredictor:
 
     def _predict(self, prefix: np.ndarray, tau: float) -> float:
         self.n_predictions += 1
-        return float(self.model.predict_proba([prefix], tau=tau)[0, 1])
+        p = float(self.model.predict_proba([prefix], tau=tau)[0, 1])
+        if not math.isfinite(p):  # NaN would read as "no decision", never as an error
+            raise ModelOutputError(
+                f"This {type(self.model).__name__} gave a non-finite P(give) ({p}) for a "
+                f"prefix of {len(prefix)} samples: its fitted state cannot give "
+                "probabilities, so the predictor stops.")
+        return p
