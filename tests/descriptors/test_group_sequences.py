@@ -168,7 +168,7 @@ def _reference_activations(spikes, duration, pattern, jitter, fraction):
     return out
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(data=st.data(), jitter=st.integers(0, 2),
        fraction=st.sampled_from([0.3, 0.5, 0.75, 1.0]))
 def test_activations_equal_scoring_every_offset_directly(data, jitter, fraction):

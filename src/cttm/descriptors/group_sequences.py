@@ -128,7 +128,13 @@ class GroupSequences:
 @njit(cache=True, nogil=True)
 def _activate(spikes, bounds, durations, n_neurons, g_ptr, g_t, g_n, need, jitter,
               r0, r1):  # pragma: no cover - compiled
-    """Activations of responses r0..r1−1: rows (response, offset, group), sorted."""
+    """Activations of responses r0..r1−1: rows (response, offset, group), sorted.
+
+    Per group, every spike (t, n_j) of a group neuron votes for the offsets
+    o = t − t_j + δ (|δ| ≤ jitter) once per firing j, so an offset's votes are the number
+    of the group's firings matched there; only offsets with at least `need` votes are
+    scored for their timing error and chained into runs.
+    """
     n_groups = g_ptr.shape[0] - 1
     max_t = 1
     for r in range(r0, r1):
@@ -142,8 +148,11 @@ def _activate(spikes, bounds, durations, n_neurons, g_ptr, g_t, g_n, need, jitte
     n_times = np.empty(max(spikes.shape[0], 1), dtype=np.int64)
     fill = np.empty(n_neurons, dtype=np.int64)
     shift = max_span + jitter
-    stamp = np.full(max_t + shift + 1, -1, dtype=np.int64)
-    offsets = np.empty(max_t + shift + 1, dtype=np.int64)
+    size = max_t + shift + jitter + 1
+    votes = np.zeros(size, dtype=np.int64)
+    voter = np.full(size, -1, dtype=np.int64)  # last firing j that voted for an offset
+    touched = np.empty(size, dtype=np.int64)
+    matched = np.empty(size, dtype=np.int64)
     out = np.empty((1024, 3), dtype=np.int64)
     n_out = 0
     for r in range(r0, r1):
@@ -163,28 +172,41 @@ def _activate(spikes, bounds, durations, n_neurons, g_ptr, g_t, g_n, need, jitte
         rows_start = n_out
         for g in range(n_groups):
             a, b = g_ptr[g], g_ptr[g + 1]
-            if b == a:
+            if b - a < need[g]:
                 continue
-            n_off = 0
-            # An alignment matching `need` firings matches one of the first
-            # size − need + 1 (pigeonhole): their spikes give every candidate offset.
-            for j in range(a, b - need[g] + 1):
+            n_touched = 0
+            for j in range(a, b):
                 i = g_n[j]
                 for q in range(n_ptr[i], n_ptr[i + 1]):
+                    base = n_times[q] - g_t[j]
                     for delta in range(-jitter, jitter + 1):
-                        o = n_times[q] - g_t[j] + delta
-                        if o >= -jitter and o < dur and stamp[o + shift] != g + r * n_groups:
-                            stamp[o + shift] = g + r * n_groups
-                            offsets[n_off] = o
-                            n_off += 1
-            if n_off == 0:
+                        o = base + delta
+                        if o < -jitter or o >= dur:
+                            continue
+                        idx = o + shift
+                        if voter[idx] == j:
+                            continue  # this firing already counted at this offset
+                        if votes[idx] == 0:
+                            touched[n_touched] = idx
+                            n_touched += 1
+                        voter[idx] = j
+                        votes[idx] += 1
+            n_match = 0
+            for q in range(n_touched):
+                idx = touched[q]
+                if votes[idx] >= need[g]:
+                    matched[n_match] = idx - shift
+                    n_match += 1
+                votes[idx] = 0
+                voter[idx] = -1
+            if n_match == 0:
                 continue
-            offs = np.sort(offsets[:n_off])
+            offs = np.sort(matched[:n_match])
             last = -(1 << 60)  # last matching offset of the open run
             best_o = 0
             best_score = -1
-            for q in range(n_off + 1):
-                if q == n_off or (best_score >= 0 and offs[q] > last + 2 * jitter):
+            for q in range(n_match + 1):
+                if q == n_match or (best_score >= 0 and offs[q] > last + 2 * jitter):
                     if best_score >= 0:  # close the run: keep its best alignment
                         if n_out == out.shape[0]:
                             bigger = np.empty((2 * out.shape[0], 3), dtype=np.int64)
@@ -195,7 +217,7 @@ def _activate(spikes, bounds, durations, n_neurons, g_ptr, g_t, g_n, need, jitte
                         out[n_out, 2] = g
                         n_out += 1
                         best_score = -1
-                    if q == n_off:
+                    if q == n_match:
                         break
                 o = offs[q]
                 count = 0
@@ -211,15 +233,12 @@ def _activate(spikes, bounds, durations, n_neurons, g_ptr, g_t, g_n, need, jitte
                             count += 1
                             error += dist
                             break
-                    if count + (b - j - 1) < need[g]:
-                        break  # the rest cannot reach the threshold
-                if count >= need[g]:
-                    # most firings matched, then the smallest total timing error
-                    score = count * (jitter * (b - a) + 1) - error
-                    if score > best_score:
-                        best_score = score
-                        best_o = o
-                    last = o
+                # most firings matched, then the smallest total timing error
+                score = count * (jitter * (b - a) + 1) - error
+                if score > best_score:
+                    best_score = score
+                    best_o = o
+                last = o
         # order this response's activations by (offset, group)
         m = n_out - rows_start
         if m > 1:
