@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test lint bench bench-brian2 clean
+.PHONY: demo test lint bench bench-brian2 anchors clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -50,5 +50,19 @@ $(BRIAN2_VENV)/.installed: pyproject.toml
 bench-brian2: $(BRIAN2_VENV)/.installed
 	OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 $(BRIAN2_VENV)/bin/python benchmarks/bench_snn.py
 
+# The anchor methods of aeon (MiniRocket, TEASER) run in their own environment
+# (.venv-aeon) because aeon 1.6 requires numba < 0.64 and cttm runs numba 0.68 (never
+# downgraded). cttm is not installed there: cttm.anchors runs a stand-alone worker with that
+# environment's Python and exchanges arrays with it through .npz and JSON files only.
+AEON_VENV := .venv-aeon
+$(AEON_VENV)/.installed:
+	$(PYTHON) -m venv $(AEON_VENV)
+	$(AEON_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(AEON_VENV)/bin/python -m pip install --quiet 'aeon==1.6.0' 'numba<0.64'
+	$(AEON_VENV)/bin/python -c "import aeon, numba, numpy; print('aeon', aeon.__version__, 'numba', numba.__version__, 'numpy', numpy.__version__)"
+	touch $@
+
+anchors: $(AEON_VENV)/.installed
+
 clean:
-	rm -rf $(VENV) $(BRIAN2_VENV) runs
+	rm -rf $(VENV) $(BRIAN2_VENV) $(AEON_VENV) runs

@@ -14,16 +14,17 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "cttm"
 LAYERS = ["foundation", "data", "features", "encoding", "snn", "descriptors", "models",
-          "evaluation", "study", "outputs"]
+          "anchors", "evaluation", "study", "outputs"]
 FOUNDATION = {"_types", "exceptions", "_validation", "config", "_version", "_prefix",
               "_parallel"}
 FORBIDDEN = {
     "models": {"data"},
+    "anchors": {"data"},
     "snn": {"data", "features", "encoding"},
     "descriptors": {"data", "features", "encoding"},
 }
 LAZY_ONLY = {"pyxdf", "pylsl", "pympi", "dask", "distributed", "matplotlib", "brian2",
-             "starlette", "uvicorn"}
+             "starlette", "uvicorn", "aeon", "tslearn"}
 # The observer study's web framework is imported by cttm.study alone.
 WEB_FRAMEWORK = {"starlette", "uvicorn"}
 

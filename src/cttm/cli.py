@@ -148,14 +148,18 @@ def _parse_taus(text: str | None) -> tuple[float, ...]:
 
 
 def _available_methods() -> list[str]:
+    """The demo's methods: every installed method but the anchors, which need an
+    environment of their own and run only when named (`cttm evaluate --methods`)."""
     import importlib
 
-    from cttm.experiment import METHODS
+    from cttm.experiment import ANCHOR_METHODS, METHODS
 
     modules = {"cttm": "cttm", "dtw": "dtw", "ishii": "ishii", "snn-png": "snn_png",
                "prefix-lr": "prefix_lr", "cttm-plus": "cttm_plus", "snn-strings": "snn_strings"}
     found = []
     for name in METHODS:
+        if name in ANCHOR_METHODS:
+            continue
         try:
             importlib.import_module(f"cttm.models.{modules[name]}")
         except ImportError:
@@ -220,7 +224,9 @@ def evaluate(
     dataset: Annotated[str, typer.Argument(help="'synthetic', a dataset folder, 'hri:PATH', "
                                                 "'watch' or 'blink'.")],
     methods: Annotated[str, typer.Option(help="Comma-separated: cttm,dtw,ishii,snn-png,"
-                                              "prefix-lr,cttm-plus,snn-strings.")] = "cttm",
+                                              "prefix-lr,cttm-plus,snn-strings; the anchors "
+                                              "minirocket,teaser (`make anchors`),nonmyopic."
+                                              )] = "cttm",
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("runs/evaluate"),
     taus: Annotated[str | None, typer.Option(help="Comma-separated τ (default 0.1..1.0).")]
     = None,

@@ -182,11 +182,22 @@ def train_model(
     """
     from sklearn.base import clone
 
-    from cttm.experiment import METHODS, DatasetInfo, make_estimator, resolve_dataset
+    from cttm.experiment import (
+        ANCHOR_METHODS,
+        METHODS,
+        DatasetInfo,
+        make_estimator,
+        resolve_dataset,
+    )
     from cttm.models.persist import load_model_file, save_model
 
     if method not in METHODS:
         raise ConfigError(f"Unknown method {method!r}; known methods are {', '.join(METHODS)}.")
+    if method in ANCHOR_METHODS:
+        raise ConfigError(f"The anchor method {method!r} cannot be saved as a model file (its "
+                          "fitted state lives in aeon or tslearn objects, not in cttm's model-"
+                          f"file components); evaluate it with `cttm evaluate DATASET --methods "
+                          f"{method}` instead.")
     out = Path(out)
     if out.is_dir():
         raise ConfigError(f"--out {out} is a folder; give a model file name such as "

@@ -24,11 +24,18 @@ from cttm.evaluation.loso import EarlyEvaluation, EvaluationTask, evaluate_early
 from cttm.evaluation.results import DEFAULT_REFERENCE, build_results, write_results
 from cttm.exceptions import ConfigError
 
-__all__ = ["METHODS", "DatasetInfo", "check_experiment_options",
+__all__ = ["ANCHOR_METHODS", "METHODS", "DatasetInfo", "check_experiment_options",
            "make_estimator", "resolve_dataset", "run_experiment"]
 
-# Every method can be evaluated, trained for deployment and saved (cttm.models.persist).
-METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr", "cttm-plus", "snn-strings")
+# Every method can be evaluated; all but the anchors can be trained for deployment and saved
+# (cttm.models.persist).
+METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr", "cttm-plus", "snn-strings",
+           "minirocket", "teaser", "nonmyopic")
+# The field's anchors (cttm.anchors): evaluated like every method, never saved as model
+# files (aeon's fitted TEASER cannot leave its process as arrays; MiniRocket's transform
+# and the tslearn classifier live outside cttm's model-file components), and not in
+# `cttm demo`, which runs the paper's methods and prefix-lr.
+ANCHOR_METHODS = ("minirocket", "teaser", "nonmyopic")
 
 
 @dataclass(frozen=True)
@@ -171,6 +178,21 @@ def _estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: 
 
         return PrefixLogisticClassifier(channel_names=names, sample_rate_hz=sample_rate_hz,
                                         random_state=seed)
+    if method == "minirocket":
+        from cttm.anchors.minirocket import MiniRocketRidgeClassifier
+
+        return MiniRocketRidgeClassifier(channel_names=names, sample_rate_hz=sample_rate_hz,
+                                         random_state=seed)
+    if method == "teaser":
+        from cttm.anchors.teaser import TEASERClassifier
+
+        return TEASERClassifier(channel_names=names, sample_rate_hz=sample_rate_hz,
+                                random_state=seed)
+    if method == "nonmyopic":
+        from cttm.anchors.nonmyopic import NonMyopicClassifier
+
+        return NonMyopicClassifier(channel_names=names, sample_rate_hz=sample_rate_hz,
+                                   random_state=seed)
     raise ConfigError(f"Unknown method {method!r}; known methods are {', '.join(METHODS)}.")
 
 
@@ -244,6 +266,12 @@ def check_experiment_options(*, methods: Sequence[str], n_jobs: int = -1, n_boot
                           f"Got {n_boot!r}.")
     if unknown:
         raise ConfigError(f"Unknown method(s) {unknown}; known methods are {', '.join(METHODS)}.")
+    anchors = [m for m in methods if m in ANCHOR_METHODS]
+    if anchors:
+        from cttm.anchors import check_anchor_available
+
+        for method in anchors:  # a missing environment is named before any work
+            check_anchor_available(method)
     if nan_policy not in ("raise", "interpolate"):
         raise ConfigError("The 'nan_policy' parameter must be 'raise' or 'interpolate'. "
                           f"Got {nan_policy!r}.")

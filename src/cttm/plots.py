@@ -273,6 +273,9 @@ _METHOD_STYLE = {"cttm": ("tab:red", "o"), "dtw": ("tab:blue", "s"), "ishii": ("
                  "snn-png": ("tab:purple", "D"), "prefix-lr": ("tab:gray", "v"),
                  "cttm-plus": ("tab:orange", "P"), "snn-strings": ("tab:pink", "X")}
 _METHOD_STYLE["human"] = ("tab:brown", "h")  # an observer study's row (cttm.study)
+# The field's anchors (cttm.anchors) in dark shades, so they read as references.
+_METHOD_STYLE.update({"minirocket": ("tab:olive", "*"), "teaser": ("tab:cyan", "<"),
+                      "nonmyopic": ("black", ">")})
 
 
 def plot_f1_curves(

@@ -10,10 +10,17 @@ import numpy as np
 import pytest
 
 from cttm._prefix import truncate_events
+from cttm.anchors import (
+    AEON_METHODS,
+    MiniRocketRidgeClassifier,
+    NonMyopicClassifier,
+    TEASERClassifier,
+    anchor_available,
+)
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig
 from cttm.evaluation import evaluate_early
 from cttm.exceptions import ConfigError, DataError
-from cttm.experiment import METHODS
+from cttm.experiment import ANCHOR_METHODS, METHODS
 from cttm.models import (
     CTTMClassifier,
     CTTMPlusClassifier,
@@ -32,6 +39,10 @@ NAMES = ["a", "b", "c"]
 SMALL = CTTMConfig(features=FeatureConfig(n_selected=2),
                    training=TrainingConfig(n_presentations=20))
 GRID = ((-1, 1), (-2, 0))
+# aeon's anchors join every test here where their environment exists (CI builds it with
+# `make anchors`); without it they are skipped, saying so.
+AEON_HERE = all(anchor_available(m) for m in AEON_METHODS)
+AEON_SKIP = "the aeon anchors (minirocket, teaser) need .venv-aeon: make anchors"
 
 
 def _events(seed=0, n_subjects=3, per=12):
@@ -60,11 +71,20 @@ def _estimators():
         "prefix-lr": PrefixLogisticClassifier(taus=TAUS, **kw),
         "cttm-plus": CTTMPlusClassifier(SMALL, taus=TAUS, n_features=2,
                                         readout=("svm-macro", "lr"), grid=GRID, **kw),
+        "nonmyopic": NonMyopicClassifier(taus=TAUS, **kw),
+        **({"minirocket": MiniRocketRidgeClassifier(taus=TAUS, n_kernels=84, **kw),
+            "teaser": TEASERClassifier(taus=TAUS, n_kernels=84, **kw)} if AEON_HERE else {}),
     }
 
 
+def _model(models, name):
+    if name not in models:
+        pytest.skip(AEON_SKIP)
+    return models[name]
+
+
 def test_every_method_is_here():
-    assert set(_estimators()) == set(METHODS)
+    assert set(_estimators()) | (set() if AEON_HERE else set(AEON_METHODS)) == set(METHODS)
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +101,7 @@ def fitted():
 @pytest.mark.parametrize("name", METHODS)
 def test_all_taus_at_once_equal_predict_on_each_cut_prefix(fitted, name):
     models, X_test = fitted
-    model = models[name]
+    model = _model(models, name)
     labels, proba = model.predict_with_proba_taus(X_test, TAUS)
     assert labels.shape == (3, len(X_test)) and proba.shape == (3, len(X_test), 2)
     np.testing.assert_allclose(proba.sum(axis=2), 1.0)
@@ -95,7 +115,7 @@ def test_all_taus_at_once_equal_predict_on_each_cut_prefix(fitted, name):
 @pytest.mark.parametrize("name", METHODS)
 def test_reordered_channels_give_identical_predictions_by_name(fitted, name):
     models, X_test = fitted
-    model = models[name]
+    model = _model(models, name)
     base = model.predict_with_proba_taus(X_test, TAUS)
     data_names = ["c", "a", "b"]  # the same channels in another column order
     shuffled = [x[:, [2, 0, 1]] for x in X_test]
@@ -136,7 +156,7 @@ def test_channel_count_mismatch_names_the_fit(fitted):
 def test_labels_agree_across_evaluate_early_predict_and_a_reloaded_file(fitted, name,
                                                                           tmp_path):
     X, y, g = _events()
-    est = _estimators()[name]
+    est = _model(_estimators(), name)
     ev = evaluate_early(est, X, y, g, taus=TAUS, keep_estimators="all")
     for fold in ev.folds:
         model = fold.estimator
@@ -144,6 +164,8 @@ def test_labels_agree_across_evaluate_early_predict_and_a_reloaded_file(fitted, 
         labels, proba = model.predict_with_proba_taus(X_test, TAUS)
         np.testing.assert_array_equal(labels, fold.pred)
         np.testing.assert_array_equal(proba, fold.proba)
+    if name in ANCHOR_METHODS:
+        return  # not saved as model files: `cttm train` refuses them (tests/anchors)
     path = save_model(ev.folds[0].estimator, tmp_path / f"{name}.cttm.npz")
     back = load_model(path)
     X_test = [X[i] for i in ev.folds[0].test_index]

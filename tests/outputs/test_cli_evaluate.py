@@ -9,7 +9,10 @@ from typer.testing import CliRunner
 import cttm.experiment
 from cttm.cli import app
 from cttm.config import PAPER_TAUS, CTTMConfig, FeatureConfig, TrainingConfig
-from cttm.experiment import METHODS, resolve_dataset, run_experiment
+from cttm.experiment import ANCHOR_METHODS, METHODS, resolve_dataset, run_experiment
+
+# The demo runs every method but the anchors, which run only when named.
+DEMO_METHODS = [m for m in METHODS if m not in ANCHOR_METHODS]
 
 runner = CliRunner()
 FAST = CTTMConfig(features=FeatureConfig(n_selected=2),
@@ -71,11 +74,11 @@ def test_demo_runs_every_method_on_the_built_in_dataset(dataset, tmp_path, monke
     out = tmp_path / "demo"
     result = runner.invoke(app, ["demo", "--out", str(out), "--n-jobs", "1", "--seed", "1"])
     assert result.exit_code == 0, result.output
-    assert asked["spec"] == "synthetic" and asked["methods"] == list(METHODS)
+    assert asked["spec"] == "synthetic" and asked["methods"] == DEMO_METHODS
     assert tuple(asked["taus"]) == PAPER_TAUS and asked["seed"] == 1
     results = json.loads((out / "results.json").read_text())
-    assert list(results["methods"]) == list(METHODS)
-    for name in METHODS:
+    assert list(results["methods"]) == DEMO_METHODS
+    for name in DEMO_METHODS:
         assert name in result.output
         assert len(results["methods"][name]["f1_give"]) == 2
 

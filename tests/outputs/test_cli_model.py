@@ -19,13 +19,15 @@ from typer.testing import CliRunner
 
 from cttm.cli import app
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig, to_toml
-from cttm.experiment import METHODS, resolve_dataset
+from cttm.experiment import ANCHOR_METHODS, METHODS, resolve_dataset
 from cttm.models.persist import load_model, load_model_file
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from xdf_writer import XdfWriter
 
 runner = CliRunner()
+# The anchors are not saved as model files (`cttm train` refuses them: test_anchors.py).
+SAVED_METHODS = [m for m in METHODS if m not in ANCHOR_METHODS]
 TAUS = "0.3,1.0"
 
 
@@ -44,7 +46,7 @@ def workspace(tmp_path_factory):
 @pytest.fixture(scope="module")
 def trained(workspace):
     paths = {}
-    for method in METHODS:
+    for method in SAVED_METHODS:
         out = workspace / "models" / f"{method}.cttm.npz"
         args = ["train", str(workspace / "ds"), "--method", method, "--out", str(out),
                 "--taus", TAUS, "--config", str(workspace / "fast.toml"), "--n-jobs", "1"]
@@ -57,7 +59,7 @@ def trained(workspace):
     return paths
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", SAVED_METHODS)
 def test_every_method_trains_saves_reloads_inspects_and_predicts(workspace, trained, method):
     path = trained[method]
     card_md = path.with_suffix(".md")

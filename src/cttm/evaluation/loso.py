@@ -61,6 +61,10 @@ class FoldOutput:
     early_tau: np.ndarray | None = None  # (n_test,) τ of decision
     n_inner: int = 0  # training events the threshold was chosen on
     validation_seconds: float = 0.0
+    # An early classifier's own stopping decisions (TEASER, tslearn's NonMyopic), where the
+    # estimator offers `own_early_decisions`: label and τ of decision of each test event.
+    own_label: np.ndarray | None = None
+    own_tau: np.ndarray | None = None
     estimator: Any = None  # the fitted fold estimator, kept only when asked for
 
 
@@ -144,6 +148,39 @@ class EarlyEvaluation:
             "rule": "per outer fold: the threshold with the best HM on the training "
                     "subjects' out-of-sample predictions (the method's inner validation), "
                     "applied to the held-out subject",
+        }
+
+    def has_own_decisions(self) -> bool:
+        """Whether the method decided itself when to stop (`own_early_decisions`)."""
+        return bool(self.folds) and all(f.own_label is not None for f in self.folds)
+
+    def own_early_decisions(self) -> tuple[np.ndarray, np.ndarray]:
+        """The method's own decided label and τ of decision of every tested event (event
+        order of `tested_index`)."""
+        if not self.has_own_decisions():
+            raise DataError(f"Method '{self.method}' makes no early decisions of its own.")
+        n = self.y.shape[0]
+        label = np.full(n, -1, dtype=np.int64)
+        when = np.full(n, np.nan)
+        for f in self.folds:
+            label[f.test_index], when[f.test_index] = f.own_label, f.own_tau
+        tested = self.tested_index()
+        return label[tested], when[tested]
+
+    def own_early_decision(self) -> dict[str, Any]:
+        """Accuracy, F1(give), earliness and HM of the method's own early decisions."""
+        label, when = self.own_early_decisions()
+        y = self.y[self.tested_index()]
+        acc = float(np.mean(label == y))
+        earliness = float(np.mean(when))
+        return {
+            "accuracy": acc,
+            "f1_give": classification_metrics(y, label)["f1_give"],
+            "earliness": earliness,
+            "harmonic_mean": harmonic_mean_accuracy_earliness(acc, earliness),
+            "rule": "the method's own stopping rule on each held-out event, fitted on the "
+                    "training subjects only (no threshold chosen by cttm); earliness is "
+                    "the mean fraction of the event observed when it decided",
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -247,7 +284,11 @@ def _fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.ndarray
     else:
         est.fit(X_train, y[train], groups=groups[train])
     t1 = time.perf_counter()
-    pred, proba = predict_all_taus(est, [X[i] for i in test], taus)
+    X_test = [X[i] for i in test]
+    pred, proba = predict_all_taus(est, X_test, taus)
+    own_label = own_tau = None
+    if callable(getattr(est, "own_early_decisions", None)):
+        own_label, own_tau = _own_decisions(est, X_test)
     t2 = time.perf_counter()
     inner, inner_labels, inner_proba = est.inner_predictions(X_train, y[train], groups[train],
                                                              taus)
@@ -260,7 +301,22 @@ def _fold(estimator: Any, X: list[np.ndarray], y: np.ndarray, groups: np.ndarray
                       fit_seconds=t1 - t0, predict_seconds=t2 - t1,
                       validation_seconds=t3 - t2, info=info,
                       estimator=est if keep else None, early_threshold=threshold,
-                      early_label=early_label, early_tau=early_tau, n_inner=int(inner.size))
+                      early_label=early_label, early_tau=early_tau, n_inner=int(inner.size),
+                      own_label=own_label, own_tau=own_tau)
+
+
+def _own_decisions(estimator: Any, X: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """An early classifier's own (label, τ of decision) per event, shapes checked."""
+    label, when = estimator.own_early_decisions(X)
+    label = np.asarray(label, dtype=np.int64)
+    when = np.asarray(when, dtype=np.float64)
+    if label.shape != (len(X),) or when.shape != (len(X),):
+        raise DataError(f"{type(estimator).__name__}.own_early_decisions returned shapes "
+                        f"{label.shape}, {when.shape}; expected ({len(X)},) each.")
+    if not np.all((when > 0) & (when <= 1)) or not np.all((label == 0) | (label == 1)):
+        raise DataError(f"{type(estimator).__name__}.own_early_decisions returned a τ "
+                        "outside (0, 1] or a label other than 0/1.")
+    return label, when
 
 
 @dataclass(frozen=True)

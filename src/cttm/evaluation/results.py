@@ -81,6 +81,11 @@ def build_results(
                                   for name, ev in evaluations.items()},
         # The sweep over thresholds on the pooled test predictions: a curve, not a choice.
         "early_decision": {name: ev.early_decision() for name, ev in evaluations.items()},
+        # Early classifiers that decide themselves when to stop (TEASER, NonMyopic): their
+        # own decisions, beside the nested decisions cttm makes from their per-τ rows.
+        **({"early_decision_own": own} if (own := {
+            name: ev.own_early_decision() for name, ev in evaluations.items()
+            if ev.has_own_decisions()}) else {}),
         "config": config,
         "seed": int(seed),
         **({} if data_seed is None else {"data_seed": int(data_seed)}),
@@ -135,6 +140,11 @@ def add_intervals(results: dict[str, Any], evaluations: dict[str, EarlyEvaluatio
             label, when = ev.nested_early_decisions()
             ci = early_decision_intervals(plan, y, label[None], when[None], groups, level)
             nested["ci"] = {k: v[0] for k, v in ci.items()}
+        own = results.get("early_decision_own", {}).get(name)
+        if own is not None:
+            label, when = ev.own_early_decisions()
+            ci = early_decision_intervals(plan, y, label[None], when[None], groups, level)
+            own["ci"] = {k: v[0] for k, v in ci.items()}
     block: dict[str, Any] = {"n_boot": int(n_boot), "seed": int(seed), "level": float(level),
                              "unit": plan.unit, "n_units": int(plan.units.size),
                              "reference": reference if reference in evaluations else None,
