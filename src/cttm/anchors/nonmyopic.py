@@ -42,8 +42,13 @@ _FITTED = ("feature_extractor_", "model_", "taus_", "n_channels_in_")
 
 def tslearn_early() -> Any:
     """tslearn's NonMyopicEarlyClassifier class (OptionalDependencyError without tslearn)."""
+    import warnings
+
     try:
-        from tslearn.early_classification import NonMyopicEarlyClassifier
+        with warnings.catch_warnings():
+            # tslearn warns at import that h5py (its HDF5 model files) is absent: unused here
+            warnings.filterwarnings("ignore", message="h5py not installed")
+            from tslearn.early_classification import NonMyopicEarlyClassifier
     except ImportError:
         raise OptionalDependencyError(
             "The method 'nonmyopic' needs tslearn: pip install 'cttm[anchors]' (or "
