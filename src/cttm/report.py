@@ -151,6 +151,19 @@ def write_report(results: dict[str, Any], path: str | Path) -> Path:
                 for k in ("accuracy", "f1_give", "earliness", "harmonic_mean")])
         parts.append(markdown_table(["method", "threshold: median (range over folds)",
                                      "accuracy", "F1(give)", "earliness", "HM"], rows))
+    if results.get("early_decision_own"):
+        parts += ["", "### The early classifiers' own decisions", "",
+                  "TEASER and the non-myopic classifier decide themselves when to stop (their "
+                  "own rule, fitted on the training subjects); earliness = mean fraction of the "
+                  "event observed at the decision. Their rows above are cttm's nested "
+                  "decisions on the same methods' per-τ predictions.", ""]
+        rows = []
+        for name, own in results["early_decision_own"].items():
+            ci = own.get("ci", {})
+            rows.append([name] + [_with_interval(own[k], ci.get(k)) for k in (
+                "accuracy", "f1_give", "earliness", "harmonic_mean")])
+        parts.append(markdown_table(["method", "accuracy", "F1(give)", "earliness", "HM"],
+                                    rows))
     if results.get("early_decision"):
         parts += ["", "### Threshold sweep on the test predictions (a curve, not a choice)", "",
                   "HM of accuracy and 1 − earliness at every threshold, on the pooled "

@@ -247,13 +247,15 @@ def test_a_prefix_row_does_not_depend_on_samples_after_the_cut(nonmyopic):
         np.testing.assert_array_equal(again[1][t], proba[t])
 
 
-def test_results_json_reports_own_decisions_beside_the_nested_ones():
+def test_results_json_reports_own_decisions_beside_the_nested_ones(tmp_path):
     X, y, g = _events()
     ev = evaluate_early(NonMyopicClassifier(channel_names=NAMES, random_state=0), X, y, g,
                         taus=TAUS, method="nonmyopic")
     assert ev.has_own_decisions()
     label, when = ev.own_early_decisions()
-    results = build_results(dataset={"name": "t"}, evaluations={"nonmyopic": ev}, config={},
+    dataset = {"name": "t", "n_events": len(X), "n_subjects": 3,
+               "counts": {"give": int(y.sum()), "keep": int((1 - y).sum())}}
+    results = build_results(dataset=dataset, evaluations={"nonmyopic": ev}, config={},
                             seed=0, seconds={}, n_boot=1000, reference=None)
     block = results["early_decision_own"]["nonmyopic"]
     assert block["accuracy"] == pytest.approx(np.mean(label == y[ev.tested_index()]))
@@ -264,6 +266,11 @@ def test_results_json_reports_own_decisions_beside_the_nested_ones():
     assert low <= acc <= high
     assert "early_decision_nested" in results and "nonmyopic" in results["early_decision_nested"]
     json.dumps(results)  # plain JSON values
+    from cttm.report import write_report
+
+    report = write_report(results, tmp_path / "report.md").read_text(encoding="utf-8")
+    section = report.split("### The early classifiers' own decisions")[1]
+    assert f"| nonmyopic | {acc:.3f}" in section
 
 
 def test_methods_without_own_decisions_add_no_block():
