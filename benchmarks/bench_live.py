@@ -15,9 +15,16 @@ subjects × 2 trials, run on a held-out simulated trial at 20 Hz.
   wait (`marker_delay_s`, the time a marker sent with its first sample gets to arrive).
   CPU share = this process's CPU time / wall time while running (polling included).
 
-Targets (issue 10): p99 ≤ 5 ms per sample, CPU ≤ 10 % of one core at 20 Hz.
+In event mode CTTM extends the previous prefix's state by each sample
+(`CTTMClassifier.start_prefix`); ``--whole-prefix`` also times the same model predicting
+the whole prefix at every sample, as before that path existed. The 1-minute load average
+is printed before and after: on a shared machine it says how far the numbers can be
+trusted.
 
-    python benchmarks/bench_live.py [--seconds 30] [--methods cttm,prefix-lr] [--json]
+Targets: p99 ≤ 5 ms per sample, CPU ≤ 10 % of one core at 20 Hz.
+
+    python benchmarks/bench_live.py [--seconds 30] [--methods cttm,prefix-lr] [--no-lsl]
+                                    [--whole-prefix] [--cache DIR] [--json]
 """
 
 from __future__ import annotations
@@ -84,8 +91,27 @@ def _model(method: str, train: list, mode: str) -> tuple[Any, Any]:
                            policy=TriggerPolicy(), method=method)
 
 
-def bench_without_lsl(model: Any, spec: Any, rec: Recording, ann: Annotations) -> dict:
-    pred = StreamingPredictor(model, spec)
+def _cached_model(method: str, train: list, mode: str, cache: str | None) -> tuple[Any, Any]:
+    """`_model`, or the model a previous run saved in `cache` (the same data and seed)."""
+    if cache is None:
+        return _model(method, train, mode)
+    from pathlib import Path
+
+    from cttm.stream.modelfile import load_streaming_model, save_streaming_model
+
+    path = Path(cache) / f"{method}-{mode}.cttm.npz"
+    if path.exists():
+        model, spec, _ = load_streaming_model(path)
+        return model, spec
+    model, spec = _model(method, train, mode)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_streaming_model(model, spec, path)
+    return model, spec
+
+
+def bench_without_lsl(model: Any, spec: Any, rec: Recording, ann: Annotations, *,
+                      incremental: bool = True) -> dict:
+    pred = StreamingPredictor(model, spec, incremental=incremental)
     windows = event_windows(rec, ann) if spec.mode == "event" else []
     starts = {ev.start: ev.onset_s for ev in windows}
     ends = {ev.stop: ev.end_s for ev in windows}
@@ -156,6 +182,11 @@ def main() -> None:
     parser.add_argument("--methods", default="cttm,prefix-lr")
     parser.add_argument("--mode", choices=("event", "window"), default="event")
     parser.add_argument("--no-lsl", action="store_true")
+    parser.add_argument("--cache", default=None,
+                        help="folder of fitted streaming models: each is fitted once, "
+                             "saved there and loaded on later runs")
+    parser.add_argument("--whole-prefix", action="store_true",
+                        help="also time predicting the whole prefix at every sample")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     session = f"bench-{uuid.uuid4().hex[:8]}"
@@ -168,7 +199,7 @@ def main() -> None:
                            "seconds": args.seconds, "sample_rate_hz": 20.0, "methods": {}}
     for method in [m.strip() for m in args.methods.split(",") if m.strip()]:
         t0 = time.perf_counter()
-        model, spec = _model(method, train, args.mode)
+        model, spec = _cached_model(method, train, args.mode, args.cache)
         fit_s = time.perf_counter() - t0
         bench_without_lsl(model, spec, rec, ann)  # warm-up (numba compilation, caches)
         block = {"fit_s": fit_s,
@@ -176,14 +207,24 @@ def main() -> None:
                  "n_encodings": len(getattr(getattr(model, "feature_extractor_", None),
                                             "selected_names_", []) or []),
                  "without_lsl": bench_without_lsl(model, spec, rec, ann)}
+        if args.whole_prefix and hasattr(model, "start_prefix") and spec.mode == "event":
+            block["without_lsl_whole_prefix"] = bench_without_lsl(model, spec, rec, ann,
+                                                                  incremental=False)
         if not args.no_lsl:
             block["with_lsl"] = bench_with_lsl(model, spec, args.seconds, session)
         out["methods"][method] = block
         if not args.json:
-            w = block["without_lsl"]
-            print(f"{method}: without LSL p50 {w['predicted_samples']['p50_ms']:.2f} ms, p99 "
-                  f"{w['predicted_samples']['p99_ms']:.2f} ms per predicted sample, CPU "
-                  f"{100 * w['cpu_share_at_20hz']:.1f} % of a core at 20 Hz")
+            for key, what in (("without_lsl", ""),
+                              ("without_lsl_whole_prefix", " (whole prefix)")):
+                if key not in block:
+                    continue
+                w = block[key]
+                print(f"{method}{what}, {block['n_encodings']} encodings: without LSL p50 "
+                      f"{w['predicted_samples']['p50_ms']:.2f} ms, p99 "
+                      f"{w['predicted_samples']['p99_ms']:.2f} ms per predicted sample "
+                      f"({w['predicted_samples']['n']}), CPU "
+                      f"{100 * w['cpu_share_at_20hz']:.1f} % of a core at 20 Hz; load "
+                      f"average {os.getloadavg()[0]:.2f}")
             if "with_lsl" in block:
                 v = block["with_lsl"]
                 print(f"{method}: through LSL processing p50 {v['processing']['p50_ms']:.2f} "
@@ -192,8 +233,12 @@ def main() -> None:
                       f" ms (marker wait {v['marker_delay_ms']:.0f} ms), CPU "
                       f"{100 * v['cpu_share']:.1f} % of a core; {v['rows']} rows, "
                       f"{v['invalid_rows']} invalid")
+    out["load_average_1min_after"] = os.getloadavg()[0]
     if args.json:
         print(json.dumps(out, indent=2))
+    else:
+        print(f"{out['machine']}; load average (1 min) {out['load_average_1min']:.2f} before, "
+              f"{out['load_average_1min_after']:.2f} after")
 
 
 if __name__ == "__main__":

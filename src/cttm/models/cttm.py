@@ -28,7 +28,9 @@ from cttm._validation import (
     check_taus,
 )
 from cttm.config import PAPER_TAUS, CTTMConfig
+from cttm.descriptors.nhnf import nhnf_from_counts
 from cttm.exceptions import ConfigError, DataError
+from cttm.features.filterbank import filter_reach
 from cttm.models._contract import (
     EarlyPredictionMixin,
     FitPiece,
@@ -44,8 +46,14 @@ from cttm.models.svm import (
     fit_rbf_svm,
     search_order,
 )
+from cttm.snn.simulate import (
+    ResponseState,
+    advance_responses,
+    response_durations_ms,
+    start_response,
+)
 
-__all__ = ["CTTMClassifier"]
+__all__ = ["CTTMClassifier", "CTTMPrefixState"]
 
 _FITTED = ("feature_extractor_", "quantizer_", "bank_", "svms_", "taus_", "n_channels_in_")
 
@@ -353,6 +361,12 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         return np.stack([s[0] for s in scores]), finite_probabilities(
             np.stack([s[1] for s in scores]), self, taus_arr)
 
+    def start_prefix(self) -> CTTMPrefixState:
+        """An empty event prefix to extend sample by sample (`CTTMPrefixState`): the
+        streaming predictor's exact incremental path."""
+        check_fitted(self, _FITTED)
+        return CTTMPrefixState(self)
+
     def responses(self, X: Sequence[Any], feature: int = 0, tau: float = 1.0):
         """The firing maps (RasterBatch) of network `feature` for the τ-prefix of each event."""
         events = self._checked_events(X)
@@ -435,3 +449,115 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         model.taus_ = taus
         model.classes_ = np.array([0, 1])
         return model
+
+
+class CTTMPrefixState:
+    """A growing event prefix of a fitted CTTM, extended one sample at a time.
+
+    `extend` appends a sample; `predict_proba` gives P(keep), P(give) of the prefix held,
+    equal bit for bit to ``model.predict_proba([prefix], tau=τ)[0]`` (the tests check
+    it), without simulating the prefix from the onset again. The front end is causal
+    (docs/methods.md §2): a sample's levels are final once `lookahead` later samples have
+    arrived (the filters' reach after a sample: 2 with centred filters, 0 with
+    ``filter_alignment="causal"``). Each network keeps its state after the final samples
+    (`cttm.snn.simulate.advance_response`); a prediction copies it and runs only the
+    samples not yet final and the silent tail (docs/methods.md §6), so its cost does not
+    grow with the prefix's length in the simulator. The prefix's encodings are computed
+    by the model's own extractor and quantiser from the samples held (n ≤ the streaming
+    model's cap), and the levels the networks took are checked against them at every
+    sample: a front end that changed one would restart the networks from rest.
+
+    Parameters
+    ----------
+    model : CTTMClassifier
+        Fitted.
+
+    Attributes
+    ----------
+    n_samples : int
+        Samples in the prefix.
+    lookahead : int
+        Samples after a sample before its levels are final.
+    n_restarts : int
+        Times a level the networks took changed (0 with this package's front end).
+    """
+
+    def __init__(self, model: CTTMClassifier) -> None:
+        check_fitted(model, _FITTED)
+        self.model = model
+        feat = model._config().features
+        self.lookahead = max(filter_reach(f, alignment=feat.filter_alignment)[1]
+                             for f in feat.filters)
+        self.n_restarts = 0
+        self._samples: list[np.ndarray] = []
+        self._descriptor: np.ndarray | None = None
+        self._restart()
+
+    def _restart(self) -> None:
+        """The networks back at rest, in the memory they had (a state holds about 1 MB)."""
+        bank = self.model.bank_
+        old = getattr(self, "_trunks", None)
+        self._trunks: list[ResponseState] = [
+            start_response(net, bank.level_neurons[i], stimulus_current=bank.stimulus_current,
+                           sample_period_ms=bank.sample_period_ms,
+                           into=None if old is None else old[i])
+            for i, net in enumerate(bank.networks)]
+        if old is None:  # where each prediction's tail runs, reused from then on
+            self._branches = [start_response(t.network, t.level_neurons,
+                                             stimulus_current=t.stimulus_current,
+                                             sample_period_ms=t.sample_period_ms)
+                              for t in self._trunks]
+        self._final = np.zeros((0, bank.n_features), dtype=np.int64)  # levels they took
+
+    def clear(self) -> None:
+        """Forget every sample: an empty prefix again (the memory is kept)."""
+        self._samples = []
+        self._descriptor = None
+        self._restart()
+
+    @property
+    def n_samples(self) -> int:
+        return len(self._samples)
+
+    def extend(self, sample: Any) -> None:
+        """Append one sample of shape (M,), in the model's channel order."""
+        x = np.array(sample, dtype=np.float64).reshape(1, -1)
+        M = self.model.n_channels_in_
+        if x.shape[1] != M:
+            raise DataError(f"A sample has {x.shape[1]} channels but the model was fitted on "
+                            f"{M}.")
+        self._samples.append(x)
+        model = self.model
+        prefix = np.vstack(self._samples)
+        levels = model.quantizer_.transform(model.feature_extractor_.transform([prefix]))[0]
+        n = levels.shape[0]
+        done = self._final.shape[0]
+        if not np.array_equal(levels[:done], self._final):
+            self.n_restarts += 1
+            self._restart()
+            done = 0
+        final = max(done, n - self.lookahead)
+        if final > done:
+            self._trunks = advance_responses(self._trunks, levels[done:final],
+                                             into=self._trunks)
+            self._final = levels[:final].copy()
+        bank = model.bank_
+        desc = bank.descriptor
+        duration = int(response_durations_ms(
+            np.array([n]), tail_ms=desc.tail_ms, duration_ms=desc.fixed_duration_ms,
+            sample_period_ms=bank.sample_period_ms)[0])
+        silent = duration - n * bank.sample_period_ms
+        self._branches = advance_responses(self._trunks, levels[final:], silent_ms=silent,
+                                           into=self._branches)
+        counts = np.stack([b.counts for b in self._branches])
+        # one row per network, laid side by side as the bank's descriptors are
+        self._descriptor = nhnf_from_counts(
+            counts, np.full(counts.shape[0], duration), desc.n_bins).reshape(1, -1)
+
+    def predict_proba(self, tau: float | None = None) -> np.ndarray:
+        """P(keep), P(give) of the prefix held at τ's readout, shape (2,)."""
+        if self._descriptor is None:
+            raise DataError("The prefix is empty: extend it by a sample first.")
+        t = self.model._resolve_tau(tau)
+        _, proba = self.model._scores_from_descriptors(self._descriptor, t)
+        return finite_probabilities(proba, self.model)[0]

@@ -40,8 +40,9 @@ from numba import njit
 
 from cttm.snn.izhikevich import SPIKE_THRESHOLD_MV
 
-__all__ = ["Drive", "NetworkArrays", "NeuronState", "Plasticity", "StdpRule", "prefix_kernel",
-           "responses_kernel", "stdp_kernel"]
+__all__ = ["Drive", "NetworkArrays", "NeuronState", "Plasticity", "StdpRule", "copy_state_kernel",
+           "prefix_kernel", "resume_kernel", "responses_kernel", "rest_state_kernel",
+           "stdp_kernel"]
 
 class NetworkArrays(NamedTuple):
     post: np.ndarray  # (N·M,) int64 target of synapse j = p·M + m (slot m of neuron p)
@@ -371,3 +372,37 @@ def prefix_kernel(net, ext_flat, ext_ptr, durations, branch_ms, event_ptr, trunk
             buf, count = _run(stop, durations[r], first_response + r, net, state, drive,
                               plastic, rule, buf, count)
     return buf[:count].copy()
+
+
+@njit(cache=True, nogil=True)
+def rest_state_kernel(net):  # pragma: no cover - compiled
+    """A frozen network's state at rest (as every response starts), for `resume_kernel`."""
+    state = _fresh_state(net)
+    _reset(state, net)
+    state.current[:] = 0.0
+    return state
+
+
+@njit(cache=True, nogil=True)
+def copy_state_kernel(src, dst):  # pragma: no cover - compiled
+    """Copy `src` into `dst` (same network): v, u and the synaptic events in flight, only
+    the filled part of each arrival list (as `prefix_kernel`'s snapshots)."""
+    dst.v[:] = src.v
+    dst.u[:] = src.u
+    dst.pending_cnt[:] = src.pending_cnt
+    for q in range(src.pending_cnt.shape[0]):
+        dst.pending[q, : src.pending_cnt[q]] = src.pending[q, : src.pending_cnt[q]]
+
+
+@njit(cache=True, nogil=True)
+def resume_kernel(net, state, ext, t0, t1, ext_current):  # pragma: no cover - compiled
+    """Advance a frozen network's `state` in place from the start of step t0 to the start
+    of step t1, driven by `ext` (the neuron driven at each absolute ms, −1 none); the
+    (t, neuron) spikes of those steps. The steps are `_advance`'s, so a response run in
+    pieces equals the response run at once (the state is whole at step boundaries)."""
+    plastic, rule = _no_plasticity()
+    noext = np.zeros(0, dtype=np.int64)
+    buf = np.empty((4096, 3), dtype=np.int64)
+    drive = Drive(ext, ext_current, noext, 0.0)
+    buf, count = _run(t0, t1, 0, net, state, drive, plastic, rule, buf, 0)
+    return buf[:count, 1:].copy()

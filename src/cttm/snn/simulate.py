@@ -40,9 +40,13 @@ from cttm.exceptions import ConfigError, DataError
 from cttm.snn._kernels import (
     Drive,
     NetworkArrays,
+    NeuronState,
     StdpRule,
+    copy_state_kernel,
     prefix_kernel,
     responses_kernel,
+    rest_state_kernel,
+    resume_kernel,
     stdp_kernel,
 )
 from cttm.snn.raster import RasterBatch
@@ -59,7 +63,11 @@ __all__ = [
     "simulate_prefix_responses",
     "simulate_prefix_counts",
     "PrefixCounts",
+    "ResponseState",
+    "advance_response",
+    "advance_responses",
     "response_durations_ms",
+    "start_response",
 ]
 
 _QUANTIZE = QuantizeConfig()
@@ -960,3 +968,181 @@ def simulate_prefix_counts(
             progress(i + 1, m)
     return PrefixCounts(counts=out_counts, durations_ms=out_durations,
                         event_index=event_index, prefix_index=prefix_index)
+
+
+# --------------------------------------------------------------------------- resuming
+
+
+@dataclass(frozen=True, eq=False)
+class ResponseState:
+    """A frozen network's response paused at a step boundary (`advance_response`).
+
+    Attributes
+    ----------
+    network : Network
+    level_neurons : ndarray of shape (V, neurons_per_level), int64
+        The level → neuron map its input goes through (checked once, at the start).
+    stimulus_current, sample_period_ms : float, int
+        The input current and the ms per sample.
+    time_ms : int
+        Steps simulated so far (the response's T if it ended here).
+    n_samples : int
+        Samples that drove it so far.
+    counts : ndarray of shape (N,), int64
+        Spikes of each neuron in steps [0, time_ms); never written.
+    neurons : NeuronState
+        The kernels' membrane state and synaptic events in flight.
+    """
+
+    network: Network
+    level_neurons: IntArray
+    stimulus_current: float
+    sample_period_ms: int
+    time_ms: int
+    n_samples: int
+    counts: IntArray
+    neurons: NeuronState
+
+
+def start_response(
+    network: Network,
+    level_neurons: IntArray,
+    *,
+    stimulus_current: float = _STIMULUS_CURRENT,
+    sample_period_ms: int = _SAMPLE_PERIOD_MS,
+    into: ResponseState | None = None,
+) -> ResponseState:
+    """A response of `network` at rest at ms 0, before any input (as every response starts).
+
+    Parameters
+    ----------
+    network : Network
+    level_neurons : ndarray of shape (V, neurons_per_level), int
+    stimulus_current, sample_period_ms : as in `simulate_responses`
+    into : ResponseState, optional
+        A response of the same network that gives its memory to the new one (it must not
+        be used afterwards); without it a new state is allocated (its arrival lists hold
+        every synapse: about 1 MB for the paper's network).
+    """
+    network = _check_network(network)
+    lv = _check_level_neurons(level_neurons, network, sample_period_ms)
+    net = _engine(network).arrays
+    if into is None:
+        neurons = rest_state_kernel(net)
+    elif not isinstance(into, ResponseState) or into.network is not network:
+        raise DataError("into must be a ResponseState of the same network.")
+    else:
+        # the kernels' rest state (`rest_state_kernel`), written over the old one: the
+        # same values (u = b · v_init is one rounded product either way), nothing in flight
+        neurons = into.neurons
+        neurons.v[:] = net.v_init
+        neurons.u[:] = net.b * net.v_init
+        neurons.pending_cnt[:] = 0
+        neurons.current[:] = 0.0
+    return ResponseState(network=network, level_neurons=lv,
+                         stimulus_current=float(stimulus_current),
+                         sample_period_ms=int(sample_period_ms), time_ms=0, n_samples=0,
+                         counts=np.zeros(network.n_neurons, dtype=np.int64), neurons=neurons)
+
+
+def advance_response(response: ResponseState, levels: Any, *, silent_ms: int = 0,
+                     into: ResponseState | None = None) -> ResponseState:
+    """`response` continued by the samples `levels`, then `silent_ms` ms without input.
+
+    Sample j of `levels` drives ``level_neurons[q_j, r]`` at ms time_ms + period·j + r, so
+    a response advanced from `start_response` by q[:a], then q[a:], then ``silent_ms=
+    tail_ms`` equals ``simulate_responses(network, [q], level_neurons)``'s, spike for spike
+    (the tests check it): the steps are the same compiled ones, paused at step boundaries.
+    This is what extends a growing prefix sample by sample (docs/methods.md §6): keep the
+    state after the samples that are final, and run each prefix's own rest and silent tail
+    from a copy of it.
+
+    Parameters
+    ----------
+    response : ResponseState
+        From `start_response` or an earlier `advance_response`; left unchanged unless it
+        is `into`.
+    levels : 1-D int array
+        Levels in [0, V); may be empty.
+    silent_ms : int
+        Steps without input after the samples.
+    into : ResponseState, optional
+        A response of the same network whose memory the run takes (the state is copied
+        into it first, unless it is `response` itself, which is then advanced in place);
+        it must not be used afterwards, only the returned state. Without it a new state
+        is allocated.
+
+    Returns
+    -------
+    ResponseState
+    """
+    column = np.asarray(levels).reshape(-1, 1)
+    return advance_responses([response], column, silent_ms=silent_ms,
+                             into=None if into is None else [into])[0]
+
+
+def advance_responses(responses: Sequence[ResponseState], levels: Any, *, silent_ms: int = 0,
+                      into: Sequence[ResponseState] | None = None) -> list[ResponseState]:
+    """`advance_response` for several responses at once, response i taking column i of
+    `levels` (k, m); the inputs are checked once (a bank of networks, one per feature).
+
+    Returns
+    -------
+    list of ResponseState
+    """
+    rs = list(responses)
+    for r in rs:
+        if not isinstance(r, ResponseState):
+            raise DataError(f"responses must be ResponseStates (see start_response). Got "
+                            f"{type(r).__name__}.")
+    arr = np.asarray(levels)
+    if arr.ndim != 2 or arr.shape[1] != len(rs) or (arr.size and arr.dtype.kind not in "iu"):
+        raise DataError(f"levels must be an int array of shape (k, {len(rs)}), one column "
+                        f"per response. Got shape {arr.shape}, dtype {arr.dtype}.")
+    arr = arr.astype(np.int64, copy=False)
+    if arr.size:
+        n_levels = np.array([r.level_neurons.shape[0] for r in rs])
+        bad = np.flatnonzero((arr.min(axis=0) < 0) | (arr.max(axis=0) >= n_levels))
+        if bad.size:
+            i = int(bad[0])
+            raise DataError(f"levels column {i} holds values outside [0, {n_levels[i]}) "
+                            f"({arr[:, i].tolist()}); levels must be in [0, V). Give "
+                            "silence as silent_ms.")
+    silent = check_positive_int(silent_ms, "silent_ms", minimum=0)
+    targets: list[ResponseState | None] = [None] * len(rs)
+    if into is not None:
+        targets = list(into)
+        if len(targets) != len(rs) or any(
+                not isinstance(t, ResponseState) or t.network is not r.network
+                for t, r in zip(targets, rs, strict=False)):
+            raise DataError("into must hold one ResponseState of the same network per "
+                            "response.")
+    return [_advance_one(r, arr[:, i], silent, targets[i]) for i, r in enumerate(rs)]
+
+
+def _advance_one(response: ResponseState, column: IntArray, silent_ms: int,
+                 into: ResponseState | None) -> ResponseState:
+    period = response.sample_period_ms
+    lv = response.level_neurons
+    t0 = response.time_ms
+    k = column.shape[0]
+    ext = np.full(t0 + k * period, -1, dtype=np.int64)
+    if k:
+        ext[t0:].reshape(k, period)[:, : lv.shape[1]] = lv[column]
+    net = _engine(response.network).arrays
+    if into is None:
+        neurons = rest_state_kernel(net)
+        copy_state_kernel(response.neurons, neurons)
+    else:
+        neurons = into.neurons
+        if into is not response:
+            copy_state_kernel(response.neurons, neurons)
+    t1 = t0 + k * period + silent_ms
+    spikes = resume_kernel(net, neurons, ext, t0, t1, response.stimulus_current)
+    counts = response.counts
+    if spikes.shape[0]:
+        counts = counts + np.bincount(spikes[:, 1], minlength=counts.shape[0])
+    return ResponseState(network=response.network, level_neurons=lv,
+                         stimulus_current=response.stimulus_current,
+                         sample_period_ms=period, time_ms=t1,
+                         n_samples=response.n_samples + k, counts=counts, neurons=neurons)

@@ -5,7 +5,11 @@ P(give) it reports for the samples it holds is the model's own ``predict_proba``
 those samples, so a recording played through it sample by sample gives, bit for bit, the
 offline prediction of the same prefixes (docs/architecture.md, "Streaming"). All causal
 state (EWMA from the first sample, the filter alignment, the z-score and quantiser with
-the fitted statistics) is the model's, applied to the samples held. No LSL here.
+the fitted statistics) is the model's, applied to the samples held. In event mode a model
+that offers ``start_prefix()`` (CTTM) extends its previous prefix's state by each new
+sample instead (`cttm.models.cttm.CTTMPrefixState`: each network's state after the
+samples that are final, copied before the silent tail), with the same P(give), bit for
+bit. No LSL here.
 
 Two modes (`StreamingSpec.mode`):
 
@@ -260,6 +264,11 @@ class StreamingPredictor:
     model : fitted estimator
         Anything with ``predict_proba(X_observed, tau=τ)`` (every cttm estimator).
     spec : StreamingSpec
+    incremental : bool, default True
+        Event mode: extend the model's state by each new sample where the model offers
+        ``start_prefix()`` (CTTM: `cttm.models.cttm.CTTMPrefixState`) instead of predicting
+        the whole prefix again; the same P(give), bit for bit. Window mode always predicts
+        the window (its first sample changes with every hop, and the EWMA starts there).
 
     Attributes
     ----------
@@ -270,13 +279,19 @@ class StreamingPredictor:
     n_predictions : int
     """
 
-    def __init__(self, model: Any, spec: StreamingSpec) -> None:
+    def __init__(self, model: Any, spec: StreamingSpec, *, incremental: bool = True) -> None:
         if not hasattr(model, "predict_proba"):
             raise ConfigError(f"{type(model).__name__} has no predict_proba; pass a fitted "
                               "cttm estimator.")
         self.model = model
         self.spec = spec
+        self.incremental = bool(incremental)
         self.n_channels = len(spec.channel_names)
+        # the model's incremental prefix state, where it has one: made once (it holds the
+        # networks' memory) and cleared at every onset
+        start = getattr(model, "start_prefix", None)
+        self._prefix: Any = (start() if start is not None and self.incremental
+                             and spec.mode == "event" else None)
         self.reset()
 
     # -- state ---------------------------------------------------------------------------
@@ -307,6 +322,8 @@ class StreamingPredictor:
         if self.spec.mode != "event":
             raise ConfigError("onset() is for event mode; this model runs in window mode.")
         self._event = []
+        if self._prefix is not None:
+            self._prefix.clear()
         self._event_onset = float(time_s)
         self._event_end = None
         self._event_open = True
@@ -396,7 +413,11 @@ class StreamingPredictor:
         if n > self.spec.max_samples:
             self._close_event(f"event longer than {self.spec.max_samples} samples")
             return math.nan, None
-        p = self._predict(np.vstack(self._event), self.spec.tau_at(n))
+        if self._prefix is not None:
+            self._prefix.extend(sample)
+            p = self._checked(float(self._prefix.predict_proba(self.spec.tau_at(n))[1]), n)
+        else:
+            p = self._predict(np.vstack(self._event), self.spec.tau_at(n))
         if self.spec.policy.fires(p, n_samples=n, time_s=time_s,
                                   last_decision_s=-math.inf):
             self._event_open = False
@@ -425,11 +446,14 @@ class StreamingPredictor:
         return p, None
 
     def _predict(self, prefix: np.ndarray, tau: float) -> float:
+        return self._checked(float(self.model.predict_proba([prefix], tau=tau)[0, 1]),
+                             len(prefix))
+
+    def _checked(self, p: float, n_samples: int) -> float:
         self.n_predictions += 1
-        p = float(self.model.predict_proba([prefix], tau=tau)[0, 1])
         if not math.isfinite(p):  # NaN would read as "no decision", never as an error
             raise ModelOutputError(
                 f"This {type(self.model).__name__} gave a non-finite P(give) ({p}) for a "
-                f"prefix of {len(prefix)} samples: its fitted state cannot give "
+                f"prefix of {n_samples} samples: its fitted state cannot give "
                 "probabilities, so the predictor stops.")
         return p
