@@ -312,6 +312,15 @@ def test_minirocket_calibration_comes_from_grouped_inner_decisions(aeon_models):
 
 
 @needs_aeon
+def test_a_minirocket_row_does_not_depend_on_the_other_events_of_its_request(aeon_models):
+    model, X_test = aeon_models[0]["minirocket"], aeon_models[1]
+    labels, proba = model.predict_with_proba_taus(X_test, TAUS)
+    alone = model.predict_with_proba_taus(X_test[3:4], TAUS)
+    np.testing.assert_array_equal(alone[0][:, 0], labels[:, 3])
+    np.testing.assert_array_equal(alone[1][:, 0], proba[:, 3])
+
+
+@needs_aeon
 @pytest.mark.parametrize("name", AEON_METHODS)
 def test_an_aeon_prefix_row_does_not_depend_on_samples_after_the_cut(aeon_models, name):
     model, X_test = aeon_models[0][name], aeon_models[1]

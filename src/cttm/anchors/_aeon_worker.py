@@ -125,7 +125,10 @@ def minirocket_decision(params: dict, arrays: dict) -> dict:
             raise ValueError(f"τ index {t}: MiniRocket gave {features.shape[1]} features but "
                              f"the ridge takes {coef.shape[1]}.")
         scaled = features / np.asarray(arrays[f"t{t}/scale"], dtype=np.float64)
-        out[f"decision{t}"] = scaled @ coef[0] + float(arrays[f"t{t}/intercept"][0])
+        # Row by row (numpy's pairwise sum along each row), so an event's decision is the
+        # same whichever other events share its request.
+        out[f"decision{t}"] = (scaled * coef[0]).sum(axis=1) + float(
+            arrays[f"t{t}/intercept"][0])
     return out
 
 
