@@ -95,7 +95,11 @@ def train_live_command(
                                                   "decisions.")] = 2.0,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
 ) -> None:
-    """Fit a streaming model on every subject of a dataset and save it with its settings."""
+    """Fit a streaming model on every subject of a dataset and save it with its settings
+    and its model card (also written as Markdown beside it; `cttm inspect` shows both)."""
+    import numpy as np
+
+    from cttm.deploy import fitted_card, write_card
     from cttm.stream.evaluate import load_recordings
     from cttm.stream.modelfile import save_streaming_model
     from cttm.stream.training import fit_event_model, fit_window_model
@@ -114,14 +118,27 @@ def train_live_command(
                                           sample_rate_hz=events.sample_rate_hz,
                                           policy=policy, method=method)
             what = f"{len(events)} events"
+            labels, longest = np.asarray(events.y), max(x.shape[0] for x in events.X)
         else:
             model, spec, windows = fit_window_model(
                 make(), recs, anns, window_samples=window, hop_samples=hop,
                 train_hop_samples=train_hop, policy=policy, method=method)
             what = f"{len(windows.X)} windows of {window} samples"
-    path = save_streaming_model(model, spec, out)
+            labels, longest = windows.y, window
+    subjects = sorted({str(r.subject) for r in recs})
+    card = fitted_card(model, method=method, seed=seed, channel_names=spec.channel_names,
+                       sample_rate_hz=spec.sample_rate_hz, training_data={
+                           "name": name, "source": "", "licence": "", "notes":
+                           f"streaming model, {mode} mode: {what}",
+                           "n_events": int(labels.size),
+                           "counts": {"give": int(np.sum(labels == 1)),
+                                      "keep": int(np.sum(labels == 0))},
+                           "n_subjects": len(subjects), "subjects": subjects,
+                           "longest_event_samples": int(longest)})
+    path = save_streaming_model(model, spec, out, card=card)
+    card_path = write_card(path)
     console.print(f"trained {method} ({mode} mode) on {what} of {name}; policy "
-                  f"{spec.policy.describe()}; wrote {path}")
+                  f"{spec.policy.describe()}; wrote {path} and {card_path}")
 
 
 @app.command("replay")
@@ -142,10 +159,24 @@ def replay_command(
     seed: Annotated[int, typer.Option(help="Seed when SOURCE is 'synthetic'.")] = 0,
     lan: Annotated[bool, typer.Option("--lan", help="Visible to other machines (default: "
                                                     "this machine only).")] = False,
+    recording_time: Annotated[bool, typer.Option(
+        "--recording-time", help="Stamp samples with the recording's timing at any --speed "
+                                 "(future times when faster than real time) instead of the "
+                                 "time they are pushed.")] = False,
 ) -> None:
-    """Play a recording (XDF file or dataset trial) as live LSL streams with its timing."""
+    """Play a recording (XDF file or dataset trial) as live LSL streams with its timing.
+
+    Samples are stamped with the LSL time they are pushed: at --speed 4 a 20 Hz stream is
+    announced and stamped as 80 Hz. Gaps in a stream (no samples for more than two periods)
+    are announced before playing."""
     from cttm.stream.lsl import configure_lsl
-    from cttm.stream.replay import Replayer, load_trial, streams_from_recording, streams_from_xdf
+    from cttm.stream.replay import (
+        Replayer,
+        gaps,
+        load_trial,
+        streams_from_recording,
+        streams_from_xdf,
+    )
 
     configure_lsl(loopback=not lan)
     if source.lower().endswith(".xdf"):
@@ -155,15 +186,24 @@ def replay_command(
         rec, ann = load_trial(source, subject=subject, trial=trial, seed=seed)
         streams = streams_from_recording(rec, ann)
         what = f"{source} subject {rec.subject} trial {rec.trial} ({rec.duration_s:.1f} s)"
-    table = Table(title=f"replaying {what} at {speed:g}×" + (", looping" if loop else ""))
-    for col in ("stream", "type", "channels", "rate", "samples"):
+    stamps = "recording" if recording_time else "replay"
+    factor = speed if stamps == "replay" else 1.0
+    table = Table(title=f"replaying {what} at {speed:g}×" + (", looping" if loop else "")
+                  + ("" if speed == 1 else f", stamped at {stamps} time"))
+    for col in ("stream", "type", "channels", "rate", "samples", "gaps"):
         table.add_column(col)
+    found = {s.name: gaps(s) for s in streams}
     for s in streams:
-        table.add_row(s.name, s.type, str(len(s.channel_labels)),
-                      f"{s.nominal_srate_hz:g} Hz" if s.nominal_srate_hz else "irregular",
-                      str(s.times_s.size))
+        rate = (f"{s.nominal_srate_hz * factor:g} Hz" if s.nominal_srate_hz else "irregular")
+        table.add_row(s.name, s.type, str(len(s.channel_labels)), rate, str(s.times_s.size),
+                      str(len(found[s.name])) if not s.is_marker else "—")
     console.print(table)
-    player = Replayer(streams, speed=speed, loop=loop)
+    first = min(float(s.times_s[0]) for s in streams)
+    for name, where in found.items():
+        for start_s, length_s in where:
+            console.print(f"gap: '{name}' has no samples for {length_s:.3f} s after "
+                          f"{start_s - first:.3f} s (recording time from the start)")
+    player = Replayer(streams, speed=speed, loop=loop, stamps=stamps)
     try:
         player.open()
         n = player.run(duration_s=duration, lead_in_s=lead_in)
@@ -218,72 +258,148 @@ def _live_view(loop: Any) -> Group:
     return Group(status, p_line, streams, decisions, notes)
 
 
+_LIVE_DEFAULTS: dict[str, Any] = {
+    "onset_stream": None, "duration": None, "timeout": 10.0, "prefix": "cttm",
+    "marker_wait_ms": 10.0, "plain": False, "lan": False, "threshold": None,
+    "min_samples": None, "holdoff_s": None, "log": None, "status": True, "warm_up": True,
+}
+
+
+def _live_settings(config: Path | None, flags: dict[str, Any]) -> dict[str, Any]:
+    """The command's settings: the defaults, then the --config file, then the flags given."""
+    from cttm.stream.live import read_live_config
+
+    settings = dict(_LIVE_DEFAULTS, model=None, stream=None)
+    if config is not None:
+        settings.update(read_live_config(config))
+    settings.update({k: v for k, v in flags.items() if v is not None})
+    return settings
+
+
+def _live_policy(spec: Any, settings: dict[str, Any]) -> Any:
+    """The model's trigger policy with any threshold, min_samples, holdoff_s given."""
+    from cttm.stream.predictor import TriggerPolicy
+
+    given = {k: settings[k] for k in ("threshold", "min_samples", "holdoff_s")
+             if settings[k] is not None}
+    if not given:
+        return spec
+    return spec.with_policy(TriggerPolicy(**{**spec.policy.to_dict(), **given}))
+
+
 @app.command("live")
 @clean_errors
 def live_command(
-    model_path: Annotated[Path, typer.Argument(help="Streaming model file (cttm "
-                                                    "train-live).")],
-    stream: Annotated[list[str], typer.Option("--stream", help="Sensor stream name or type "
-                                                              "(repeat for each).")],
-    onset_stream: Annotated[str | None, typer.Option("--onset-stream",
-                                                     help="Markers stream with event "
-                                                          "onsets (event mode).")] = None,
+    model_path: Annotated[Path | None, typer.Argument(
+        help="Streaming model file (cttm train-live); or 'model' in --config.")] = None,
+    stream: Annotated[list[str] | None, typer.Option(
+        "--stream", help="Sensor stream name or type (repeat for each).")] = None,
+    config: Annotated[Path | None, typer.Option(
+        "--config", help="A TOML file of these settings (keys as the flags: stream, "
+                         "onset_stream, threshold, log, ...); flags override it.")] = None,
+    onset_stream: Annotated[str | None, typer.Option(
+        "--onset-stream", help="Markers stream with event onsets (event mode).")] = None,
     duration: Annotated[float | None, typer.Option(help="Stop after this many seconds.")]
     = None,
-    timeout: Annotated[float, typer.Option(help="Seconds to wait for each stream.")] = 10.0,
-    prefix: Annotated[str, typer.Option(help="Outlet name prefix.")] = "cttm",
-    marker_wait_ms: Annotated[float, typer.Option(help="Event mode: how long a sample waits "
-                                                       "for a marker sent with it.")] = 10.0,
-    plain: Annotated[bool, typer.Option("--plain", help="One line per decision instead of "
-                                                        "the live view.")] = False,
-    lan: Annotated[bool, typer.Option("--lan", help="Use streams of other machines "
-                                                    "(default: this machine only).")]
-    = False,
+    timeout: Annotated[float | None, typer.Option(help="Seconds to wait for each stream "
+                                                       "[default: 10].")] = None,
+    prefix: Annotated[str | None, typer.Option(help="Outlet name prefix [default: cttm].")]
+    = None,
+    marker_wait_ms: Annotated[float | None, typer.Option(
+        help="Event mode: how long a sample waits for a marker sent with it [default: "
+             "10].")] = None,
+    threshold: Annotated[float | None, typer.Option(
+        help="Give when P(give) >= this [default: the model's].")] = None,
+    min_samples: Annotated[int | None, typer.Option(
+        help="Event mode: no decision before n samples [default: the model's].")] = None,
+    holdoff_s: Annotated[float | None, typer.Option(
+        help="Window mode: seconds between decisions [default: the model's].")] = None,
+    log: Annotated[Path | None, typer.Option(
+        "--log", help="Append every decision to this TSV file (time_s, label, p_give, "
+                      "n_samples, onset_s).")] = None,
+    status: Annotated[bool | None, typer.Option(
+        "--status/--no-status", help="Publish '<prefix>-status' (JSON, 1 Hz) [default: "
+                                     "on].")] = None,
+    warm: Annotated[bool | None, typer.Option(
+        "--warm-up/--no-warm-up", help="Run the model once before opening the streams "
+                                       "[default: on].")] = None,
+    plain: Annotated[bool | None, typer.Option(
+        "--plain/--view", help="One line per decision and per stream event instead of the "
+                               "live view.")] = None,
+    lan: Annotated[bool | None, typer.Option(
+        "--lan/--loopback", help="Use streams of other machines (default: this machine "
+                                 "only).")] = None,
 ) -> None:
     """Predict live from LSL streams: P(give), decisions and stream health; Ctrl-C or SIGTERM
     ends it (streams closed, summary printed, exit status 0)."""
     from rich.live import Live
 
+    from cttm.exceptions import ConfigError
     from cttm.stream.live import LiveLoop
     from cttm.stream.modelfile import load_streaming_model
 
-    model, spec, sha = load_streaming_model(model_path)
-    with err_console.status("resolving streams"):
-        loop = LiveLoop(model, spec, sha, stream, onset_stream=onset_stream,
-                        timeout_s=timeout, loopback=not lan, prefix=prefix,
-                        marker_delay_s=marker_wait_ms / 1000.0)
-    console.print(f"model {model_path.name} (sha256 {sha[:12]}…), {spec.method} "
-                  f"{spec.mode} mode, policy {spec.policy.describe()}; publishing "
-                  f"'{prefix}-decisions' and '{prefix}-probability'")
+    settings = _live_settings(config, {
+        "model": None if model_path is None else str(model_path), "stream": stream,
+        "onset_stream": onset_stream, "duration": duration, "timeout": timeout,
+        "prefix": prefix, "marker_wait_ms": marker_wait_ms, "threshold": threshold,
+        "min_samples": min_samples, "holdoff_s": holdoff_s,
+        "log": None if log is None else str(log), "status": status, "warm_up": warm,
+        "plain": plain, "lan": lan})
+    if settings["model"] is None:
+        raise ConfigError("Name the streaming model file (MODEL_PATH, or 'model' in "
+                          "--config).")
+    if not settings["stream"]:
+        raise ConfigError("Name at least one sensor stream (--stream, or 'stream' in "
+                          "--config).")
+    model_file = Path(settings["model"])
+    model, spec, sha = load_streaming_model(model_file)
+    spec = _live_policy(spec, settings)
+    prefix = settings["prefix"]
+    with err_console.status("warming up the model, resolving streams"):
+        loop = LiveLoop(model, spec, sha, settings["stream"],
+                        onset_stream=settings["onset_stream"],
+                        timeout_s=float(settings["timeout"]), loopback=not settings["lan"],
+                        prefix=prefix, marker_delay_s=float(settings["marker_wait_ms"]) / 1e3,
+                        decision_log=settings["log"], status=settings["status"],
+                        warm=settings["warm_up"])
+    outlets = f"'{prefix}-decisions', '{prefix}-probability'" + (
+        f" and '{prefix}-status'" if settings["status"] else "")
+    warm_text = (f"; warm-up {loop.warm_up_s * 1e3:.0f} ms"
+                 if math.isfinite(loop.warm_up_s) else "")
+    console.print(f"model {model_file.name} (sha256 {sha[:12]}…), {spec.method} "
+                  f"{spec.mode} mode, policy {spec.policy.describe()}{warm_text}; "
+                  f"publishing {outlets}"
+                  + (f"; logging decisions to {settings['log']}" if settings["log"] else ""))
     stopped_by: list[str] = []
     previous = _stop_on_signals(loop, stopped_by)
     try:
-        if plain:
+        if settings["plain"]:
             seen = 0
-            shown: set[str] = set()
+            noted = 0
 
             def tick(lp: Any) -> None:
-                nonlocal seen
+                nonlocal seen, noted
                 new = min(lp.n_decisions - seen, len(lp.decisions))
                 for d in list(lp.decisions)[len(lp.decisions) - new:]:
                     console.print(f"{d.time_s:.3f} {d.marker()} (n = {d.n_samples})")
                 seen = lp.n_decisions
-                for note in lp.notes:
-                    if note not in shown:
+                for number, note in list(lp.note_log):
+                    if number > noted:
                         console.print(f"[dim]{note}[/]")
-                        shown.add(note)
+                noted = lp.n_notes
 
-            loop.run(duration_s=duration, on_tick=tick)
+            loop.run(duration_s=settings["duration"], on_tick=tick)
             tick(loop)
         else:
             with Live(_live_view(loop), console=console, refresh_per_second=4,
                       transient=False) as view:
-                loop.run(duration_s=duration, on_tick=lambda lp: view.update(_live_view(lp)))
+                loop.run(duration_s=settings["duration"],
+                         on_tick=lambda lp: view.update(_live_view(lp)))
                 view.update(_live_view(loop))
     except KeyboardInterrupt:
         pass
     except ModelOutputError as exc:
-        raise ModelFileError(f"{model_path}: {exc}") from None
+        raise ModelFileError(f"{model_file}: {exc}") from None
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
@@ -292,8 +408,9 @@ def live_command(
         console.print(f"stopped by {stopped_by[0]}")
     lat = sorted(loop.latencies_s)
     p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1e3 if lat else math.nan
+    first = (f"; first prediction {loop.latencies_s[0] * 1e3:.1f} ms" if lat else "")
     console.print(f"ended: {loop.n_rows} rows, {loop.n_invalid_rows} invalid, "
-                  f"{loop.n_decisions} decisions; p99 row-to-push {p99:.1f} ms")
+                  f"{loop.n_decisions} decisions; p99 row-to-push {p99:.1f} ms{first}")
 
 
 def _stop_on_signals(loop: Any, stopped_by: list[str]) -> dict[int, Any]:

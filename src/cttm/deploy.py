@@ -34,8 +34,8 @@ from cttm.exceptions import (
 )
 
 __all__ = ["PredictionInput", "PredictionResult", "TrainedModel", "card_markdown",
-           "card_path_for", "model_card", "predict_data", "read_prediction_input",
-           "train_model"]
+           "card_path_for", "fitted_card", "model_card", "predict_data",
+           "read_prediction_input", "streaming_lines", "train_model", "write_card"]
 
 CARD_VERSION = 1
 
@@ -254,6 +254,78 @@ def train_model(
                         sha256=loaded.sha256)
 
 
+def fitted_card(estimator: Any, *, method: str, seed: int, training_data: dict[str, Any],
+                channel_names: Sequence[str], sample_rate_hz: float) -> dict[str, Any]:
+    """The model card of an estimator fitted outside `train_model` (`cttm train-live`).
+
+    `training_data` holds what `card_markdown` shows of the data: name, source, licence,
+    notes, n_events (training observations: events, or windows in window mode), counts
+    (give, keep), n_subjects, subjects, longest_event_samples. Channel units are not
+    known here. No cross-validated score is computed.
+    """
+    return {
+        "card_version": CARD_VERSION, "method": method,
+        "estimator": type(estimator).__name__, "cttm_version": __version__,
+        "seed": int(seed),
+        "channels": [{"name": str(c), "unit": ""} for c in channel_names],
+        "sample_rate_hz": float(sample_rate_hz), "training_data": dict(training_data),
+        "taus": None if getattr(estimator, "taus_", None) is None
+        else [float(t) for t in estimator.taus_],
+        "selected_encodings": _selected(estimator), "inner_search": _search(estimator),
+        "inner_choice": _choices(estimator), "cross_validation": None,
+        "polychronous_groups": polychronous_groups(estimator),
+    }
+
+
+def write_card(model_path: str | Path) -> Path:
+    """Write the Markdown card of a verified model file beside it (`card_path_for`)."""
+    from cttm.models.persist import load_model_file
+
+    loaded = load_model_file(model_path)
+    path = card_path_for(model_path)
+    path.write_text(card_markdown(loaded.header, (loaded.extra or {}).get("card"),
+                                  loaded.sha256), encoding="utf-8")
+    return path
+
+
+def _schedule_runs(tau_for_n: Sequence[float]) -> list[tuple[int, int, float]]:
+    """(first n, last n, τ) of each run of equal τ in a schedule τ(n), n from 1."""
+    runs: list[tuple[int, int, float]] = []
+    for n, tau in enumerate(tau_for_n, 1):
+        if runs and runs[-1][2] == tau:
+            runs[-1] = (runs[-1][0], n, tau)
+        else:
+            runs.append((n, n, tau))
+    return runs
+
+
+def streaming_lines(settings: dict[str, Any]) -> list[str]:
+    """Markdown lines of a streaming model's settings (a model file's ``streaming``
+    section): mode, trigger policy, τ schedule or window, channels and rate."""
+    spec = settings.get("spec") or {}
+    policy = spec.get("policy") or {}
+    lines = ["## Streaming (cttm live)", "",
+             f"- mode: {spec.get('mode')}" + (f" ({spec.get('method')})"
+                                              if spec.get("method") else ""),
+             f"- threshold: give when P(give) ≥ {_fmt(policy.get('threshold'))}",
+             f"- policy: no decision before {policy.get('min_samples')} samples since onset "
+             f"(event mode); hold-off {_fmt(policy.get('holdoff_s'))} s between decisions "
+             "(window mode)",
+             f"- sample rate: {_fmt(spec.get('sample_rate_hz'))} Hz, "
+             f"{len(spec.get('channel_names') or [])} channels"]
+    if spec.get("mode") == "window":
+        lines.append(f"- window: the last {spec.get('window_samples')} samples after every "
+                     f"{spec.get('hop_samples')} sample(s), read at τ = 1")
+        return lines
+    lines += [f"- longest prefix predicted: {spec.get('max_samples')} samples since onset",
+              f"- τ schedule (readout used for a prefix of n samples; "
+              f"{spec.get('tau_rule', '')}):", "", "| n (samples since onset) | τ |",
+              "|---|---|"]
+    for first, last, tau in _schedule_runs(spec.get("tau_for_n") or []):
+        lines.append(f"| {first}" + (f"–{last}" if last > first else "") + f" | {tau:g} |")
+    return lines
+
+
 def model_card(path: str | Path) -> dict[str, Any]:
     """The card of a verified model file: header facts, the stored card and the digest.
 
@@ -280,6 +352,7 @@ def model_card(path: str | Path) -> dict[str, Any]:
         "sample_rate_hz": getattr(model, "sample_rate_hz_", None),
         "extra_sections": sorted((loaded.extra or {}).keys()),
         "polychronous_groups": polychronous_groups(model),
+        "streaming": ((loaded.extra or {}).get("streaming") or {}).get("spec"),
         "card": card,
     }
 
@@ -313,8 +386,11 @@ def card_markdown(header: dict[str, Any], card: dict[str, Any] | None, sha256: s
     sections = sorted(k for k in (header.get("extra") or {}) if k != "card")
     if sections:
         lines.append(f"- further sections stored with the model: {', '.join(sections)}")
+    streaming = (header.get("extra") or {}).get("streaming")
+    stream_lines = ["", *streaming_lines(streaming)] if isinstance(streaming, dict) else []
     if card is None:
         lines += ["", "No model card was stored with this model (saved without `cttm train`)."]
+        lines += stream_lines
         lines += ["", "## Configuration", "", *_params_lines(header.get("params", {}))]
         return "\n".join(lines) + "\n"
     lines += [f"- seed: {card.get('seed')}", f"- sample rate: {_fmt(card.get('sample_rate_hz'))}"
@@ -379,6 +455,7 @@ def card_markdown(header: dict[str, Any], card: dict[str, Any] | None, sha256: s
             lines.append(f"| {r.get('tau', 1.0):g} | {r.get('descriptor')} | {r.get('m')} | "
                          f"{r.get('readout')} | {_fmt(r.get('C'))} | {_fmt(r.get('gamma'))} | "
                          f"{_fmt(r.get('score_cv'))} |")
+    lines += stream_lines
     groups = card.get("polychronous_groups")
     if groups:
         lines += ["", "## Polychronous groups (SNN-PNG's features)", "",

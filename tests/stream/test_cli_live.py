@@ -32,7 +32,7 @@ def test_live_runs_a_saved_model_on_replayed_streams_and_ends_cleanly(
     path = save_streaming_model(model, spec.with_policy(TriggerPolicy(threshold=0.5)),
                                 tmp_path / "live.cttm.npz")
     rec, ann = held_out_trial
-    player = Replayer(streams_from_recording(rec, ann), speed=4.0)
+    player = Replayer(streams_from_recording(rec, ann), speed=4.0, stamps="recording")
     player.open()
     thread = threading.Thread(target=player.run, kwargs={"lead_in_s": 1.0})
     thread.start()

@@ -66,7 +66,7 @@ def test_replayed_xdf_through_the_live_loop_gives_the_offline_streaming_decision
     assert offline, "the test needs at least one decision"
 
     prefix = unique_name("cttm")
-    player = Replayer(streams_from_xdf(path), speed=4.0)
+    player = Replayer(streams_from_xdf(path), speed=4.0, stamps="recording")
     player.open()
     loop = LiveLoop(model, spec, "0" * 64, ["Epoc", "Kinect", "Myo"],
                     onset_stream="cttm-events", timeout_s=5.0, prefix=prefix,

@@ -47,7 +47,7 @@ def test_replayed_streams_arrive_with_names_labels_values_and_timing(pylsl_loopb
     streams = [ReplayStream(unique_name(s.name), s.type, s.channel_labels, s.nominal_srate_hz,
                             s.channel_format, s.times_s, s.values)
                for s in streams_from_recording(rec, ann)]
-    player = Replayer(streams, speed=20.0)
+    player = Replayer(streams, speed=20.0, stamps="recording")
     player.open()
     sensor = next(s for s in streams if not s.is_marker)
     marker_stream = next(s for s in streams if s.is_marker)

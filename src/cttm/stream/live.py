@@ -17,6 +17,7 @@ first; an onset that still comes late takes the samples already held
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import threading
@@ -24,7 +25,8 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from pathlib import Path
+from typing import IO, Any
 
 import numpy as np
 
@@ -34,7 +36,11 @@ from cttm.stream.lsl import DecisionOutlets, MarkerInlet, SensorInlet, configure
 from cttm.stream.modelfile import model_description
 from cttm.stream.predictor import Decision, StreamingPredictor, StreamingSpec
 
-__all__ = ["LiveLoop", "parse_marker"]
+__all__ = ["DECISION_LOG_COLUMNS", "LIVE_OPTIONS", "LiveLoop", "parse_marker",
+           "read_live_config", "warm_up"]
+
+DECISION_LOG_COLUMNS = ("time_s", "label", "p_give", "n_samples", "onset_s")
+STATUS_PERIOD_S = 1.0  # the status stream's period
 
 _START = re.compile(r"^\s*(?:(?P<label>.+?)\s*[_\- ]\s*)?start\s*$|^\s*onset\s*$", re.I)
 _END = re.compile(r"^\s*(?:(?P<label>.+?)\s*[_\- ]\s*)?end\s*$", re.I)
@@ -80,6 +86,29 @@ def _check_rates(inlets: Sequence[Any], model_rate_hz: float) -> None:
                 "model at its rate.")
 
 
+def warm_up(predictor: StreamingPredictor, *, n_samples: int = 3) -> float:
+    """Run the predictor's model once on a few samples of zeros, then reset the predictor,
+    so that compilation and first-call costs are paid before any stream is open; the
+    seconds it took.
+
+    Event mode: an onset and `n_samples` samples (every path the first samples of an event
+    take); window mode: one window. A model that cannot predict zeros raises its own error
+    here, before the inlets open, as it would on the first live sample.
+    """
+    started = time.monotonic()
+    spec = predictor.spec
+    zeros = np.zeros(len(spec.channel_names))
+    if spec.mode == "event":
+        predictor.onset(0.0)
+        count = min(n_samples, spec.max_samples)
+    else:
+        count = int(spec.window_samples or 1)
+    for k in range(count):
+        predictor.step(zeros, k / spec.sample_rate_hz)
+    predictor.reset()
+    return time.monotonic() - started
+
+
 class LiveLoop:
     """Run a streaming model on live LSL streams (module docstring).
 
@@ -103,13 +132,22 @@ class LiveLoop:
     stale_after_s : float, optional
         Wall time a stream must have been silent before it may be declared stale
         (default max(0.2 s, the grid's max_wait_s)).
+    decision_log : path, optional
+        A TSV file every decision is appended to as it is made (`DECISION_LOG_COLUMNS`:
+        time_s, label, p_give, n_samples, onset_s; a header when the file is new).
+    status : bool
+        Publish ``<prefix>-status``: one JSON string per `STATUS_PERIOD_S` (`status_report`).
+    warm : bool
+        Run the model once (`warm_up`) before the inlets open, so that the first live
+        sample is not slowed by compilation; `warm_up_s` says how long it took.
     """
 
     def __init__(self, model: Any, spec: StreamingSpec, sha256: str, streams: Sequence[str],
                  *, onset_stream: str | None = None, timeout_s: float = 5.0,
                  loopback: bool = True, prefix: str = "cttm",
                  marker_delay_s: float = 0.01, stale_after_s: float | None = None,
-                 history: int = 400) -> None:
+                 history: int = 400, decision_log: str | Path | None = None,
+                 status: bool = True, warm: bool = True) -> None:
         if not streams:
             raise ConfigError("Name at least one sensor stream (--stream).")
         if spec.mode == "event" and onset_stream is None:
@@ -121,10 +159,16 @@ class LiveLoop:
                                  "settings; rebuild the streaming model.")
         configure_lsl(loopback=loopback)
         self.spec = spec
+        self.sha256 = sha256
         self.inlets: list[SensorInlet] = []
         self.markers: MarkerInlet | None = None
         self.outlets: DecisionOutlets | None = None
+        self._log: IO[str] | None = None
+        self.predictor = StreamingPredictor(model, spec)
+        self.warm_up_s = warm_up(self.predictor) if warm else math.nan
         try:
+            if decision_log is not None:
+                self._log = _open_decision_log(Path(decision_log))
             for name in streams:
                 self.inlets.append(SensorInlet(name, timeout_s=timeout_s))
             if onset_stream is not None:
@@ -137,9 +181,9 @@ class LiveLoop:
             self.grid = SampleGrid(columns, len(spec.channel_names), spec.sample_rate_hz,
                                    max_wait_s=wait, max_gap_s=max(2.0, 4 * wait),
                                    names=[i.name for i in self.inlets])
-            self.predictor = StreamingPredictor(model, spec)
             self.outlets = DecisionOutlets(model_description(spec, sha256),
-                                           sample_rate_hz=spec.sample_rate_hz, prefix=prefix)
+                                           sample_rate_hz=spec.sample_rate_hz, prefix=prefix,
+                                           status=status)
         except BaseException:
             self.close()
             raise
@@ -152,6 +196,14 @@ class LiveLoop:
         self.decisions: deque[Decision] = deque(maxlen=50)
         self.recent_p: deque[tuple[float, float]] = deque(maxlen=history)
         self.notes: deque[str] = deque(maxlen=12)
+        self.note_log: deque[tuple[int, str]] = deque(maxlen=1000)  # (number, note)
+        self.n_notes = 0
+        self._all_stopped_since: float | None = None
+        self._ever_arrived = False
+        self._rate_count = [0] * len(self.inlets)  # samples since the last status report
+        self._nonfinite_channels: list[set[str]] = [set() for _ in self.inlets]
+        self._next_status = time.monotonic()
+        self._status_at = time.monotonic()
         for inlet in self.inlets:
             if not inlet.nominal_srate_hz > 0:
                 self._note(f"'{inlet.name}' announces no nominal rate; its samples are held "
@@ -174,6 +226,13 @@ class LiveLoop:
         for s, got in enumerate(arrived_now):
             if got:
                 self._last_arrival[s] = now
+                times, values = pulled[s]
+                self._rate_count[s] += times.size
+                bad = ~np.isfinite(values).all(axis=0)
+                if bad.any():
+                    self._nonfinite_channels[s].update(
+                        self.inlets[s].channel_names[i] for i in np.flatnonzero(bad))
+        self._watch_silence(now, any(arrived_now))
         # A stream may be declared stale only once it has been silent for a while in wall
         # time too: chunked delivery (or a fast replay) is not a fault.
         stale_ok = [now - self._last_arrival[s] > self.silent_s for s in range(len(pulled))]
@@ -200,7 +259,71 @@ class LiveLoop:
         ready = time.monotonic() - self.marker_delay_s
         while self._pending and self._pending[0].arrived <= ready:
             out += self._process(self._pending.popleft())
+        if self.outlets is not None and self.outlets.status is not None and \
+                time.monotonic() >= self._next_status:
+            self.outlets.push_status(json.dumps(self.status_report(), allow_nan=False))
+            self._next_status = time.monotonic() + STATUS_PERIOD_S
         return out
+
+    def _watch_silence(self, now: float, arrived: bool) -> None:
+        """Note when every stream has been silent for a while (wall time) and when data
+        come back: the grid sees neither (it waits for the next sample)."""
+        if arrived:
+            self._ever_arrived = True
+            if self._all_stopped_since is not None:
+                self._note(f"streams are back after {now - self._all_stopped_since:.1f} s "
+                           "without samples")
+                self._all_stopped_since = None
+            return
+        if not self._ever_arrived or self._all_stopped_since is not None:
+            return
+        last = max(self._last_arrival)
+        if now - last > max(1.0, 4 * self.silent_s):
+            self._all_stopped_since = last
+            self._note(f"all streams stopped: no samples for {now - last:.1f} s (last grid "
+                       f"row at {self.last_row_time:.3f})")
+
+    def status_report(self) -> dict[str, Any]:
+        """What ``<prefix>-status`` carries (JSON): each stream's lag (LSL now − its last
+        timestamp), samples/s since the last report, status, stale flag and channels that
+        held NaN/inf since the last report; rows, decisions, the last decision, p50/p99
+        row-to-push latency of the last 1000 rows (ms), and the model's digest."""
+        now_wall = time.monotonic()
+        span = max(now_wall - self._status_at, 1e-9)
+        now = local_clock()
+        streams = []
+        for s, inlet in enumerate(self.inlets):
+            h = inlet.health
+            lag = now - h.last_timestamp if math.isfinite(h.last_timestamp) else None
+            streams.append({
+                "name": h.name, "status": h.status,
+                "lag_s": None if lag is None else round(lag, 4),
+                "samples_per_s": round(self._rate_count[s] / span, 2),
+                "stale": bool(self.grid.stale[s]) or h.status.startswith("stale"),
+                "nonfinite_channels": sorted(self._nonfinite_channels[s]),
+                "samples": h.n_samples})
+            self._rate_count[s] = 0
+            self._nonfinite_channels[s] = set()
+        self._status_at = now_wall
+        lat = np.asarray(self.latencies_s[-1000:]) * 1e3
+        last = self.decisions[-1] if self.decisions else None
+        return {
+            "time_s": round(now, 4), "model_sha256": self.sha256,
+            "method": self.spec.method, "mode": self.spec.mode,
+            "threshold": self.spec.policy.threshold, "streams": streams,
+            "all_streams_stopped": self._all_stopped_since is not None,
+            "rows": self.n_rows, "invalid_rows": self.n_invalid_rows,
+            "decisions": self.n_decisions,
+            "last_decision": None if last is None else {
+                "time_s": last.time_s, "label": "give" if last.label == 1 else "keep",
+                "p_give": round(last.p_give, 4), "n_samples": last.n_samples,
+                "onset_s": last.onset_s},
+            "latency_ms": {"p50": round(float(np.percentile(lat, 50)), 3) if lat.size
+                           else None,
+                           "p99": round(float(np.percentile(lat, 99)), 3) if lat.size
+                           else None},
+            "predictor": self.predictor.status,
+        }
 
     def _process(self, row: _Row) -> list[Decision]:
         started = time.monotonic()
@@ -222,6 +345,11 @@ class LiveLoop:
             self.outlets.push_decision(d.marker(), d.time_s)
             self.decisions.append(d)
             self.n_decisions += 1
+            if self._log is not None:
+                onset = "" if d.onset_s is None else f"{d.onset_s:.6f}"
+                self._log.write(f"{d.time_s:.6f}\t{'give' if d.label == 1 else 'keep'}\t"
+                                f"{d.p_give:.6f}\t{d.n_samples}\t{onset}\n")
+                self._log.flush()
         self.outlets.push_probabilities([p], [row.time_s])
         if math.isfinite(p):
             self.latencies_s.append(time.monotonic() - started)
@@ -235,7 +363,10 @@ class LiveLoop:
         return out
 
     def _note(self, text: str) -> None:
-        self.notes.append(f"{time.strftime('%H:%M:%S')} {text}")
+        line = f"{time.strftime('%H:%M:%S')} {text}"
+        self.notes.append(line)
+        self.n_notes += 1
+        self.note_log.append((self.n_notes, line))
 
     def _update_health(self) -> None:
         now = local_clock()
@@ -279,9 +410,73 @@ class LiveLoop:
         if self.outlets is not None:
             self.outlets.close()
             self.outlets = None
+        if self._log is not None:
+            self._log.close()
+            self._log = None
 
     def __enter__(self) -> LiveLoop:
         return self
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def _open_decision_log(path: Path) -> IO[str]:
+    """The decision log opened for appending; a header line when the file is new."""
+    try:
+        new = not path.exists() or path.stat().st_size == 0
+        handle = path.open("a", encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"Cannot write the decision log {path}: {exc.strerror}.") from None
+    if new:
+        handle.write("\t".join(DECISION_LOG_COLUMNS) + "\n")
+        handle.flush()
+    return handle
+
+
+# `cttm live --config FILE`: every key is also a flag of the command (dashes or
+# underscores), with its TOML type; flags given on the command line override the file.
+LIVE_OPTIONS: dict[str, tuple[type, ...]] = {
+    "model": (str,), "stream": (list, str), "onset_stream": (str,), "duration": (int, float),
+    "timeout": (int, float), "prefix": (str,), "marker_wait_ms": (int, float),
+    "plain": (bool,), "lan": (bool,), "threshold": (int, float), "min_samples": (int,),
+    "holdoff_s": (int, float), "log": (str,), "status": (bool,), "warm_up": (bool,),
+}
+
+
+def read_live_config(path: str | Path) -> dict[str, Any]:
+    """The settings of a ``live.toml`` file (keys of `LIVE_OPTIONS`), checked.
+
+    A relative ``model`` or ``log`` path is taken from the file's folder. An unknown key,
+    a value of the wrong type or a file that is not TOML is one ConfigError naming the
+    file and the key.
+    """
+    import tomllib
+
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"Cannot read the live configuration {path}: {exc.strerror}.") \
+            from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path} is not valid TOML ({exc}).") from None
+    out: dict[str, Any] = {}
+    for raw_key, value in data.items():
+        key = raw_key.replace("-", "_")
+        if key not in LIVE_OPTIONS:
+            known = ", ".join(sorted(LIVE_OPTIONS))
+            raise ConfigError(f"{path}: unknown key {raw_key!r}; the keys are {known}.")
+        types = LIVE_OPTIONS[key]
+        if (isinstance(value, bool) and bool not in types) or not isinstance(value, types):
+            names = " or ".join("array of strings" if t is list else t.__name__
+                                for t in types)
+            raise ConfigError(f"{path}: {raw_key!r} must be {names}. Got {value!r}.")
+        if key == "stream":
+            value = [value] if isinstance(value, str) else value
+            if not value or not all(isinstance(v, str) for v in value):
+                raise ConfigError(f"{path}: 'stream' must name one or more streams.")
+        if key in ("model", "log"):
+            value = str((path.parent / value) if not Path(value).is_absolute() else value)
+        out[key] = value
+    return out

@@ -345,21 +345,30 @@ class MarkerInlet:
 
 
 class DecisionOutlets:
-    """``cttm-decisions`` (Markers, e.g. ``give p=0.83``) and ``cttm-probability`` (float32).
+    """``cttm-decisions`` (Markers, e.g. ``give p=0.83``), ``cttm-probability`` (float32)
+    and, unless ``status=False``, ``cttm-status`` (one JSON string per second: the node's
+    health, `cttm.stream.live.LiveLoop.status_report`).
 
-    Both describe the model: file hash, cttm version, mode and trigger policy. A decision
+    All describe the model: file hash, cttm version, mode and trigger policy. A decision
     is stamped with the LSL time of the last input sample it used; the probability stream
     carries one sample per input grid sample (NaN where no prediction was made).
     """
 
     def __init__(self, description: Mapping[str, str], *, sample_rate_hz: float,
-                 prefix: str = "cttm") -> None:
+                 prefix: str = "cttm", status: bool = False) -> None:
         self.decisions = make_outlet(OutletSpec(
             f"{prefix}-decisions", "Markers", ("decision",), 0.0, "string",
             source_id=f"{prefix}-decisions", description=description))
         self.probability = make_outlet(OutletSpec(
             f"{prefix}-probability", "Probability", ("p_give",), float(sample_rate_hz),
             "float32", source_id=f"{prefix}-probability", description=description))
+        self.status = make_outlet(OutletSpec(
+            f"{prefix}-status", "Status", ("status",), 0.0, "string",
+            source_id=f"{prefix}-status", description=description)) if status else None
+
+    def push_status(self, text: str) -> None:
+        if self.status is not None:
+            self.status.push_sample([text])
 
     def push_decision(self, text: str, timestamp: float) -> None:
         self.decisions.push_sample([text], timestamp)
@@ -372,3 +381,4 @@ class DecisionOutlets:
         # Dropping the outlets unregisters them; done explicitly so that the order is known.
         self.decisions = None
         self.probability = None
+        self.status = None

@@ -25,12 +25,17 @@ FORMAT_VERSION = 1
 _KEY = "streaming"
 
 
-def save_streaming_model(model: Any, spec: StreamingSpec, path: str | Path) -> Path:
-    """Write `model` with its streaming settings; returns the model file's path."""
+def save_streaming_model(model: Any, spec: StreamingSpec, path: str | Path, *,
+                         card: dict[str, Any] | None = None) -> Path:
+    """Write `model` with its streaming settings (and a model card, as `cttm.deploy`
+    builds it, under ``card``); returns the model file's path."""
     from cttm.models.persist import save_model
 
     settings = {"format": FORMAT, "format_version": FORMAT_VERSION, "spec": spec.to_dict()}
-    return save_model(model, path, extra={_KEY: settings})
+    extra: dict[str, Any] = {_KEY: settings}
+    if card is not None:
+        extra["card"] = card
+    return save_model(model, path, extra=extra)
 
 
 def load_streaming_model(path: str | Path) -> tuple[Any, StreamingSpec, str]:

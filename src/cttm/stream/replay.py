@@ -11,10 +11,17 @@ Two sources (docs/architecture.md, "Streaming"):
   stream ``cttm-events`` carrying ``give_start`` / ``give_end`` / ``keep_start`` /
   ``keep_end`` at each event's onset and end (the XDF marker grammar).
 
-Timestamps keep the recording's time base, shifted so that its first sample is stamped
-with the LSL clock at the start; `speed` changes only how fast samples are pushed, so a
-consumer that works on timestamps (`cttm.stream.grid`) sees the same data at any speed.
-With `loop`, each pass is stamped one recording length (plus one sample period) later.
+Timestamps (``stamps="replay"``, the default) are the LSL clock when each sample is due:
+the recording's time base shifted to the start and divided by `speed`, so no sample is ever
+stamped in the future, and a stream announces its rate times `speed` (at ``--speed 4`` a
+20 Hz stream is an 80 Hz stream, which `cttm live` refuses for a 20 Hz model rather than
+mistake it). ``stamps="recording"`` keeps the recording's timing at any speed instead
+(samples then carry future times when `speed` > 1): a consumer that works on timestamps
+(`cttm.stream.grid`) sees the same data as in real time, faster, which is what tests and
+faster-than-real-time runs of the whole loop need. With `loop`, each pass is stamped one
+recording length (plus one sample period) later. `gaps` lists where a regular stream has
+no samples for longer than `GAP_PERIODS` sample periods (an XDF file's dropout), which
+`cttm replay` announces before playing.
 """
 
 from __future__ import annotations
@@ -34,6 +41,9 @@ from cttm.stream.lsl import OutletSpec, local_clock, make_outlet
 
 __all__ = [
     "EVENT_STREAM",
+    "GAP_PERIODS",
+    "STAMPS",
+    "gaps",
     "ReplayStream",
     "Replayer",
     "load_trial",
@@ -42,6 +52,8 @@ __all__ = [
 ]
 
 EVENT_STREAM = "cttm-events"
+STAMPS = ("replay", "recording")
+GAP_PERIODS = 2.0  # a regular stream's silence longer than this many periods is a gap
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,9 +77,28 @@ class ReplayStream:
     def is_marker(self) -> bool:
         return self.channel_format == "string"
 
-    def spec(self) -> OutletSpec:
-        return OutletSpec(self.name, self.type, self.channel_labels, self.nominal_srate_hz,
-                          self.channel_format, source_id=f"cttm-replay-{self.name}")
+    def spec(self, rate_factor: float = 1.0) -> OutletSpec:
+        """The outlet's header; `rate_factor` scales the nominal rate (replay speed)."""
+        return OutletSpec(self.name, self.type, self.channel_labels,
+                          self.nominal_srate_hz * rate_factor, self.channel_format,
+                          source_id=f"cttm-replay-{self.name}")
+
+
+def gaps(stream: ReplayStream, *, periods: float = GAP_PERIODS) -> list[tuple[float, float]]:
+    """(start_s, length_s) of every gap of a regular stream: consecutive samples more than
+    `periods` sample periods apart (start = the last sample before it, recording time).
+    Marker and irregular streams have none.
+
+    >>> s = ReplayStream("A", "T", ("x",), 10.0, "double64", np.array([0, .1, .2, 1.5, 1.6]),
+    ...                  np.zeros((5, 1)))
+    >>> gaps(s)
+    [(0.2, 1.3)]
+    """
+    if stream.is_marker or not stream.nominal_srate_hz > 0 or stream.times_s.size < 2:
+        return []
+    step = np.diff(stream.times_s)
+    at = np.flatnonzero(step > periods / stream.nominal_srate_hz)
+    return [(round(float(stream.times_s[i]), 9), round(float(step[i]), 9)) for i in at]
 
 
 def streams_from_recording(recording: Recording, annotations: Annotations | None = None, *,
@@ -188,14 +219,21 @@ class Replayer:
         Playback rate (1 = real time); timestamps keep the recording's timing.
     loop : bool
         Start again at the end (until `stop` or `duration_s`).
+    stamps : {"replay", "recording"}
+        Stamp each sample with the LSL time it is due (default; rates announced times
+        `speed`) or keep the recording's timing at any speed (module docstring).
     """
 
     def __init__(self, streams: Sequence[ReplayStream], *, speed: float = 1.0,
-                 loop: bool = False) -> None:
+                 loop: bool = False, stamps: str = "replay") -> None:
         if not streams:
             raise DataError("Nothing to replay: no streams.")
         if not (math.isfinite(speed) and speed > 0):
             raise ConfigError(f"The 'speed' parameter must be a positive number. Got {speed}.")
+        if stamps not in STAMPS:
+            raise ConfigError(f"The 'stamps' parameter must be 'replay' or 'recording'. Got "
+                              f"{stamps!r}.")
+        self.stamps = stamps
         self.streams = list(streams)
         self.speed = float(speed)
         self.loop = bool(loop)
@@ -213,7 +251,8 @@ class Replayer:
     def open(self) -> None:
         """Create the outlets (consumers can resolve them from now on)."""
         if not self._outlets:
-            self._outlets = [make_outlet(s.spec()) for s in self.streams]
+            factor = self.speed if self.stamps == "replay" else 1.0
+            self._outlets = [make_outlet(s.spec(factor)) for s in self.streams]
 
     def stop(self) -> None:
         self._stop.set()
@@ -263,7 +302,12 @@ class Replayer:
                 stop = int(np.searchsorted(times, due_time, side="right"))
                 start = cursor[k]
                 if stop > start:
-                    stamps = [float(t) + shift for t in times[start:stop]]
+                    if self.stamps == "replay":  # the LSL time each sample is due
+                        base = pass_index * self.period_s - self.first_time_s
+                        stamps = [lsl_start + (float(t) + base) / self.speed
+                                  for t in times[start:stop]]
+                    else:
+                        stamps = [float(t) + shift for t in times[start:stop]]
                     if stream.is_marker:
                         for value, stamp in zip(stream.values[start:stop], stamps,
                                                 strict=True):
