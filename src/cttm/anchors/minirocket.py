@@ -183,7 +183,10 @@ class MiniRocketRidgeClassifier(EncodedPrefixMixin, EarlyPredictionMixin, Classi
             decision = out[f"t{t}/inner_decision"]
             ok = np.isfinite(decision)
             tested &= ok
-            calibration[t] = _calibration(decision[ok], labels[ok])
+            if ok.any():
+                calibration[t] = _calibration(decision[ok], labels[ok])
+            else:  # no inner fold could be fitted (each lacked a class): the give fraction
+                calibration[t] = (0.0, float(logit(np.clip(labels.mean(), 1e-3, 1 - 1e-3))))
             inner_labels[t] = (np.nan_to_num(decision) > 0).astype(np.int64)
             give = expit(calibration[t, 0] * np.nan_to_num(decision) + calibration[t, 1])
             inner_proba[t] = np.column_stack([1.0 - give, give])

@@ -182,4 +182,7 @@ class NonMyopicClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMi
                 np.asarray(times, dtype=np.float64) / self.n_points_)
 
     def fold_info(self) -> dict[str, Any]:
-        return {"n_points": int(self.n_points_)}
+        """The grid and tslearn's version, for results.json."""
+        from importlib import metadata
+
+        return {"n_points": int(self.n_points_), "tslearn": metadata.version("tslearn")}

@@ -164,11 +164,12 @@ class TEASERClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         cache = self.__dict__.setdefault("_answers_", {})
         if digest in cache:
             return cache[digest]
-        out, _ = bridge.run_task("teaser", {
+        out, response = bridge.run_task("teaser", {
             "seed": resolve_seed(self.random_state), "n_kernels": int(self.n_kernels),
             "max_dilations_per_kernel": int(self.max_dilations_per_kernel),
             "classification_points": self.classification_points_.tolist(),
             "tau_points": tau_points}, arrays)
+        self.aeon_versions_ = dict(response.get("versions", {}))
         while len(cache) >= _CACHED_ANSWERS:
             cache.pop(next(iter(cache)))
         cache[digest] = out
@@ -240,4 +241,6 @@ class TEASERClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
                                 "classification_points": self.classification_points_.tolist()}
         if hasattr(self, "consecutive_"):
             info["consecutive"] = self.consecutive_
+        if hasattr(self, "aeon_versions_"):
+            info["aeon"] = self.aeon_versions_.get("aeon", "")
         return info
