@@ -220,3 +220,104 @@ def test_live_plain_prints_a_stop_and_return_of_every_stream(pylsl_loopback, uni
     assert "streams are back after" in result.output
     assert "logging decisions to" in result.output
     assert (tmp_path / "d.tsv").read_text().splitlines()[0].startswith("time_s\tlabel")
+
+
+def test_inlet_buffers_hold_what_the_model_needs_not_six_minutes(pylsl_loopback,
+                                                                 unique_name):
+    """Before: every inlet kept 360 s, so after a stall the loop worked through minutes of
+    backlog. Now a 4-sample window at 20 Hz keeps 1 + 2 s: older samples are dropped."""
+    a = unique_name("A")
+    spec = _spec(a)
+    out_a = lsl.make_outlet(lsl.OutletSpec(a, "T", ("x",), 20.0, "double64"))
+    loop = LiveLoop(_Constant(), spec, "0" * 64, [a], timeout_s=5.0,
+                    prefix=unique_name("node"), status=False)
+    try:
+        assert loop.buffer_s == 3 and loop.inlets[0].buffer_s == 3
+        t0 = lsl.local_clock()
+        out_a.push_chunk(np.ones((400, 1)), [t0 + k / 20.0 for k in range(400)])  # 20 s
+        time.sleep(0.3)
+        times, _ = loop.inlets[0].pull()
+        assert 0 < times.size <= 3 * 20 + 1  # the last 3 s only
+        assert times[-1] == pytest.approx(t0 + 399 / 20.0)
+    finally:
+        loop.close()
+        del out_a
+
+
+def test_probabilities_go_out_as_one_chunk_per_poll_with_each_rows_time(pylsl_loopback,
+                                                                        unique_name):
+    a = unique_name("A")
+    prefix = unique_name("node")
+    out_a = lsl.make_outlet(lsl.OutletSpec(a, "T", ("x",), 20.0, "double64"))
+    loop = LiveLoop(_Constant(), _spec(a), "0" * 64, [a], timeout_s=5.0, prefix=prefix,
+                    status=False)
+    calls = []
+    real = loop.outlets.probability
+
+    class Spy:
+        def push_chunk(self, values, stamps):
+            calls.append((np.asarray(values).copy(), list(stamps)))
+            real.push_chunk(values, stamps)
+
+        def push_sample(self, *args):
+            raise AssertionError("one sample at a time")
+
+    proba_in = None
+    try:
+        proba_in = pylsl_loopback.StreamInlet(lsl.find_stream(f"{prefix}-probability",
+                                                              timeout_s=5.0))
+        proba_in.open_stream(timeout=5.0)
+        loop.outlets.probability = Spy()
+        t0 = lsl.local_clock()
+        out_a.push_chunk(np.ones((10, 1)), [t0 + k / 20.0 for k in range(10)])
+        deadline = time.monotonic() + 3.0
+        while loop.n_rows < 10 and time.monotonic() < deadline:
+            loop.poll()
+            time.sleep(0.01)
+        assert loop.n_rows == 10
+        stamps = [t for _, ts in calls for t in ts]
+        assert stamps == pytest.approx([t0 + k / 20.0 for k in range(10)], abs=1e-9)
+        assert len(calls) < 10  # rows of one poll share a chunk
+        got, deadline = [], time.monotonic() + 3.0
+        while len(got) < 10 and time.monotonic() < deadline:
+            _, ts = proba_in.pull_chunk(timeout=0.2)
+            got += ts
+        assert got == pytest.approx(stamps, abs=1e-9)
+    finally:
+        if proba_in is not None:
+            proba_in.close_stream()
+        loop.outlets.probability = real
+        loop.close()
+        del out_a
+
+
+def test_streams_of_other_machines_are_clock_synchronised(pylsl_loopback, unique_name,
+                                                           monkeypatch):
+    """liblsl's clock synchronisation is asked for when streams may come from elsewhere
+    (as with --lan); on loopback the clocks are one."""
+    flags = []
+    real = pylsl_loopback.StreamInlet
+
+    def spy(info, *args, processing_flags=0, **kwargs):
+        flags.append(processing_flags)
+        return real(info, *args, processing_flags=processing_flags, **kwargs)
+
+    monkeypatch.setattr(pylsl_loopback, "StreamInlet", spy)
+    a = unique_name("A")
+    out_a = lsl.make_outlet(lsl.OutletSpec(a, "T", ("x",), 20.0, "double64"))
+    for sync, expected in ((True, pylsl_loopback.proc_clocksync),
+                           (None, pylsl_loopback.proc_none)):
+        loop = LiveLoop(_Constant(), _spec(a), "0" * 64, [a], timeout_s=5.0,
+                        prefix=unique_name("node"), status=False, clock_sync=sync)
+        try:
+            assert flags[-1] == expected and loop.inlets[0].clock_sync == bool(sync)
+            t0 = lsl.local_clock()
+            out_a.push_sample([1.0], t0)
+            deadline, times = time.monotonic() + 3.0, np.empty(0)
+            while times.size == 0 and time.monotonic() < deadline:
+                times, _ = loop.inlets[0].pull()
+                time.sleep(0.01)
+            assert times[0] == pytest.approx(t0, abs=1e-3)  # one machine: same clock
+        finally:
+            loop.close()
+    del out_a

@@ -36,8 +36,8 @@ from cttm.stream.lsl import DecisionOutlets, MarkerInlet, SensorInlet, configure
 from cttm.stream.modelfile import model_description
 from cttm.stream.predictor import Decision, StreamingPredictor, StreamingSpec
 
-__all__ = ["DECISION_LOG_COLUMNS", "LIVE_OPTIONS", "LiveLoop", "parse_marker",
-           "read_live_config", "warm_up"]
+__all__ = ["BUFFER_SLACK_S", "DECISION_LOG_COLUMNS", "LIVE_OPTIONS", "LiveLoop",
+           "inlet_buffer_s", "parse_marker", "read_live_config", "warm_up"]
 
 DECISION_LOG_COLUMNS = ("time_s", "label", "p_give", "n_samples", "onset_s")
 STATUS_PERIOD_S = 1.0  # the status stream's period
@@ -84,6 +84,23 @@ def _check_rates(inlets: Sequence[Any], model_rate_hz: float) -> None:
                 f"Stream '{inlet.name}' is sampled at {rate:g} Hz but the model was trained "
                 f"at {model_rate_hz:g} Hz; stream it at {model_rate_hz:g} Hz or train a "
                 "model at its rate.")
+
+
+BUFFER_SLACK_S = 2  # inlet buffer beyond what the model can use: a stall this long loses nothing
+
+
+def inlet_buffer_s(spec: StreamingSpec) -> int:
+    """Seconds of each stream liblsl keeps while the loop is not pulling: the longest
+    stretch the model reads (event mode's longest prefix, or the window), rounded up, plus
+    `BUFFER_SLACK_S`. Older samples could not change any prediction after a stall; liblsl
+    drops them (the grid then sees the gap) instead of handing minutes of backlog over.
+
+    >>> inlet_buffer_s(StreamingSpec(mode="window", channel_names=("a.x",),
+    ...                              sample_rate_hz=20.0, window_samples=20))
+    3
+    """
+    held = spec.max_samples if spec.mode == "event" else int(spec.window_samples or 1)
+    return math.ceil(held / spec.sample_rate_hz - 1e-9) + BUFFER_SLACK_S
 
 
 def warm_up(predictor: StreamingPredictor, *, n_samples: int = 3) -> float:
@@ -140,6 +157,10 @@ class LiveLoop:
     warm : bool
         Run the model once (`warm_up`) before the inlets open, so that the first live
         sample is not slowed by compilation; `warm_up_s` says how long it took.
+    clock_sync : bool, optional
+        Map each stream's timestamps onto this machine's clock (liblsl's clock
+        synchronisation); default: on when streams may come from other machines
+        (``loopback=False``).
     """
 
     def __init__(self, model: Any, spec: StreamingSpec, sha256: str, streams: Sequence[str],
@@ -147,7 +168,8 @@ class LiveLoop:
                  loopback: bool = True, prefix: str = "cttm",
                  marker_delay_s: float = 0.01, stale_after_s: float | None = None,
                  history: int = 400, decision_log: str | Path | None = None,
-                 status: bool = True, warm: bool = True) -> None:
+                 status: bool = True, warm: bool = True,
+                 clock_sync: bool | None = None) -> None:
         if not streams:
             raise ConfigError("Name at least one sensor stream (--stream).")
         if spec.mode == "event" and onset_stream is None:
@@ -169,10 +191,14 @@ class LiveLoop:
         try:
             if decision_log is not None:
                 self._log = _open_decision_log(Path(decision_log))
+            self.buffer_s = inlet_buffer_s(spec)
+            sync = (not loopback) if clock_sync is None else bool(clock_sync)
             for name in streams:
-                self.inlets.append(SensorInlet(name, timeout_s=timeout_s))
+                self.inlets.append(SensorInlet(name, timeout_s=timeout_s,
+                                               buffer_s=self.buffer_s, clock_sync=sync))
             if onset_stream is not None:
-                self.markers = MarkerInlet(onset_stream, timeout_s=timeout_s)
+                self.markers = MarkerInlet(onset_stream, timeout_s=timeout_s,
+                                           buffer_s=self.buffer_s, clock_sync=sync)
             columns = match_channels(spec.channel_names,
                                      [inlet.channel_names for inlet in self.inlets])
             _check_rates(self.inlets, spec.sample_rate_hz)
@@ -257,8 +283,18 @@ class LiveLoop:
         self._update_health()
         out: list[Decision] = []
         ready = time.monotonic() - self.marker_delay_s
+        rows: list[tuple[float, float, float]] = []  # (P(give), row time, started)
         while self._pending and self._pending[0].arrived <= ready:
-            out += self._process(self._pending.popleft())
+            out += self._process(self._pending.popleft(), rows)
+        if rows:
+            # every row's P(give) in one chunk, each with its row's time
+            assert self.outlets is not None
+            self.outlets.push_probabilities([r[0] for r in rows], [r[1] for r in rows])
+            pushed, clock = time.monotonic(), local_clock()
+            for p, t, started in rows:
+                if math.isfinite(p):
+                    self.latencies_s.append(pushed - started)
+                    self.end_to_end_s.append(clock - t)
         if self.outlets is not None and self.outlets.status is not None and \
                 time.monotonic() >= self._next_status:
             self.outlets.push_status(json.dumps(self.status_report(), allow_nan=False))
@@ -325,7 +361,9 @@ class LiveLoop:
             "predictor": self.predictor.status,
         }
 
-    def _process(self, row: _Row) -> list[Decision]:
+    def _process(self, row: _Row, rows: list[tuple[float, float, float]]) -> list[Decision]:
+        """Predict one row and push its decisions; its P(give) joins `rows` (pushed by
+        `poll` in one chunk)."""
         started = time.monotonic()
         out: list[Decision] = []
         if row.restarted:
@@ -350,10 +388,7 @@ class LiveLoop:
                 self._log.write(f"{d.time_s:.6f}\t{'give' if d.label == 1 else 'keep'}\t"
                                 f"{d.p_give:.6f}\t{d.n_samples}\t{onset}\n")
                 self._log.flush()
-        self.outlets.push_probabilities([p], [row.time_s])
-        if math.isfinite(p):
-            self.latencies_s.append(time.monotonic() - started)
-            self.end_to_end_s.append(local_clock() - row.time_s)
+        rows.append((p, row.time_s, started))
         self.n_rows += 1
         self.n_invalid_rows += int(not row.valid)
         self.last_row_time = row.time_s

@@ -264,6 +264,13 @@ class StreamHealth:
         return math.inf if math.isnan(self.last_received) else now - self.last_received
 
 
+def _processing_flags(pylsl: Any, clock_sync: bool) -> int:
+    """liblsl's post-processing of timestamps: clock synchronisation only, for streams of
+    other machines (their clocks differ from ours). No dejittering or monotonising: the
+    sample grid needs the timestamps as sent to see a stream's jumps and resets."""
+    return int(pylsl.proc_clocksync) if clock_sync else int(pylsl.proc_none)
+
+
 class SensorInlet:
     """One numeric sensor stream, pulled in chunks; its channels named ``<stream>.<label>``.
 
@@ -273,17 +280,28 @@ class SensorInlet:
         Stream name (or type) to resolve.
     timeout_s : float
         Resolution and opening timeout.
+    buffer_s : int
+        How much of the stream liblsl keeps while it is not pulled (seconds; liblsl drops
+        the oldest samples beyond it). The live loop sizes it to the model's need.
+    clock_sync : bool
+        Map the stream's timestamps onto this machine's LSL clock (liblsl's
+        ``proc_clocksync``): for streams from other machines.
     """
 
     def __init__(self, name_or_type: str, *, timeout_s: float = 5.0,
-                 max_chunk: int = 1024) -> None:
+                 max_chunk: int = 1024, buffer_s: int = 360,
+                 clock_sync: bool = False) -> None:
         pylsl = _pylsl()
         found = find_stream(name_or_type, timeout_s=timeout_s)
         self.name = found.name()
         if found.channel_format() == pylsl.cf_string:
             raise DataError(f"Stream '{self.name}' holds strings; a sensor stream must be "
                             "numeric. Pass it as --onset-stream if it carries onsets.")
-        self._inlet = pylsl.StreamInlet(found, max_buflen=360, max_chunklen=0, recover=True)
+        self.buffer_s = _check_buffer(buffer_s)
+        self.clock_sync = bool(clock_sync)
+        self._inlet = pylsl.StreamInlet(found, max_buflen=self.buffer_s, max_chunklen=0,
+                                        recover=True,
+                                        processing_flags=_processing_flags(pylsl, clock_sync))
         # The resolved info lacks the description; the inlet fetches the full header.
         self.info = self._inlet.info(timeout=timeout_s)
         self.nominal_srate_hz = float(self.info.nominal_srate())
@@ -314,17 +332,32 @@ class SensorInlet:
             self._inlet = None
 
 
-class MarkerInlet:
-    """A string marker stream (onsets and ends of events), pulled without waiting."""
+def _check_buffer(buffer_s: Any) -> int:
+    if isinstance(buffer_s, bool) or not isinstance(buffer_s, int | np.integer) or \
+            not 1 <= buffer_s <= 3600:
+        raise DataError(f"An inlet buffer must be 1 to 3600 s. Got {buffer_s!r}.")
+    return int(buffer_s)
 
-    def __init__(self, name_or_type: str, *, timeout_s: float = 5.0) -> None:
+
+class MarkerInlet:
+    """A string marker stream (onsets and ends of events), pulled without waiting.
+
+    `buffer_s` and `clock_sync` as for `SensorInlet` (liblsl counts an irregular stream's
+    buffer in hundreds of samples: `buffer_s` = 4 keeps 400 markers).
+    """
+
+    def __init__(self, name_or_type: str, *, timeout_s: float = 5.0, buffer_s: int = 360,
+                 clock_sync: bool = False) -> None:
         pylsl = _pylsl()
         self.info = find_stream(name_or_type, timeout_s=timeout_s)
         self.name = self.info.name()
         if self.info.channel_format() != pylsl.cf_string:
             raise DataError(f"Stream '{self.name}' is numeric; an onset stream must be a "
                             "string (Markers) stream.")
-        self._inlet = pylsl.StreamInlet(self.info, max_buflen=360, recover=True)
+        self.buffer_s = _check_buffer(buffer_s)
+        self.clock_sync = bool(clock_sync)
+        self._inlet = pylsl.StreamInlet(self.info, max_buflen=self.buffer_s, recover=True,
+                                        processing_flags=_processing_flags(pylsl, clock_sync))
         self._inlet.open_stream(timeout=timeout_s)
         self.health = StreamHealth(self.name)
 
@@ -374,8 +407,13 @@ class DecisionOutlets:
         self.decisions.push_sample([text], timestamp)
 
     def push_probabilities(self, p_give: Sequence[float], timestamps: Sequence[float]) -> None:
-        for p, t in zip(p_give, timestamps, strict=True):
-            self.probability.push_sample([float(p)], float(t))
+        """One chunk, each value with its own timestamp (the grid rows' times)."""
+        values = np.asarray(p_give, dtype=np.float32).reshape(-1, 1)
+        stamps = [float(t) for t in timestamps]
+        if values.shape[0] != len(stamps):
+            raise DataError(f"{values.shape[0]} probabilities but {len(stamps)} timestamps.")
+        if stamps:
+            self.probability.push_chunk(values, stamps)
 
     def close(self) -> None:
         # Dropping the outlets unregisters them; done explicitly so that the order is known.
