@@ -125,7 +125,7 @@ def train_live_command(
                 train_hop_samples=train_hop, policy=policy, method=method)
             what = f"{len(windows.X)} windows of {window} samples"
             labels, longest = windows.y, window
-    subjects = sorted({str(r.subject) for r in recs})
+    subject_names = sorted({str(r.subject) for r in recs})
     card = fitted_card(model, method=method, seed=seed, channel_names=spec.channel_names,
                        sample_rate_hz=spec.sample_rate_hz, training_data={
                            "name": name, "source": "", "licence": "", "notes":
@@ -133,7 +133,7 @@ def train_live_command(
                            "n_events": int(labels.size),
                            "counts": {"give": int(np.sum(labels == 1)),
                                       "keep": int(np.sum(labels == 0))},
-                           "n_subjects": len(subjects), "subjects": subjects,
+                           "n_subjects": len(subject_names), "subjects": subject_names,
                            "longest_event_samples": int(longest)})
     path = save_streaming_model(model, spec, out, card=card)
     card_path = write_card(path)

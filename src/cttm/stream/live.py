@@ -497,6 +497,7 @@ def read_live_config(path: str | Path) -> dict[str, Any]:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path} is not valid TOML ({exc}).") from None
     out: dict[str, Any] = {}
+    value: Any
     for raw_key, value in data.items():
         key = raw_key.replace("-", "_")
         if key not in LIVE_OPTIONS:
