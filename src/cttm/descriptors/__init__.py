@@ -1,4 +1,5 @@
-"""Descriptors of spiking responses: the NHNF histogram (§IV-C.3) and spike strings (SNN-PNG)."""
+"""Descriptors of spiking responses: the NHNF histogram (§IV-C.3), activated polychronous groups
+(SNN-PNG) and spike strings (SNN-strings)."""
 
 from cttm.descriptors.nhnf import bin_edges, concatenate_descriptors, nhnf, nhnf_from_counts
 from cttm.descriptors.spike_strings import (

@@ -1,4 +1,4 @@
-"""Spike strings and their weighted-LCS similarity (SNN-PNG baseline, docs/methods.md §8).
+"""Spike strings and their weighted-LCS similarity (SNN-strings, docs/methods.md §8).
 
 Following Rekabdar et al. (2017), a response of a network is read as a string of
 "characters", one per millisecond in which at least one neuron fired; a character is the
