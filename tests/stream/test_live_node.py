@@ -321,3 +321,33 @@ def test_streams_of_other_machines_are_clock_synchronised(pylsl_loopback, unique
         finally:
             loop.close()
     del out_a
+
+
+def test_a_stream_that_changes_rate_live_is_noted_and_not_predicted_on(pylsl_loopback,
+                                                                      unique_name):
+    """Before: a 20 Hz stream that went on at 10 Hz was held onto the grid silently (every
+    sample used twice) and predicted on."""
+    a = unique_name("A")
+    out_a = lsl.make_outlet(lsl.OutletSpec(a, "T", ("x",), 20.0, "double64"))
+    model = _Constant()
+    loop = LiveLoop(model, _spec(a), "0" * 64, [a], timeout_s=5.0,
+                    prefix=unique_name("node"), status=False, warm=False)
+    try:
+        t = lsl.local_clock()
+        stamps = [t + k * 0.05 for k in range(30)]  # 1.5 s at 20 Hz
+        stamps += [stamps[-1] + k * 0.1 for k in range(1, 31)]  # 3 s at 10 Hz
+        stamps += [stamps[-1] + k * 0.05 for k in range(1, 41)]  # 2 s at 20 Hz again
+        for k, part in enumerate((stamps[:30], stamps[30:60], stamps[60:])):
+            out_a.push_chunk(np.ones((len(part), 1)), part)
+            _poll_for(loop, 0.3)
+            if k < 2:
+                assert loop.off_rate == [k == 1]
+        notes = [n for _, n in loop.note_log]
+        assert any(f"'{a}' now arrives at 10 Hz, not its announced 20 Hz" in n for n in notes)
+        assert any(f"'{a}' is back at 20 Hz" in n for n in notes)
+        assert loop.off_rate == [False] and loop.measured_rate_hz[0] == pytest.approx(20.0)
+        assert loop.n_invalid_rows > 20  # the rows held from 10 Hz data were not predicted
+        assert loop.status_report()["streams"][0]["rate_hz"] == pytest.approx(20.0)
+    finally:
+        loop.close()
+        del out_a

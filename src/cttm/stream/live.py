@@ -36,11 +36,17 @@ from cttm.stream.lsl import DecisionOutlets, MarkerInlet, SensorInlet, configure
 from cttm.stream.modelfile import model_description
 from cttm.stream.predictor import Decision, StreamingPredictor, StreamingSpec
 
-__all__ = ["BUFFER_SLACK_S", "DECISION_LOG_COLUMNS", "LIVE_OPTIONS", "LiveLoop",
+__all__ = ["BUFFER_SLACK_S", "DECISION_LOG_COLUMNS", "LIVE_OPTIONS", "RATE_TOLERANCE",
+           "RATE_WINDOW", "LiveLoop",
            "inlet_buffer_s", "parse_marker", "read_live_config", "warm_up"]
 
 DECISION_LOG_COLUMNS = ("time_s", "label", "p_give", "n_samples", "onset_s")
 STATUS_PERIOD_S = 1.0  # the status stream's period
+# A stream's rate is measured live as 1 / the median of its last RATE_WINDOW sample
+# intervals (a dropout is one long interval and moves the median little); off by more
+# than RATE_TOLERANCE of its announced rate, its data no longer fit the model's grid.
+RATE_WINDOW = 10
+RATE_TOLERANCE = 0.2
 
 _START = re.compile(r"^\s*(?:(?P<label>.+?)\s*[_\- ]\s*)?start\s*$|^\s*onset\s*$", re.I)
 _END = re.compile(r"^\s*(?:(?P<label>.+?)\s*[_\- ]\s*)?end\s*$", re.I)
@@ -230,6 +236,10 @@ class LiveLoop:
         self._nonfinite_channels: list[set[str]] = [set() for _ in self.inlets]
         self._next_status = time.monotonic()
         self._status_at = time.monotonic()
+        self._intervals: list[deque[float]] = [deque(maxlen=RATE_WINDOW) for _ in self.inlets]
+        self._last_stamp = [math.nan] * len(self.inlets)
+        self.off_rate = [False] * len(self.inlets)
+        self.measured_rate_hz = [math.nan] * len(self.inlets)
         for inlet in self.inlets:
             if not inlet.nominal_srate_hz > 0:
                 self._note(f"'{inlet.name}' announces no nominal rate; its samples are held "
@@ -259,6 +269,9 @@ class LiveLoop:
                     self._nonfinite_channels[s].update(
                         self.inlets[s].channel_names[i] for i in np.flatnonzero(bad))
         self._watch_silence(now, any(arrived_now))
+        for s, (times, _) in enumerate(pulled):
+            if times.size:
+                self._watch_rate(s, times)
         # A stream may be declared stale only once it has been silent for a while in wall
         # time too: chunked delivery (or a fast replay) is not a fault.
         stale_ok = [now - self._last_arrival[s] > self.silent_s for s in range(len(pulled))]
@@ -276,9 +289,10 @@ class LiveLoop:
         for chunk in chunks:
             for note in chunk.notes:
                 self._note(note)
+            off_rate = any(self.off_rate)  # no prediction from data off the model's grid
             for i in range(len(chunk)):
                 self._pending.append(_Row(float(chunk.times_s[i]), chunk.values[i],
-                                          bool(chunk.valid[i]), now,
+                                          bool(chunk.valid[i]) and not off_rate, now,
                                           chunk.restarted and i == 0))
         self._update_health()
         out: list[Decision] = []
@@ -301,6 +315,28 @@ class LiveLoop:
             self._next_status = time.monotonic() + STATUS_PERIOD_S
         return out
 
+    def _watch_rate(self, s: int, times: np.ndarray) -> None:
+        """Measure stream `s`'s rate from its timestamps and note when it leaves or comes
+        back to its announced rate (which start-up checked against the model's)."""
+        nominal = float(self.inlets[s].nominal_srate_hz)
+        if not nominal > 0:
+            return  # an irregular stream has no rate to keep
+        steps = np.diff(np.concatenate([[self._last_stamp[s]], times]))
+        self._last_stamp[s] = float(times[-1])
+        self._intervals[s].extend(float(d) for d in steps if d > 0)  # NaN, resets: skipped
+        if len(self._intervals[s]) < RATE_WINDOW:
+            return
+        rate = 1.0 / float(np.median(self._intervals[s]))
+        self.measured_rate_hz[s] = rate
+        off = abs(rate - nominal) > RATE_TOLERANCE * nominal
+        name = self.inlets[s].name
+        if off and not self.off_rate[s]:
+            self._note(f"'{name}' now arrives at {rate:.3g} Hz, not its announced "
+                       f"{nominal:g} Hz: no prediction until it is back")
+        elif not off and self.off_rate[s]:
+            self._note(f"'{name}' is back at {rate:.3g} Hz")
+        self.off_rate[s] = off
+
     def _watch_silence(self, now: float, arrived: bool) -> None:
         """Note when every stream has been silent for a while (wall time) and when data
         come back: the grid sees neither (it waits for the next sample)."""
@@ -321,8 +357,10 @@ class LiveLoop:
 
     def status_report(self) -> dict[str, Any]:
         """What ``<prefix>-status`` carries (JSON): each stream's lag (LSL now − its last
-        timestamp), samples/s since the last report, status, stale flag and channels that
-        held NaN/inf since the last report; rows, decisions, the last decision, p50/p99
+        timestamp), samples/s since the last report, status, stale flag, the rate its
+        timestamps show (`RATE_WINDOW`) and whether it is off its announced rate, and the
+        channels that held NaN/inf since the last report; rows, decisions, the last
+        decision, p50/p99
         row-to-push latency of the last 1000 rows (ms), and the model's digest."""
         now_wall = time.monotonic()
         span = max(now_wall - self._status_at, 1e-9)
@@ -336,6 +374,9 @@ class LiveLoop:
                 "lag_s": None if lag is None else round(lag, 4),
                 "samples_per_s": round(self._rate_count[s] / span, 2),
                 "stale": bool(self.grid.stale[s]) or h.status.startswith("stale"),
+                "rate_hz": None if math.isnan(self.measured_rate_hz[s])
+                else round(self.measured_rate_hz[s], 3),
+                "off_rate": bool(self.off_rate[s]),
                 "nonfinite_channels": sorted(self._nonfinite_channels[s]),
                 "samples": h.n_samples})
             self._rate_count[s] = 0
