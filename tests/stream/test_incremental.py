@@ -105,3 +105,24 @@ def test_incremental_false_predicts_the_whole_prefix(cttm_event_model, held_out_
         for i in range(onset, onset + 3):
             live.step(rec.signals[i], float(rec.times_s[i]))
         assert live._prefix is state and state.n_samples == 3
+
+
+def test_a_fixed_response_duration_runs_each_prefix_to_it(training_data, held_out_trial):
+    """With DescriptorConfig(fixed_duration_ms=250) every response lasts 250 ms whatever n:
+    the silent tail is 250 − 5n ms, not 50."""
+    from cttm.config import CTTMConfig, DescriptorConfig, FeatureConfig, TrainingConfig
+    from cttm.models.cttm import CTTMClassifier
+
+    cfg = CTTMConfig(features=FeatureConfig(n_selected=2),
+                     training=TrainingConfig(n_presentations=20),
+                     descriptor=DescriptorConfig(fixed_duration_ms=250))
+    ev = training_data.events
+    model = CTTMClassifier(cfg, taus=(1.0,), random_state=0).fit(list(ev.X), ev.y)
+    rec, _ = held_out_trial
+    x = rec.signals[:30]
+    state = model.start_prefix()
+    for n in range(1, x.shape[0] + 1):
+        state.extend(x[n - 1])
+        assert all(b.time_ms == 250 for b in state._branches)
+        np.testing.assert_array_equal(state.predict_proba(1.0),
+                                      model.predict_proba([x[:n]], tau=1.0)[0])
