@@ -37,8 +37,8 @@ from cttm.stream.modelfile import model_description
 from cttm.stream.predictor import Decision, StreamingPredictor, StreamingSpec
 
 __all__ = ["BUFFER_SLACK_S", "DECISION_LOG_COLUMNS", "LIVE_OPTIONS", "RATE_TOLERANCE",
-           "RATE_WINDOW", "LiveLoop",
-           "inlet_buffer_s", "parse_marker", "read_live_config", "warm_up"]
+           "RATE_WINDOW", "LiveLoop", "inlet_buffer_s", "parse_marker", "read_live_config",
+           "warm_up"]
 
 DECISION_LOG_COLUMNS = ("time_s", "label", "p_give", "n_samples", "onset_s")
 STATUS_PERIOD_S = 1.0  # the status stream's period
@@ -47,6 +47,7 @@ STATUS_PERIOD_S = 1.0  # the status stream's period
 # than RATE_TOLERANCE of its announced rate, its data no longer fit the model's grid.
 RATE_WINDOW = 10
 RATE_TOLERANCE = 0.2
+BUFFER_SLACK_S = 2  # inlet buffer beyond what the model can use: a stall this long loses nothing
 
 _START = re.compile(r"^\s*(?:(?P<label>.+?)\s*[_\- ]\s*)?start\s*$|^\s*onset\s*$", re.I)
 _END = re.compile(r"^\s*(?:(?P<label>.+?)\s*[_\- ]\s*)?end\s*$", re.I)
@@ -90,9 +91,6 @@ def _check_rates(inlets: Sequence[Any], model_rate_hz: float) -> None:
                 f"Stream '{inlet.name}' is sampled at {rate:g} Hz but the model was trained "
                 f"at {model_rate_hz:g} Hz; stream it at {model_rate_hz:g} Hz or train a "
                 "model at its rate.")
-
-
-BUFFER_SLACK_S = 2  # inlet buffer beyond what the model can use: a stall this long loses nothing
 
 
 def inlet_buffer_s(spec: StreamingSpec) -> int:
