@@ -152,7 +152,9 @@ def test_channel_count_mismatch_names_the_fit(fitted):
         models["ishii"].predict([x[:, :2] for x in X_test], tau=1.0)
 
 
-@pytest.mark.parametrize("name", METHODS)
+@pytest.mark.parametrize("name", [
+    # aeon's anchors refit in the worker about 12 times here (a minute): slow for them
+    pytest.param(m, marks=pytest.mark.slow) if m in AEON_METHODS else m for m in METHODS])
 def test_labels_agree_across_evaluate_early_predict_and_a_reloaded_file(fitted, name,
                                                                           tmp_path):
     X, y, g = _events()

@@ -17,6 +17,7 @@ prefixes to the worker, which computes the features and the decision values.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
 from typing import Any
 
@@ -42,6 +43,8 @@ from cttm.models._contract import (
 __all__ = ["MiniRocketRidgeClassifier", "inner_fold_ids"]
 
 _FITTED = ("feature_extractor_", "states_", "calibration_", "taus_", "n_channels_in_")
+# Worker answers kept per fitted model (predict and predict_proba of one batch ask the same).
+_CACHED_ANSWERS = 4
 _STATE = ("n_channels_per_combination", "channel_indices", "dilations",
           "n_features_per_dilation", "biases", "scale", "coef", "intercept")
 
@@ -198,6 +201,7 @@ class MiniRocketRidgeClassifier(EncodedPrefixMixin, EarlyPredictionMixin, Classi
         self.alphas_ = alphas
         self.calibration_ = calibration
         self.aeon_versions_ = dict(response.get("versions", {}))
+        self._answers_: dict[str, list[np.ndarray]] = {}
         self._store_inner_predictions(taus, inner_labels, inner_proba, tested)
         self._record_input(events, self.channel_names, self.sample_rate_hz)
         return self
@@ -215,9 +219,22 @@ class MiniRocketRidgeClassifier(EncodedPrefixMixin, EarlyPredictionMixin, Classi
             arrays[f"X{i}"] = stack_series(encoded, int(self.grid_lengths_[t]))
             for k in _STATE:
                 arrays[f"t{i}/{k}"] = self.states_[t][k]
-        out, _ = bridge.run_task("minirocket_decision",
-                                 {**self._worker_params(), "n_taus": int(taus.size)}, arrays)
-        return [np.asarray(out[f"decision{i}"], dtype=np.float64) for i in range(taus.size)]
+        key = hashlib.sha256()
+        for name in sorted(arrays):
+            if name.startswith("X"):
+                key.update(name.encode() + np.ascontiguousarray(arrays[name]).tobytes())
+        key.update(np.asarray(taus, dtype=np.float64).tobytes())
+        digest = key.hexdigest()
+        cache = self.__dict__.setdefault("_answers_", {})
+        if digest not in cache:
+            out, _ = bridge.run_task("minirocket_decision",
+                                     {**self._worker_params(), "n_taus": int(taus.size)},
+                                     arrays)
+            while len(cache) >= _CACHED_ANSWERS:
+                cache.pop(next(iter(cache)))
+            cache[digest] = [np.asarray(out[f"decision{i}"], dtype=np.float64)
+                             for i in range(taus.size)]
+        return [d.copy() for d in cache[digest]]
 
     def _labels_and_proba(self, decision: np.ndarray, tau: float) -> tuple[np.ndarray,
                                                                            FloatArray]:
