@@ -55,7 +55,7 @@ def resample(Z: FloatArray, m: int) -> FloatArray:
     return Z[(np.arange(m, dtype=np.int64) * n) // m]
 
 
-def grid_lengths(taus: Sequence[float], n_points: int) -> np.ndarray:
+def grid_lengths(taus: Sequence[float] | np.ndarray, n_points: int) -> np.ndarray:
     """m_τ = max(1, ⌈τ·Q − 1e-9⌉) of every τ on a grid of Q points."""
     return np.array([prefix_length(n_points, float(t)) for t in taus], dtype=np.int64)
 

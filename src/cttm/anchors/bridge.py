@@ -133,7 +133,7 @@ def run_task(task: str, params: Mapping[str, Any], arrays: Mapping[str, Any], *,
     with tempfile.TemporaryDirectory(prefix="cttm-aeon-") as folder:
         root = Path(folder)
         (root / "request.json").write_text(json.dumps(request), encoding="utf-8")
-        np.savez(root / "input.npz", **checked)
+        np.savez(root / "input.npz", **checked)  # type: ignore[arg-type]
         try:
             proc = subprocess.run([str(exe), "-I", str(WORKER), str(root)], env=env,
                                   capture_output=True, text=True, timeout=timeout_s,
