@@ -285,7 +285,11 @@ def demo(
         "--svm-neighbourhood", help=SVM_NEIGHBOURHOOD_HELP)] = None,
     force: Annotated[bool, typer.Option("--force", help=FORCE_HELP)] = False,
 ) -> None:
-    """The main job: every method, leave-one-subject-out, on the built-in simulated dataset."""
+    """The main job: every method, leave-one-subject-out, on the built-in simulated dataset.
+
+    The field's anchors (minirocket, teaser, nonmyopic) are left out: they run when named,
+    `cttm evaluate synthetic --methods minirocket,teaser,nonmyopic`.
+    """
     output_path(out, force=force)
     _evaluate("synthetic", _available_methods(), out, _parse_taus(None), seed, n_jobs,
               data_seed=data_seed, svm_search=svm_search, scheduler=scheduler,

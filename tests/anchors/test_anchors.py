@@ -135,6 +135,14 @@ def test_a_worker_failure_or_crash_is_one_clear_error(fake_worker):
         bridge.run_task("crash", {}, {"x": np.zeros(1)}, python=fake_worker)
 
 
+def test_an_environment_without_aeon_says_to_rebuild_it():
+    # the real worker under this Python, which has no aeon: a task that needs it
+    with pytest.raises(OptionalDependencyError, match=r"cannot import what the worker needs "
+                                                      r"\(No module named 'aeon'\)\. Rebuild "
+                                                      r"it: rm -rf .venv-aeon && make anchors"):
+        bridge.run_task("teaser", {}, {}, python=sys.executable)
+
+
 def test_only_numbers_cross_the_boundary(fake_worker):
     with pytest.raises(ConfigError, match=r"array 'x' sent to the aeon worker has dtype "
                                           r"object; only numbers cross"):

@@ -159,6 +159,11 @@ def run_task(task: str, params: Mapping[str, Any], arrays: Mapping[str, Any], *,
             raise DataError(f"The aeon worker answered outside protocol {PROTOCOL}: "
                             f"{str(response)[:200]}.")
         if not response.get("ok"):
+            if response.get("error_type") in ("ImportError", "ModuleNotFoundError"):
+                raise OptionalDependencyError(
+                    f"The aeon environment's Python {exe} cannot import what the worker "
+                    f"needs ({response.get('error', '')}). Rebuild it: rm -rf .venv-aeon && "
+                    f"make anchors ({AEON_REQUIREMENT}).")
             error = DataError(f"The aeon worker (task {task!r}) failed: "
                               f"{response.get('error_type', 'Error')}: "
                               f"{response.get('error', '')}")
