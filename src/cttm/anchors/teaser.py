@@ -8,8 +8,9 @@ accuracy and earliness on the training events). Here the classification points a
 evaluation's τ on the events' grid of Q points (`cttm.anchors._common`): point m_τ reads
 only the τ-prefix. Its classifier at each point is MiniRocket (1 000 features by default:
 TEASER fits six classifiers per point) with a balanced logistic regression, on the prefix
-zero-padded to MiniRocket's 9 points; TEASER's own default (WEASEL/MUSE) took over five
-minutes for 200 events of 6 channels and cannot classify a prefix shorter than 8 points.
+zero-padded to MiniRocket's 9 points; TEASER's own default (WEASEL/MUSE) had not finished
+a fit on 200 events of 6 channels after two minutes (this one: 20 s) and classifies no
+prefix shorter than 8 points.
 
 Two answers per held-out event:
 
