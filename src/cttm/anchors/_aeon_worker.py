@@ -22,9 +22,9 @@ minirocket_decision
     minirocket_fit returned.
 teaser
     TEASER fitted on ``X_train`` (n, C, Q) with ``classification_points``; returns, for
-    ``X_test`` (n', C, Q), TEASER's own decisions (label and checkpoint index) and, for the
-    τ-prefixes ``P{t}`` (n', C, m_t), the probabilities of TEASER's classifier at each
-    τ's checkpoint.
+    ``X_test`` (n', C, Q) where given, TEASER's own decisions (label and checkpoint index)
+    and, for the τ-prefixes ``P{t}`` (n', C, m_t), the probabilities of TEASER's classifier
+    at each τ's checkpoint.
 """
 
 from __future__ import annotations
@@ -190,11 +190,12 @@ def teaser(params: dict, arrays: dict) -> dict:
     used = [int(p) for p in model._classification_points]
     if used != points:
         raise ValueError(f"TEASER kept the classification points {used} of {points}.")
-    labels, _ = model.predict(np.asarray(arrays["X_test"], dtype=np.float64))
-    state = np.asarray(model.get_state_info(), dtype=np.int64)
-    out = {"decision_label": np.asarray(labels, dtype=np.int64),
-           "decision_point": state[:, 0].copy(),
-           "consecutive": np.array([int(model._consecutive_predictions)])}
+    out = {"consecutive": np.array([int(model._consecutive_predictions)])}
+    if "X_test" in arrays:  # TEASER's own decisions on whole events
+        labels, _ = model.predict(np.asarray(arrays["X_test"], dtype=np.float64))
+        state = np.asarray(model.get_state_info(), dtype=np.int64)
+        out["decision_label"] = np.asarray(labels, dtype=np.int64)
+        out["decision_point"] = state[:, 0].copy()
     give = int(np.flatnonzero(np.asarray(model.classes_) == 1)[0])
     for t, m in enumerate(int(p) for p in params["tau_points"]):
         P = np.asarray(arrays[f"P{t}"], dtype=np.float64)

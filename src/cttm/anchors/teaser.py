@@ -146,12 +146,11 @@ class TEASERClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
 
     def _ask(self, whole: FloatArray | None, prefixes: Sequence[FloatArray],
              taus: np.ndarray) -> dict[str, np.ndarray]:
-        """One worker run: TEASER fitted, its decisions on `whole` (n, C, Q) and its
-        point classifiers' probabilities on each τ's `prefixes` (n, C, m_τ)."""
+        """One worker run: TEASER fitted, its decisions on `whole` (n, C, Q; None: none
+        asked) and its point classifiers' probabilities on each τ's `prefixes` (n, C, m_τ)."""
         arrays: dict[str, Any] = {"X_train": self.train_series_, "y": self.train_labels_}
-        n = len(prefixes[0]) if len(prefixes) else len(whole)  # type: ignore[arg-type]
-        arrays["X_test"] = whole if whole is not None else np.zeros(
-            (n, self.n_channels_in_, self.n_points_))
+        if whole is not None:
+            arrays["X_test"] = whole
         tau_points = []
         for i, (series, tau) in enumerate(zip(prefixes, taus, strict=True)):
             arrays[f"P{i}"] = series
