@@ -3,6 +3,7 @@
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+AEON_VENV := .venv-aeon
 
 .PHONY: demo test lint bench bench-brian2 anchors clean
 
@@ -24,7 +25,8 @@ $(VENV)/.installed-dev: $(BIN)/python pyproject.toml
 demo: $(VENV)/.installed
 	$(BIN)/cttm demo --force
 
-test: $(VENV)/.installed-dev
+# The anchor methods' tests run against .venv-aeon (built here once, about a minute).
+test: $(VENV)/.installed-dev $(AEON_VENV)/.installed
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q -n 2 -m "not slow"
 
@@ -54,7 +56,6 @@ bench-brian2: $(BRIAN2_VENV)/.installed
 # (.venv-aeon) because aeon 1.6 requires numba < 0.64 and cttm runs numba 0.68 (never
 # downgraded). cttm is not installed there: cttm.anchors runs a stand-alone worker with that
 # environment's Python and exchanges arrays with it through .npz and JSON files only.
-AEON_VENV := .venv-aeon
 $(AEON_VENV)/.installed:
 	$(PYTHON) -m venv $(AEON_VENV)
 	$(AEON_VENV)/bin/python -m pip install --quiet --upgrade pip
