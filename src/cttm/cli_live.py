@@ -375,14 +375,18 @@ def live_command(
     try:
         if settings["plain"]:
             seen = 0
+            ended = 0
             noted = 0
 
             def tick(lp: Any) -> None:
-                nonlocal seen, noted
+                nonlocal seen, ended, noted
                 new = min(lp.n_decisions - seen, len(lp.decisions))
-                for d in list(lp.decisions)[len(lp.decisions) - new:]:
-                    console.print(f"{d.time_s:.3f} {d.marker()} (n = {d.n_samples})")
-                seen = lp.n_decisions
+                fresh = list(lp.decisions)[len(lp.decisions) - new:]
+                new = min(lp.n_event_ends - ended, len(lp.event_ends))
+                fresh += list(lp.event_ends)[len(lp.event_ends) - new:]
+                for d in sorted(fresh, key=lambda d: d.time_s):
+                    console.print(f"{d.time_s:.3f} {d.marker()}", highlight=False)
+                seen, ended = lp.n_decisions, lp.n_event_ends
                 for number, note in list(lp.note_log):
                     if number > noted:
                         console.print(f"[dim]{note}[/]")

@@ -62,8 +62,10 @@ def test_replayed_xdf_through_the_live_loop_gives_the_offline_streaming_decision
     offline_rec = Recording(signals=offline_rec.signals[:, order],
                             channel_names=tuple(spec.channel_names), sample_rate_hz=20.0,
                             subject="x", trial=1)
-    _, offline = stream_recording(model, spec, offline_rec, offline_ann)
+    ends: list = []
+    _, offline = stream_recording(model, spec, offline_rec, offline_ann, event_ends=ends)
     assert offline, "the test needs at least one decision"
+    offline = sorted(offline + ends, key=lambda d: d.time_s)
 
     prefix = unique_name("cttm")
     player = Replayer(streams_from_xdf(path), speed=4.0, stamps="recording")
@@ -97,10 +99,19 @@ def test_replayed_xdf_through_the_live_loop_gives_the_offline_streaming_decision
         loop.close()
         player.close()
     origin = loop.grid.origin_s
-    live = [(round(t - origin, 6), text) for t, text in received]
-    expected = [(round(d.time_s, 6), d.marker()) for d in offline
+
+    def fields(text, shift):
+        """The marker's words but its onset, and the onset in recording time."""
+        words = text.split()
+        return words[:-1], float(words[-1].removeprefix("onset=")) - shift
+
+    live = [(round(t - origin, 6), *fields(text, origin)) for t, text in received]
+    expected = [(round(d.time_s, 6), *fields(d.marker(), 0.0)) for d in offline
                 if d.time_s <= loop.last_row_time - origin]
-    assert live == expected, (live, expected, list(loop.notes))
+    assert [r[:2] for r in live] == [r[:2] for r in expected], (live, expected,
+                                                                 list(loop.notes))
+    np.testing.assert_allclose([r[2] for r in live], [r[2] for r in expected], atol=2e-6)
+    assert {r[1][0] for r in expected} >= {"give", "keep"}  # both kinds were compared
     assert loop.n_invalid_rows == 0
     # One probability sample per grid row (NaN where no prediction was made).
     assert len(p_values) == loop.n_rows

@@ -55,11 +55,12 @@ def test_the_status_stream_reports_lag_rate_nan_channels_decisions_latency_and_d
         t0 = lsl.local_clock()
         for k in range(20):
             out_a.push_sample([float("nan") if k == 10 else 1.0], t0 + k / 20.0)
-        _poll_for(loop, 1.3)  # one report at the first poll, the next a second later
+        # one report at the first poll, the next a second later
         reports = []
-        deadline = time.monotonic() + 3.0
+        deadline = time.monotonic() + 5.0
         while len(reports) < 2 and time.monotonic() < deadline:
-            sample, _ = status_inlet.pull_sample(timeout=0.5)
+            loop.poll()
+            sample, _ = status_inlet.pull_sample(timeout=0.01)
             if sample is not None:
                 reports.append(json.loads(sample[0]))
         assert len(reports) == 2
@@ -76,7 +77,7 @@ def test_the_status_stream_reports_lag_rate_nan_channels_decisions_latency_and_d
         assert report["last_decision"]["label"] == "give"
         assert report["last_decision"]["p_give"] == 0.8
         assert report["latency_ms"]["p50"] > 0 and report["latency_ms"]["p99"] > 0
-        assert report["all_streams_stopped"] is False
+        assert reports[0]["all_streams_stopped"] is False  # (a second later it is: no data)
     finally:
         if status_inlet is not None:
             status_inlet.close_stream()
@@ -351,3 +352,42 @@ def test_a_stream_that_changes_rate_live_is_noted_and_not_predicted_on(pylsl_loo
     finally:
         loop.close()
         del out_a
+
+
+def test_an_event_without_a_give_gets_a_keep_marker_at_its_end(pylsl_loopback, unique_name,
+                                                                tmp_path):
+    class _Low:
+        def predict_proba(self, X, tau=None):
+            return np.tile([0.8, 0.2], (len(X), 1))
+
+    a, ev, prefix = unique_name("A"), unique_name("ev"), unique_name("node")
+    spec = StreamingSpec(mode="event", channel_names=(f"{a}.x",), sample_rate_hz=20.0,
+                         max_samples=10, taus=(1.0,), tau_for_n=(1.0,) * 10,
+                         policy=TriggerPolicy(threshold=0.9))
+    out_a = lsl.make_outlet(lsl.OutletSpec(a, "T", ("x",), 20.0, "double64"))
+    out_ev = lsl.make_outlet(lsl.OutletSpec(ev, "Markers", ("e",), 0.0, "string"))
+    loop = LiveLoop(_Low(), spec, "0" * 64, [a], onset_stream=ev, timeout_s=5.0,
+                    prefix=prefix, status=False, decision_log=tmp_path / "d.tsv")
+    decisions_in = None
+    try:
+        decisions_in = lsl.MarkerInlet(f"{prefix}-decisions", timeout_s=5.0)
+        t0 = lsl.local_clock()
+        out_ev.push_sample(["give_start"], t0)
+        out_ev.push_sample(["give_end"], t0 + 0.3)
+        out_a.push_chunk(np.ones((20, 1)), [t0 + k / 20.0 for k in range(20)])
+        _poll_for(loop, 0.5)
+        got, deadline = [], time.monotonic() + 3.0
+        while not got and time.monotonic() < deadline:
+            got = decisions_in.pull()
+            time.sleep(0.02)
+    finally:
+        if decisions_in is not None:
+            decisions_in.close()
+        loop.close()
+        del out_a, out_ev
+    assert loop.n_decisions == 0 and loop.n_event_ends == 1
+    ((stamp, text),) = got
+    assert text == f"keep p=0.20 n=6 onset={t0:.6f}"
+    assert stamp == pytest.approx(t0 + 0.3, abs=1e-6)
+    row = (tmp_path / "d.tsv").read_text().splitlines()[1].split("\t")
+    assert row[1:4] == ["keep", "0.200000", "6"] and float(row[4]) == pytest.approx(t0)

@@ -13,7 +13,13 @@ from cttm.stream.online import (
     probability_trace,
     stream_recording,
 )
-from cttm.stream.predictor import StreamingPredictor, StreamingSpec, TriggerPolicy, tau_schedule
+from cttm.stream.predictor import (
+    NO_DECISION,
+    StreamingPredictor,
+    StreamingSpec,
+    TriggerPolicy,
+    tau_schedule,
+)
 
 
 def _offline_event_proba(model, spec, rec, ann, *, batched):
@@ -109,7 +115,7 @@ def test_event_mode_decides_once_at_the_first_sample_over_threshold_after_min_sa
     pred.onset(t[2])
     decisions = pred.update(X[2:], t[2:])
     assert [(d.n_samples, d.time_s) for d in decisions] == [(4, t[5])]
-    assert decisions[0].marker() == "give p=0.40"
+    assert decisions[0].marker() == f"give p=0.40 n=4 onset={t[2]:.6f}"
     # After the decision the event is not predicted further.
     assert np.isnan(pred.probabilities[4:]).all()
 
@@ -230,3 +236,32 @@ def test_window_mode_refuses_a_min_samples_it_could_never_reach():
         spec.with_policy(TriggerPolicy(min_samples=6))
     pred = StreamingPredictor(_ByLength(lambda n, x: 0.9), spec)
     assert pred.update(np.zeros((4, 2)), np.arange(4) / 20.0)
+
+
+def test_an_event_that_ends_without_a_give_is_reported_as_keep_or_none():
+    """Before: an event that ended without a give left no trace on the decisions stream."""
+    pred = StreamingPredictor(_ByLength(lambda n, x: 0.1 * n), _spec(threshold=0.9))
+    t = np.arange(30) / 20.0
+    X = np.zeros((30, 2))
+    pred.onset(t[0])
+    pred.end(t[5])
+    assert pred.update(X[:6], t[:6]) == []
+    (keep,) = pred.take_event_ends()
+    assert (keep.label, keep.n_samples, keep.time_s, keep.onset_s) == (0, 5, t[5], t[0])
+    assert keep.p_give == pytest.approx(0.5)
+    assert keep.marker() == f"keep p=0.50 n=5 onset={t[0]:.6f}"
+    assert pred.take_event_ends() == []  # taken once
+    # the next onset ends an open event; stale data leave nothing to decide on
+    pred.onset(t[6])
+    pred.update(X[6:8], t[6:8])
+    pred.onset(t[8])
+    pred.update(X[8:9], t[8:9], valid=[False])
+    first, second = pred.take_event_ends()
+    assert (first.label, first.n_samples, first.time_s) == (0, 2, t[8])
+    assert (second.label, second.n_samples, second.time_s) == (NO_DECISION, 0, t[8])
+    assert np.isnan(second.p_give) and second.marker() == f"none n=0 onset={t[8]:.6f}"
+    # a give closes the event's outcome: nothing more is reported at its end
+    pred.onset(t[10])
+    pred.end(t[25])
+    assert [d.n_samples for d in pred.update(X[10:26], t[10:26])] == [9]
+    assert pred.take_event_ends() == []

@@ -155,7 +155,9 @@ class LiveLoop:
         (default max(0.2 s, the grid's max_wait_s)).
     decision_log : path, optional
         A TSV file every decision is appended to as it is made (`DECISION_LOG_COLUMNS`:
-        time_s, label, p_give, n_samples, onset_s; a header when the file is new).
+        time_s, label, p_give, n_samples, onset_s; a header when the file is new): give
+        decisions, and in event mode the keep / none of each event that ended without one
+        (`StreamingPredictor.take_event_ends`), as the decisions stream carries them.
     status : bool
         Publish ``<prefix>-status``: one JSON string per `STATUS_PERIOD_S` (`status_report`).
     warm : bool
@@ -223,7 +225,9 @@ class LiveLoop:
         self._last_arrival = [-math.inf] * len(self.inlets)
         self._pending: deque[_Row] = deque()
         self._marks: list[tuple[float, int, str]] = []  # (time, 0 end / 1 onset, text)
-        self.decisions: deque[Decision] = deque(maxlen=50)
+        self.decisions: deque[Decision] = deque(maxlen=50)  # give decisions
+        self.event_ends: deque[Decision] = deque(maxlen=50)  # keep / none at an event's end
+        self.n_event_ends = 0
         self.recent_p: deque[tuple[float, float]] = deque(maxlen=history)
         self.notes: deque[str] = deque(maxlen=12)
         self.note_log: deque[tuple[int, str]] = deque(maxlen=1000)  # (number, note)
@@ -418,15 +422,16 @@ class LiveLoop:
         if decision is not None:
             out.append(decision)
         assert self.outlets is not None
-        for d in out:
+        # events that ended without a give: a keep (or none) marker at their end
+        ends = self.predictor.take_event_ends()
+        for d in sorted(ends + out, key=lambda d: d.time_s):
             self.outlets.push_decision(d.marker(), d.time_s)
+            self._write_log(d)
+        for d in out:
             self.decisions.append(d)
             self.n_decisions += 1
-            if self._log is not None:
-                onset = "" if d.onset_s is None else f"{d.onset_s:.6f}"
-                self._log.write(f"{d.time_s:.6f}\t{'give' if d.label == 1 else 'keep'}\t"
-                                f"{d.p_give:.6f}\t{d.n_samples}\t{onset}\n")
-                self._log.flush()
+        self.event_ends.extend(ends)
+        self.n_event_ends += len(ends)
         rows.append((p, row.time_s, started))
         self.n_rows += 1
         self.n_invalid_rows += int(not row.valid)
@@ -435,6 +440,15 @@ class LiveLoop:
             self.first_row_time = row.time_s
         self.recent_p.append((row.time_s, p))
         return out
+
+    def _write_log(self, d: Decision) -> None:
+        if self._log is None:
+            return
+        onset = "" if d.onset_s is None else f"{d.onset_s:.6f}"
+        p = "" if math.isnan(d.p_give) else f"{d.p_give:.6f}"
+        self._log.write(f"{d.time_s:.6f}\t{d.marker().split()[0]}\t{p}\t{d.n_samples}\t"
+                        f"{onset}\n")
+        self._log.flush()
 
     def _note(self, text: str) -> None:
         line = f"{time.strftime('%H:%M:%S')} {text}"

@@ -378,7 +378,8 @@ class MarkerInlet:
 
 
 class DecisionOutlets:
-    """``cttm-decisions`` (Markers, e.g. ``give p=0.83``), ``cttm-probability`` (float32)
+    """``cttm-decisions`` (Markers, e.g. ``give p=0.83 n=7 onset=12.350000``; see
+    `cttm.stream.predictor.Decision.marker`), ``cttm-probability`` (float32)
     and, unless ``status=False``, ``cttm-status`` (one JSON string per second: the node's
     health, `cttm.stream.live.LiveLoop.status_report`).
 

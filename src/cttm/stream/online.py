@@ -79,9 +79,12 @@ class Trace:
 
 
 def stream_recording(model: Any, spec: StreamingSpec, recording: Recording,
-                     annotations: Annotations | None = None) -> tuple[Trace, list[Decision]]:
+                     annotations: Annotations | None = None, *,
+                     event_ends: list[Decision] | None = None) -> tuple[Trace, list[Decision]]:
     """Feed a recording to a `StreamingPredictor` sample by sample (event onsets and ends
-    from `annotations` in event mode); returns the P(give) trace and the decisions."""
+    from `annotations` in event mode); returns the P(give) trace and the give decisions.
+    `event_ends`, a list, receives the keep / none of each event that ended without a
+    give (`StreamingPredictor.take_event_ends`), as `cttm live` pushes them."""
     predictor = StreamingPredictor(model, spec)
     times = recording.times_s
     starts: dict[int, list[float]] = {}
@@ -99,6 +102,8 @@ def stream_recording(model: Any, spec: StreamingSpec, recording: Recording,
         for t in starts.get(i, []):
             decisions += predictor.onset(t)
         decisions += predictor.update(recording.signals[i:i + 1], times[i:i + 1])
+        if event_ends is not None:
+            event_ends += predictor.take_event_ends()
         p[i] = predictor.probabilities[0]
         if np.isfinite(p[i]) and spec.mode == "event":
             n[i] = predictor.n_event_samples

@@ -48,6 +48,7 @@ from cttm._prefix import prefix_length
 from cttm.exceptions import ConfigError, DataError, ModelOutputError
 
 __all__ = [
+    "NO_DECISION",
     "Decision",
     "StreamingPredictor",
     "StreamingSpec",
@@ -241,9 +242,21 @@ class StreamingSpec:
                 from None
 
 
+NO_DECISION = -1  # the label of an event that ended without any prediction to go on
+_WORDS = {1: "give", 0: "keep", NO_DECISION: "none"}
+
+
 @dataclass(frozen=True)
 class Decision:
-    """A give decision: the time of the last sample used, P(give), samples used."""
+    """A decision: the time of the last sample used, its label, P(give), samples used and
+    the event's onset (event mode).
+
+    label 1 (give) is the policy's decision. In event mode an event that ends without
+    one is reported too (`StreamingPredictor.take_event_ends`): label 0 (keep) with the
+    last P(give) when it was predicted on, `NO_DECISION` (none, P(give) NaN) when nothing
+    could be predicted to the end (stale or non-finite data, or no sample at all); its
+    time is the event's end.
+    """
 
     time_s: float
     label: int
@@ -252,8 +265,15 @@ class Decision:
     onset_s: float | None = None
 
     def marker(self) -> str:
-        """The text pushed on the decisions stream, e.g. ``give p=0.83``."""
-        return f"{'give' if self.label == 1 else 'keep'} p={self.p_give:.2f}"
+        """The text pushed on the decisions stream, e.g. ``give p=0.83 n=7 onset=12.350000``
+        (``n`` samples used; ``onset`` in event mode; no ``p`` for none)."""
+        parts = [_WORDS.get(self.label, str(self.label))]
+        if math.isfinite(self.p_give):
+            parts.append(f"p={self.p_give:.2f}")
+        parts.append(f"n={self.n_samples}")
+        if self.onset_s is not None:  # µs: the onset marker's own time, to match it
+            parts.append(f"onset={self.onset_s:.6f}")
+        return " ".join(parts)
 
 
 class StreamingPredictor:
@@ -306,6 +326,10 @@ class StreamingPredictor:
         self._pending_onset: float | None = None
         self._since_reset = 0
         self._last_decision_s = -math.inf
+        # the current event's outcome, until it is a give or reported at its end
+        self._outcome_pending = False
+        self._last_p = math.nan
+        self._event_ends: list[Decision] = []
         self.probabilities = np.empty(0)
         self.status = "waiting for an onset" if self.spec.mode == "event" else "filling window"
         self.n_predictions = 0
@@ -321,7 +345,10 @@ class StreamingPredictor:
         on are taken at once (an onset marker may arrive after its first samples)."""
         if self.spec.mode != "event":
             raise ConfigError("onset() is for event mode; this model runs in window mode.")
+        self._record_end(float(time_s))  # an event still open ends where the next starts
         self._event = []
+        self._outcome_pending = True
+        self._last_p = math.nan
         if self._prefix is not None:
             self._prefix.clear()
         self._event_onset = float(time_s)
@@ -340,6 +367,23 @@ class StreamingPredictor:
         """The current event ends at `time_s`: samples from then on are not part of it."""
         if self._event is not None:
             self._event_end = float(time_s)
+
+    def take_event_ends(self) -> list[Decision]:
+        """The events that ended without a give since the last call, as keep or none
+        decisions at their end (`Decision`); event mode. A reset forgets an open event."""
+        out, self._event_ends = self._event_ends, []
+        return out
+
+    def _record_end(self, time_s: float, *, dropped: bool = False) -> None:
+        if not self._outcome_pending:
+            return
+        self._outcome_pending = False
+        n = 0 if self._event is None else len(self._event)
+        if dropped or math.isnan(self._last_p):
+            self._event_ends.append(Decision(time_s, NO_DECISION, math.nan, n,
+                                             self._event_onset))
+        else:
+            self._event_ends.append(Decision(time_s, 0, self._last_p, n, self._event_onset))
 
     # -- samples -------------------------------------------------------------------------
     def update(self, samples: Any, timestamps: Any, valid: Any = None) -> list[Decision]:
@@ -388,6 +432,7 @@ class StreamingPredictor:
         if self.spec.mode == "window":
             return self._window_step(time_s)
         if self._event_end is not None and time_s >= self._event_end - _TOLERANCE_S:
+            self._record_end(self._event_end)
             self._close_event("event ended")
         if self._event is None or not self._event_open:
             return math.nan, None
@@ -407,20 +452,24 @@ class StreamingPredictor:
         if not valid:
             self._event_open = False
             self.status = f"event dropped: stale or non-finite data at {time_s:.3f}"
+            self._record_end(time_s, dropped=True)
+            return math.nan, None
+        if len(self._event) >= self.spec.max_samples:
+            self._record_end(time_s)
+            self._close_event(f"event longer than {self.spec.max_samples} samples")
             return math.nan, None
         self._event.append(sample)
         n = len(self._event)
-        if n > self.spec.max_samples:
-            self._close_event(f"event longer than {self.spec.max_samples} samples")
-            return math.nan, None
         if self._prefix is not None:
             self._prefix.extend(sample)
             p = self._checked(float(self._prefix.predict_proba(self.spec.tau_at(n))[1]), n)
         else:
             p = self._predict(np.vstack(self._event), self.spec.tau_at(n))
+        self._last_p = p
         if self.spec.policy.fires(p, n_samples=n, time_s=time_s,
                                   last_decision_s=-math.inf):
             self._event_open = False
+            self._outcome_pending = False
             self.status = f"decided give at n = {n}"
             self._last_decision_s = time_s
             return p, Decision(time_s, 1, p, n, self._event_onset)
