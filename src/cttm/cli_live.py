@@ -302,27 +302,27 @@ def live_command(
     duration: Annotated[float | None, typer.Option(help="Stop after this many seconds.")]
     = None,
     timeout: Annotated[float | None, typer.Option(help="Seconds to wait for each stream "
-                                                       "[default: 10].")] = None,
-    prefix: Annotated[str | None, typer.Option(help="Outlet name prefix [default: cttm].")]
+                                                       "(default: 10).")] = None,
+    prefix: Annotated[str | None, typer.Option(help="Outlet name prefix (default: cttm).")]
     = None,
     marker_wait_ms: Annotated[float | None, typer.Option(
-        help="Event mode: how long a sample waits for a marker sent with it [default: "
-             "10].")] = None,
+        help="Event mode: how long a sample waits for a marker sent with it (default: "
+             "10).")] = None,
     threshold: Annotated[float | None, typer.Option(
-        help="Give when P(give) >= this [default: the model's].")] = None,
+        help="Give when P(give) >= this (default: the model's).")] = None,
     min_samples: Annotated[int | None, typer.Option(
-        help="Event mode: no decision before n samples [default: the model's].")] = None,
+        help="Event mode: no decision before n samples (default: the model's).")] = None,
     holdoff_s: Annotated[float | None, typer.Option(
-        help="Window mode: seconds between decisions [default: the model's].")] = None,
+        help="Window mode: seconds between decisions (default: the model's).")] = None,
     log: Annotated[Path | None, typer.Option(
         "--log", help="Append every decision to this TSV file (time_s, label, p_give, "
                       "n_samples, onset_s).")] = None,
     status: Annotated[bool | None, typer.Option(
-        "--status/--no-status", help="Publish '<prefix>-status' (JSON, 1 Hz) [default: "
-                                     "on].")] = None,
+        "--status/--no-status", help="Publish '<prefix>-status' (JSON, 1 Hz) (default: "
+                                     "on).")] = None,
     warm: Annotated[bool | None, typer.Option(
         "--warm-up/--no-warm-up", help="Run the model once before opening the streams "
-                                       "[default: on].")] = None,
+                                       "(default: on).")] = None,
     plain: Annotated[bool | None, typer.Option(
         "--plain/--view", help="One line per decision and per stream event instead of the "
                                "live view.")] = None,
