@@ -77,7 +77,8 @@ def _taus(text: str | None) -> tuple[float, ...] | None:
 def train_live_command(
     dataset: Annotated[str, typer.Argument(help="'synthetic' or a dataset folder.")],
     out: Annotated[Path, typer.Option("--out", help="Streaming model file (*.cttm.npz).")],
-    method: Annotated[str, typer.Option(help="cttm, prefix-lr, dtw, ishii or snn-png.")]
+    method: Annotated[str, typer.Option(help="cttm, cttm-plus, prefix-lr, dtw, ishii, snn-png "
+                                             "or snn-strings.")]
     = "cttm",
     mode: Annotated[str, typer.Option(help="'event' (onsets given) or 'window'.")] = "event",
     subjects: Annotated[int | None, typer.Option(help="Use only the first N subjects.")]
