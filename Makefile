@@ -25,8 +25,12 @@ $(VENV)/.installed-dev: $(BIN)/python pyproject.toml
 demo: $(VENV)/.installed
 	$(BIN)/cttm demo --force
 
-# The anchor methods' tests run against .venv-aeon (built here once, about a minute).
+# The anchor methods' tests run against .venv-aeon (built here once, about a minute); the
+# observer study's browser tests drive Debian's Chromium, installed here when absent and
+# this is root on a Debian system (elsewhere they say how to get it and skip).
 test: $(VENV)/.installed-dev $(AEON_VENV)/.installed
+	@command -v chromium >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 \
+		&& apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium; } || true
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q -n 2 -m "not slow"
 
