@@ -122,27 +122,34 @@ class EarlyEvaluation:
     def nested_early_decisions(self) -> tuple[np.ndarray, np.ndarray]:
         """Decided label and τ of decision of every tested event (event order of
         `tested_index`), each fold with the threshold chosen on its training subjects."""
+        if any(f.early_label is None or f.early_tau is None for f in self.folds):
+            raise DataError("This evaluation has no nested early decisions.")
+        return self._pooled_decisions([(f.early_label, f.early_tau) for f in self.folds])
+
+    def _pooled_decisions(self, per_fold: list[tuple[Any, Any]]) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+        """Each fold's (labels, τ of decision) of its test events, in `tested_index` order."""
         n = self.y.shape[0]
         label = np.full(n, -1, dtype=np.int64)
         when = np.full(n, np.nan)
-        for f in self.folds:
-            if f.early_label is None or f.early_tau is None:
-                raise DataError("This evaluation has no nested early decisions.")
-            label[f.test_index], when[f.test_index] = f.early_label, f.early_tau
+        for f, (fold_label, fold_tau) in zip(self.folds, per_fold, strict=True):
+            label[f.test_index], when[f.test_index] = fold_label, fold_tau
         tested = self.tested_index()
         return label[tested], when[tested]
 
-    def nested_early_decision(self) -> dict[str, Any]:
-        """Accuracy, F1(give), earliness and HM of the nested early decisions, pooled."""
-        label, when = self.nested_early_decisions()
+    def _decision_scores(self, label: np.ndarray, when: np.ndarray) -> dict[str, float]:
+        """Accuracy, F1(give), earliness (mean τ of decision) and their harmonic mean."""
         y = self.y[self.tested_index()]
         acc = float(np.mean(label == y))
         earliness = float(np.mean(when))
+        return {"accuracy": acc, "f1_give": classification_metrics(y, label)["f1_give"],
+                "earliness": earliness,
+                "harmonic_mean": harmonic_mean_accuracy_earliness(acc, earliness)}
+
+    def nested_early_decision(self) -> dict[str, Any]:
+        """Accuracy, F1(give), earliness and HM of the nested early decisions, pooled."""
         return {
-            "accuracy": acc,
-            "f1_give": classification_metrics(y, label)["f1_give"],
-            "earliness": earliness,
-            "harmonic_mean": harmonic_mean_accuracy_earliness(acc, earliness),
+            **self._decision_scores(*self.nested_early_decisions()),
             "thresholds": [float(f.early_threshold) for f in self.folds],
             "n_inner": [int(f.n_inner) for f in self.folds],
             "rule": "per outer fold: the threshold with the best HM on the training "
@@ -159,25 +166,12 @@ class EarlyEvaluation:
         order of `tested_index`)."""
         if not self.has_own_decisions():
             raise DataError(f"Method '{self.method}' makes no early decisions of its own.")
-        n = self.y.shape[0]
-        label = np.full(n, -1, dtype=np.int64)
-        when = np.full(n, np.nan)
-        for f in self.folds:
-            label[f.test_index], when[f.test_index] = f.own_label, f.own_tau
-        tested = self.tested_index()
-        return label[tested], when[tested]
+        return self._pooled_decisions([(f.own_label, f.own_tau) for f in self.folds])
 
     def own_early_decision(self) -> dict[str, Any]:
         """Accuracy, F1(give), earliness and HM of the method's own early decisions."""
-        label, when = self.own_early_decisions()
-        y = self.y[self.tested_index()]
-        acc = float(np.mean(label == y))
-        earliness = float(np.mean(when))
         return {
-            "accuracy": acc,
-            "f1_give": classification_metrics(y, label)["f1_give"],
-            "earliness": earliness,
-            "harmonic_mean": harmonic_mean_accuracy_earliness(acc, earliness),
+            **self._decision_scores(*self.own_early_decisions()),
             "rule": "the method's own stopping rule on each held-out event, fitted on the "
                     "training subjects only (no threshold chosen by cttm); earliness is "
                     "the mean fraction of the event observed when it decided",
