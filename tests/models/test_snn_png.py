@@ -7,7 +7,6 @@ from sklearn.base import clone
 
 from cttm._prefix import truncate_events
 from cttm.config import CTTMConfig, FeatureConfig, PolychronyConfig, TrainingConfig
-from cttm.data.synthetic import SimulatorConfig, simulate
 from cttm.descriptors.group_sequences import activated_groups, group_similarity_matrix
 from cttm.exceptions import ConfigError
 from cttm.models.cttm import CTTMClassifier
@@ -21,12 +20,8 @@ TAUS = (0.3, 1.0)
 
 
 @pytest.fixture(scope="module")
-def split():
-    ev = simulate(SimulatorConfig(n_subjects=3, n_trials=2), seed=0).events
-    X, y, g = list(ev.X), np.asarray(ev.y), np.asarray(ev.groups)
-    train, test = g != "P03", g == "P03"
-    return ([x for x, m in zip(X, train, strict=True) if m], y[train],
-            [x for x, m in zip(X, test, strict=True) if m], y[test])
+def split(two_trial_split):
+    return two_trial_split
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,6 @@ from sklearn.base import clone
 
 from cttm._prefix import prefix_length, truncate_events
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig
-from cttm.data.synthetic import SimulatorConfig, simulate
 from cttm.exceptions import ConfigError, DataError, NotFittedError
 from cttm.models.snn_strings import SNNStringsClassifier
 
@@ -16,12 +15,8 @@ TAUS = (0.5, 1.0)
 
 
 @pytest.fixture(scope="module")
-def split():
-    ev = simulate(SimulatorConfig(n_subjects=3, n_trials=1), seed=0).events
-    X, y, g = list(ev.X), np.asarray(ev.y), np.asarray(ev.groups)
-    train, test = g != "P03", g == "P03"
-    return ([x for x, m in zip(X, train, strict=True) if m], y[train],
-            [x for x, m in zip(X, test, strict=True) if m], y[test])
+def split(one_trial_split):
+    return one_trial_split
 
 
 @pytest.fixture(scope="module")
