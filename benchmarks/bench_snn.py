@@ -1,4 +1,4 @@
-"""Speed of the SNN engine: training, batched inference and prefix reuse (issue 4).
+"""Speed of the SNN engine: training, batched inference and prefix reuse.
 
 Measures, side by side in one run on the identical workload:
 

@@ -1,4 +1,4 @@
-"""Prefix-statistics + logistic regression: the simple floor a user would try first (issue 6).
+"""Prefix-statistics + logistic regression: the simple floor a user would try first.
 
 Per channel of the observed prefix: mean, standard deviation, last value and last − first,
 on every raw channel after the same EWMA smoothing and training-statistics z-score as the
