@@ -14,7 +14,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "cttm"
 LAYERS = ["foundation", "data", "features", "encoding", "snn", "descriptors", "models",
-          "anchors", "evaluation", "study", "outputs"]
+          "anchors", "evaluation", "study", "outputs", "cli"]
 FOUNDATION = {"_types", "exceptions", "_validation", "config", "_version", "_prefix",
               "_parallel"}
 FORBIDDEN = {
@@ -36,7 +36,7 @@ def layer_of(module: str) -> str:
     head = parts[1]
     if head in FOUNDATION:
         return "foundation"
-    if head in LAYERS:
+    if head in LAYERS and head != "outputs":
         return head
     return "outputs"
 
@@ -189,6 +189,9 @@ def test_the_checker_catches_a_forbidden_import():
         layer_of("cttm.snn.simulate"))
     assert LAYERS.index(layer_of("cttm.evaluation.loso")) < LAYERS.index(
         layer_of("cttm.study.plan")) < LAYERS.index(layer_of("cttm.report"))
+    # The command line is the last layer: nothing of the library imports it.
+    assert layer_of("cttm.cli.live") == "cli"
+    assert LAYERS.index(layer_of("cttm.deploy")) < LAYERS.index(layer_of("cttm.cli"))
 
 
 def test_importing_models_does_not_import_data():

@@ -118,7 +118,7 @@ def test_import_and_agreement_commands(tmp_path):
     import typer
     from typer.testing import CliRunner
 
-    from cttm.cli_data import agreement_command, import_command
+    from cttm.cli.data import agreement_command, import_command
 
     app = typer.Typer()
     app.command("import")(import_command)

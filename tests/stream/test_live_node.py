@@ -155,7 +155,7 @@ def test_a_live_configuration_file_is_read_and_checked(tmp_path):
 
 def test_live_flags_override_the_configuration_file(pylsl_loopback, unique_name, tmp_path,
                                                     lr_window_model):
-    from cttm.cli_live import _live_policy, _live_settings
+    from cttm.cli.live import _live_policy, _live_settings
     from cttm.stream.modelfile import save_streaming_model
 
     model, spec = lr_window_model
