@@ -9,17 +9,16 @@ help panel registers its commands on the shared Typer app of `cttm.cli._common`:
 
 from __future__ import annotations
 
+import importlib
 import sys
 
-# Command modules register their commands on the shared app when imported; the order is
-# the order of the help panels.
-import cttm.cli.data  # noqa: F401
-import cttm.cli.evaluate  # noqa: F401
-import cttm.cli.ablation  # noqa: F401
-import cttm.cli.deploy  # noqa: F401
-import cttm.cli.live  # noqa: F401
-import cttm.cli.study  # noqa: F401
 from cttm.cli._common import app, console, err_console
+
+# Command modules register their commands on the shared app when imported; this order is
+# the order of the commands and help panels in `cttm --help`.
+PANEL_MODULES = ("data", "evaluate", "ablation", "deploy", "live", "study")
+for _name in PANEL_MODULES:
+    importlib.import_module(f"cttm.cli.{_name}")
 
 __all__ = ["app", "console", "err_console", "main"]
 

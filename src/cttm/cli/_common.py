@@ -1,6 +1,6 @@
 """What every `cttm` command module shares: the Typer app, the consoles, one error guard.
 
-`cttm.cli` and the command modules (`cttm.cli_data`, ...) import from here, never from
+`cttm.cli` and the command modules (`cttm.cli.data`, ...) import from here, never from
 each other, so the command modules form no import circle.
 """
 

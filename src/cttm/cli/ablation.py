@@ -1,6 +1,6 @@
 """The `cttm ablation` command: argument parsing over `cttm.ablation`.
 
-Registered on the shared app of `cttm._cli_common` when `cttm.cli` imports this module.
+Registered on the shared app of `cttm.cli._common` when `cttm.cli` imports this module.
 No logic lives here.
 """
 
@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from cttm._cli_common import app, clean_errors, console
+from cttm.cli._common import app, clean_errors, console
 
 __all__ = ["ablation_command"]
 

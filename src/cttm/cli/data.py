@@ -1,6 +1,6 @@
 """The `cttm import` and `cttm agreement` commands: argument parsing over cttm.data.
 
-Registered on the shared app of `cttm._cli_common` when `cttm.cli` imports this module.
+Registered on the shared app of `cttm.cli._common` when `cttm.cli` imports this module.
 No logic lives here.
 """
 
@@ -12,7 +12,7 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from cttm._cli_common import app, clean_errors, output_path
+from cttm.cli._common import app, clean_errors, output_path
 from cttm.exceptions import DataError
 
 __all__ = ["agreement_command", "import_command"]
@@ -44,8 +44,8 @@ def import_command(
                                "there.")] = "raise",
 ) -> None:
     """Convert recorded sessions (XDF + annotations) into a dataset folder."""
-    from cttm._cli_common import console, progress_bar
     from cttm._validation import check_choice
+    from cttm.cli._common import console, progress_bar
     from cttm.data.importer import import_manifest, read_manifest
 
     check_choice(on_truncated, "on_truncated", ("raise", "warn"))
@@ -88,7 +88,7 @@ def agreement_command(
     """Cohen's κ between two annotators' tiers on a 20 Hz give/keep/none grid."""
     import numpy as np
 
-    from cttm._cli_common import console
+    from cttm.cli._common import console
     from cttm.data.annotations import agreement, label_grid, read_annotations
 
     mapping = _parse_label_map(label)

@@ -1,7 +1,7 @@
 """The `cttm train`, `cttm inspect`, `cttm predict` and `cttm raster` commands.
 
 Argument parsing over `cttm.deploy` (train, model card, predict) and the model files of
-`cttm.models.persist`; registered on the shared app of `cttm._cli_common` when `cttm.cli`
+`cttm.models.persist`; registered on the shared app of `cttm.cli._common` when `cttm.cli`
 imports this module. No logic lives here.
 """
 
@@ -14,7 +14,7 @@ from typing import Annotated, Any
 
 import typer
 
-from cttm._cli_common import (
+from cttm.cli._common import (
     SVM_NEIGHBOURHOOD_HELP,
     SVM_SEARCH_HELP,
     app,

@@ -1,4 +1,4 @@
-"""The `cttm` command line: parses arguments into configs and calls the library.
+"""The Evaluate panel of `cttm`: evaluate, demo, tables.
 
 No logic lives here; every command is a thin wrapper over a library function, and every
 CTTMError becomes one red line on stderr and exit status 1 (no traceback).
@@ -6,14 +6,13 @@ CTTMError becomes one red line on stderr and exit status 1 (no traceback).
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 from rich.table import Table
 
-from cttm._cli_common import (
+from cttm.cli._common import (
     SCHEDULER_HELP,
     SVM_NEIGHBOURHOOD_HELP,
     SVM_SEARCH_HELP,
@@ -327,32 +326,3 @@ def features(
     target.parent.mkdir(parents=True, exist_ok=True)
     ranking.to_csv(target, sep="\t", index=False)
     console.print(f"wrote {target}")
-
-
-# Command modules register their commands on the shared app when imported.
-import cttm.cli_ablation  # noqa: E402
-import cttm.cli_data  # noqa: E402
-import cttm.cli_live  # noqa: E402
-import cttm.cli_model  # noqa: E402
-import cttm.cli_study  # noqa: E402, F401
-
-# Read by OpenBLAS, MKL and BLIS when they load (numpy and scipy load them lazily, after
-# `main` starts): one thread unless the user set a count (see cttm._parallel).
-BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")
-
-
-def main() -> None:  # the console-script entry point
-    import os
-
-    # Every command fits or runs small models: BLAS at one thread (see cttm._parallel),
-    # set before any BLAS loads, and held for any library already loaded.
-    for name in BLAS_THREAD_VARIABLES:
-        os.environ.setdefault(name, "1")
-    from cttm._parallel import single_thread_blas
-
-    with single_thread_blas():
-        app()
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

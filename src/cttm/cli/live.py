@@ -1,7 +1,7 @@
 """The live commands: `cttm train-live`, `cttm replay`, `cttm live`, `cttm evaluate-online`.
 
 Argument parsing over `cttm.stream` (docs/architecture.md, "Streaming"); registered on
-the shared app of `cttm._cli_common` when `cttm.cli` imports this module. The live view
+the shared app of `cttm.cli._common` when `cttm.cli` imports this module. The live view
 is drawn here; everything it shows comes from `cttm.stream.live.LiveLoop`.
 """
 
@@ -18,7 +18,7 @@ from rich.console import Group
 from rich.table import Table
 from rich.text import Text
 
-from cttm._cli_common import (
+from cttm.cli._common import (
     app,
     clean_errors,
     console,

@@ -1,6 +1,6 @@
 """`cttm study ...`: the observer study (create, serve, close, score), over `cttm.study`.
 
-Registered on the shared app of `cttm._cli_common` when `cttm.cli` imports this module.
+Registered on the shared app of `cttm.cli._common` when `cttm.cli` imports this module.
 No logic lives here; see docs/study.md.
 """
 
@@ -12,7 +12,7 @@ from typing import Annotated
 
 import typer
 
-from cttm._cli_common import app, clean_errors, console, err_console, output_path
+from cttm.cli._common import app, clean_errors, console, err_console, output_path
 
 __all__ = ["study_app"]
 
