@@ -312,10 +312,26 @@ def _seconds(results: Mapping[str, Any]) -> list[str]:
                 "[performance.md](performance.md)): " + ", ".join(timed) + "."]
 
 
+def _leaders(results: Mapping[str, Any]) -> list[str]:
+    """The method with the highest macro-F1 at each headline τ on the results' grid."""
+    grid = [round(float(t), 9) for t in results["taus"]]
+    cells = []
+    for tau in HEADLINE_TAUS:
+        if round(tau, 9) not in grid:
+            continue
+        i = grid.index(round(tau, 9))
+        scores = {name: block["macro_f1"][i] for name, block in results["methods"].items()
+                  if "taus" not in block and block["macro_f1"][i] is not None}
+        if scores:
+            best = max(scores, key=lambda name: scores[name])
+            cells.append(f"τ = {tau:g} {best} ({scores[best]:.2f})")
+    return ["", "Highest macro-F1: " + "; ".join(cells) + "."] if cells else []
+
+
 def render_results(results: Mapping[str, Any], title: str) -> str:
     """One results object as a section of the results page, headed `title`."""
     taus = [float(t) for t in results["taus"]]
-    parts = [f"## {title}", ""] + _describe(results)
+    parts = [f"## {title}", ""] + _describe(results) + _leaders(results)
     parts += ["", "### F1(give)", "", "F1 of the turn-giving class, pooled over the folds.",
               ""]
     rows = _metric_rows(results, "f1_give", taus)

@@ -89,6 +89,7 @@ def test_the_page_shows_the_files_numbers_with_their_intervals(tmp_path):
     assert ("Produced by `cttm evaluate synthetic:4 --methods cttm,prefix-lr --taus 0.5,1 "
             "--seed 3 --out DIR`") in page
     assert "2000 replicates of the 4 subjects, seed 3" in page
+    assert "Highest macro-F1: τ = 0.5 prefix-lr (0.60); τ = 1 prefix-lr (0.85)." in page
     assert "cttm 12 s, prefix-lr 1 s" in page
     assert page.endswith("\n") and not page.endswith("\n\n\n")
 
