@@ -32,6 +32,8 @@ __all__ = [
     "EvaluationConfig",
     "CTTMConfig",
     "PAPER_TAUS",
+    "MAX_EVENT_SAMPLES",
+    "TIME_TOLERANCE_S",
     "config_to_dict",
     "config_from_dict",
     "to_toml",
@@ -63,6 +65,11 @@ LOW_THRESHOLD_SPIKING = NeuronParams(a=0.02, b=0.25, c=-65.0, d=2.0)  # §IV-A, 
 
 FILTER_NAMES = ("identity", "sobel", "canny", "log", "gabor1", "gabor2")
 PAPER_TAUS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+# Events are shorter than 40 samples (< 2 s at 20 Hz, §III); longer events keep their first
+# MAX_EVENT_SAMPLES samples (docs/methods.md §1).
+MAX_EVENT_SAMPLES = 39
+# Times within this many seconds are the same time (annotations against sample instants).
+TIME_TOLERANCE_S = 1e-6
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -1,6 +1,6 @@
 """Deploy a method: train it on a dataset, describe it in a model card, predict on new data.
 
-`train_model` fits any method (`cttm.experiment.METHODS`) on every event of a dataset,
+`train_model` fits any saveable method (`cttm.models.registry`) on every event of a dataset,
 optionally estimates its early scores first by leave-one-subject-out over the training
 subjects (`cv=True`), and writes the safe model file (`cttm.models.persist`) with the model
 card in its header (``extra["card"]``, covered by the file's digest) and as Markdown beside
@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from cttm._version import __version__
-from cttm.config import PAPER_TAUS, CTTMConfig
+from cttm.config import MAX_EVENT_SAMPLES, PAPER_TAUS, CTTMConfig
 from cttm.exceptions import (
     ConfigError,
     DataError,
@@ -160,7 +160,7 @@ def train_model(
     dataset : str or DatasetInfo
         A dataset spec as for `cttm.experiment.resolve_dataset`, or a resolved one.
     method : str
-        One of `cttm.experiment.METHODS`.
+        A saveable method of the registry (`cttm.models.registry.method_names(saveable=True)`).
     out : path
         The model file to write (conventionally ``*.cttm.npz``); the card goes to
         `card_path_for(out)`.
@@ -182,18 +182,11 @@ def train_model(
     """
     from sklearn.base import clone
 
-    from cttm.experiment import (
-        ANCHOR_METHODS,
-        METHODS,
-        DatasetInfo,
-        make_estimator,
-        resolve_dataset,
-    )
+    from cttm.experiment import DatasetInfo, make_estimator, resolve_dataset
     from cttm.models.persist import load_model_file, save_model
+    from cttm.models.registry import method_info
 
-    if method not in METHODS:
-        raise ConfigError(f"Unknown method {method!r}; known methods are {', '.join(METHODS)}.")
-    if method in ANCHOR_METHODS:
+    if not method_info(method).saveable:
         raise ConfigError(f"The anchor method {method!r} cannot be saved as a model file (its "
                           "fitted state lives in aeon or tslearn objects, not in cttm's model-"
                           f"file components); evaluate it with `cttm evaluate DATASET --methods "
@@ -577,7 +570,7 @@ def read_prediction_input(
     *,
     events: str | Path | None = None,
     sample_rate_hz: float | None = None,
-    max_samples: int | None = 39,
+    max_samples: int | None = MAX_EVENT_SAMPLES,
     streams: Sequence[str] | None = None,
     seed: int = 0,
 ) -> PredictionInput:
@@ -652,7 +645,7 @@ def predict_data(
     taus: Sequence[float] = (1.0,),
     events: str | Path | None = None,
     sample_rate_hz: float | None = None,
-    max_samples: int | None = 39,
+    max_samples: int | None = MAX_EVENT_SAMPLES,
     seed: int = 0,
 ) -> PredictionResult:
     """Predict give/keep for every event's τ-prefix with a fitted or saved model.

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -18,82 +17,30 @@ import numpy as np
 
 from cttm._validation import check_n_jobs
 from cttm.config import PAPER_TAUS, CTTMConfig, config_to_dict
-from cttm.data.events import EventSet
+from cttm.data.specs import DatasetInfo, load_events
 from cttm.evaluation.cluster import scheduler_context
 from cttm.evaluation.loso import EarlyEvaluation, EvaluationTask, evaluate_early, evaluate_many
 from cttm.evaluation.results import DEFAULT_REFERENCE, build_results, write_results
 from cttm.exceptions import ConfigError
+from cttm.models.registry import make_method, method_info, method_names
 
 __all__ = ["ANCHOR_METHODS", "METHODS", "DatasetInfo", "check_experiment_options",
            "make_estimator", "resolve_dataset", "run_experiment"]
 
-# Every method can be evaluated; all but the anchors can be trained for deployment and saved
-# (cttm.models.persist).
-METHODS = ("cttm", "dtw", "ishii", "snn-png", "prefix-lr", "cttm-plus", "snn-strings",
-           "minirocket", "teaser", "nonmyopic")
-# The field's anchors (cttm.anchors): evaluated like every method, never saved as model
-# files (aeon's fitted TEASER cannot leave its process as arrays; MiniRocket's transform
-# and the tslearn classifier live outside cttm's model-file components), and not in
-# `cttm demo`, which runs the paper's methods and prefix-lr.
-ANCHOR_METHODS = ("minirocket", "teaser", "nonmyopic")
-
-
-@dataclass(frozen=True)
-class DatasetInfo:
-    """A resolved dataset: its events and how to credit it."""
-
-    name: str
-    events: EventSet
-    source: str = ""
-    licence: str = ""
-    notes: str = ""
-    split: np.ndarray | None = None  # a given "train"/"test" split, used as the one fold
-    units: tuple[str, ...] = ()  # one per channel where the source gives them
+# Every method of the registry can be evaluated; all but the anchors can be trained for
+# deployment and saved (cttm.models.persist). The field's anchors (cttm.anchors) are never
+# saved as model files (aeon's fitted TEASER cannot leave its process as arrays;
+# MiniRocket's transform and the tslearn classifier live outside cttm's model-file
+# components), and not in `cttm demo`, which runs the paper's methods and our own.
+METHODS = method_names()
+ANCHOR_METHODS = method_names(role="anchor")
 
 
 def resolve_dataset(spec: str, *, seed: int = 0, nan_policy: str = "raise") -> DatasetInfo:
-    """`synthetic` (the built-in simulator; `synthetic:SxT` for S subjects × T trials), a
-    dataset folder, `hri:PATH`, `watch`, `blink`.
-
-    `nan_policy` ("raise" or "interpolate") applies to a dataset folder's recordings.
-    """
-    if spec == "synthetic" or spec.startswith("synthetic:"):
-        from cttm.data.synthetic import SimulatorConfig, simulate
-
-        size = spec.partition(":")[2]
-        if size:
-            # synthetic:SxT — S subjects with T trials each (default 12 x 5, §V-A).
-            try:
-                n_subjects, n_trials = (int(v) for v in size.lower().split("x"))
-            except ValueError:
-                raise ConfigError(f"Dataset {spec!r}: write 'synthetic:SUBJECTSxTRIALS', e.g. "
-                                  "'synthetic:6x3'.") from None
-            ds = simulate(SimulatorConfig(n_subjects=n_subjects, n_trials=n_trials), seed=seed)
-        else:
-            ds = simulate(seed=seed)
-        return DatasetInfo(name=f"{ds.name} (seed {seed})", events=ds.events,
-                           source="cttm.data.synthetic (built-in simulator)",
-                           notes="simulated data: not the paper's recordings",
-                           units=tuple(str(u) for u in ds.units))
-    if spec.split(":", 1)[0] in ("hri", "watch", "blink"):
-        from cttm.data.public import load_named_dataset
-
-        pub = load_named_dataset(spec)
-        return DatasetInfo(name=pub.name, events=pub.events, source=pub.source,
-                           licence=pub.licence, notes="; ".join(pub.notes)
-                           if isinstance(pub.notes, list | tuple) else str(pub.notes),
-                           split=pub.split)
-    path = Path(spec)
-    if not path.exists():
-        raise ConfigError(
-            f"Unknown dataset {spec!r}: not 'synthetic', 'hri:PATH', 'watch', 'blink' or an "
-            "existing dataset folder."
-        )
-    from cttm.data.tables import load_dataset
-
-    loaded = load_dataset(path, nan_policy=nan_policy)
-    return DatasetInfo(name=loaded.name, events=loaded.events, source=str(path),
-                       units=tuple(str(u) for u in loaded.units))
+    """The cut events of a dataset spec (`cttm.data.specs.load_events`, the one grammar:
+    `synthetic`, `synthetic:S`, `synthetic:SxT`, a dataset folder, `hri:PATH`, `watch`,
+    `blink`)."""
+    return load_events(spec, seed=seed, nan_policy=nan_policy)
 
 
 def make_estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: int,
@@ -142,58 +89,9 @@ def check_svm_search(svm_search: str | None, svm_neighbourhood: int | None = Non
 
 def _estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: int,
                config: CTTMConfig | None, sample_rate_hz: float) -> Any:
-    names = list(channel_names)
-    if method == "cttm":
-        from cttm.models.cttm import CTTMClassifier
-
-        return CTTMClassifier(config, channel_names=names, sample_rate_hz=sample_rate_hz,
-                              random_state=seed, n_jobs=n_jobs)
-    if method == "cttm-plus":
-        from cttm.models.cttm_plus import CTTMPlusClassifier
-
-        return CTTMPlusClassifier(config, channel_names=names, random_state=seed,
-                                  n_jobs=n_jobs, sample_rate_hz=sample_rate_hz)
-    if method == "dtw":
-        from cttm.models.dtw import DTWClassifier
-
-        return DTWClassifier(channel_names=names, sample_rate_hz=sample_rate_hz,
-                             random_state=seed)
-    if method == "ishii":
-        from cttm.models.ishii import IshiiClassifier
-
-        return IshiiClassifier(channel_names=names, random_state=seed,
-                               sample_rate_hz=sample_rate_hz)
-    if method == "snn-png":
-        from cttm.models.snn_png import SNNPNGClassifier
-
-        return SNNPNGClassifier(config, channel_names=names, sample_rate_hz=sample_rate_hz,
-                                random_state=seed, n_jobs=n_jobs)
-    if method == "snn-strings":
-        from cttm.models.snn_strings import SNNStringsClassifier
-
-        return SNNStringsClassifier(config, channel_names=names, sample_rate_hz=sample_rate_hz,
-                                    random_state=seed, n_jobs=n_jobs)
-    if method == "prefix-lr":
-        from cttm.models.prefix_lr import PrefixLogisticClassifier
-
-        return PrefixLogisticClassifier(channel_names=names, sample_rate_hz=sample_rate_hz,
-                                        random_state=seed)
-    if method == "minirocket":
-        from cttm.anchors.minirocket import MiniRocketRidgeClassifier
-
-        return MiniRocketRidgeClassifier(channel_names=names, sample_rate_hz=sample_rate_hz,
-                                         random_state=seed)
-    if method == "teaser":
-        from cttm.anchors.teaser import TEASERClassifier
-
-        return TEASERClassifier(channel_names=names, sample_rate_hz=sample_rate_hz,
-                                random_state=seed)
-    if method == "nonmyopic":
-        from cttm.anchors.nonmyopic import NonMyopicClassifier
-
-        return NonMyopicClassifier(channel_names=names, sample_rate_hz=sample_rate_hz,
-                                   random_state=seed)
-    raise ConfigError(f"Unknown method {method!r}; known methods are {', '.join(METHODS)}.")
+    method_info(method)  # ConfigError naming the known methods
+    return make_method(method, channel_names=channel_names, seed=seed, n_jobs=n_jobs,
+                       config=config, sample_rate_hz=sample_rate_hz)
 
 
 def describe_params(estimator: Any) -> dict[str, Any]:

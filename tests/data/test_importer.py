@@ -1,15 +1,12 @@
 """Manifest → dataset folder: TOML and CSV manifests, XDF markers or ELAN/TSV labels,
 and clear errors for unknown streams, missing labels, outside events, mismatched clocks."""
 
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytest.importorskip("pyxdf", reason="pyxdf (extra [xdf]) is not installed")
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from xdf_writer import XdfWriter
 
 from cttm.data.importer import import_manifest, read_manifest

@@ -1,7 +1,6 @@
 """XDF reading: stream selection by name/type, channel names, causal 20 Hz sample-and-hold,
 markers → annotations, gaps and clock resets reported, and the two LabRecorder example files."""
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +8,6 @@ import pytest
 
 pytest.importorskip("pyxdf", reason="pyxdf (extra [xdf]) is not installed")
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from xdf_writer import XdfWriter
 
 from cttm.data.segment import segment

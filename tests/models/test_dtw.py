@@ -214,7 +214,8 @@ def test_wrong_channel_count_names_the_event_and_both_counts():
 
 def test_bad_parameters_are_config_errors():
     X, y = _bump_events(n=12)
-    with pytest.raises(ConfigError, match="'n_templates' parameter must be an int >= 1"):
+    with pytest.raises(ConfigError,
+                       match="'n_templates' parameter must be an int in the range \\[1, "):
         DTWClassifier(n_templates=0).fit(X, y)
     with pytest.raises(ConfigError, match="'n_neighbors' parameter \\(5\\) exceeds"):
         DTWClassifier(n_templates=3, n_neighbors=5).fit(X, y)

@@ -166,7 +166,8 @@ def test_clear_errors():
         clf.predict([X[0], X[1], np.zeros((4, 5))])
     with pytest.raises(ConfigError, match="taus must be strictly increasing"):
         IshiiClassifier(taus=(1.0, 0.5)).fit(X, y)
-    with pytest.raises(ConfigError, match="'sample_rate_hz' parameter must be a positive"):
+    with pytest.raises(ConfigError,
+                       match=r"'sample_rate_hz' parameter must be a float in the range \(0, "):
         IshiiClassifier(sample_rate_hz=0.0).fit(X, y)
     with pytest.raises(ConfigError, match="'grid' parameter must be 'small', 'paper'"):
         IshiiClassifier(taus=(1.0,), n_features=2, grid="huge").fit(X, y, g)

@@ -9,21 +9,17 @@ channels or from an XDF file are predicted by channel name.
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
+from xdf_writer import XdfWriter
 
 from cttm.cli import app
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig, to_toml
 from cttm.experiment import ANCHOR_METHODS, METHODS, resolve_dataset
 from cttm.models.persist import load_model, load_model_file
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from xdf_writer import XdfWriter
 
 runner = CliRunner()
 # The anchors are not saved as model files (`cttm train` refuses them: test_anchors.py).

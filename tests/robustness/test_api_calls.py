@@ -7,13 +7,10 @@ must name the parameter, event, sample or channel at fault.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _kit import CHANNELS, assert_names, write_tiny_dataset
 
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig

@@ -7,12 +7,9 @@ file changes. Output paths are checked before the command computes anything.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _kit import assert_cli_error, hashes, run_cli, write_tiny_dataset
 
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig
@@ -87,9 +84,9 @@ ROWS = [
     ("train-taus-zero", "train {ds} --out {new}.npz --taus 0", ["--taus", "'0'"], ""),
     ("predict-out-is-folder", "predict {model} {ds} --out {full}",
      ["--out", "is a folder"], "predict --out DIR: traceback"),
-    ("predict-tau-nan", "predict {model} {ds} --tau nan", ["--tau", "nan"], ""),
-    ("predict-tau-zero", "predict {model} {ds} --tau 0", ["--tau", "'0'"], ""),
-    ("predict-tau-above-one", "predict {model} {ds} --tau 7", ["--tau", "'7'"], ""),
+    ("predict-tau-nan", "predict {model} {ds} --taus nan", ["--taus", "nan"], ""),
+    ("predict-tau-zero", "predict {model} {ds} --taus 0", ["--taus", "'0'"], ""),
+    ("predict-tau-above-one", "predict {model} {ds} --taus 7", ["--taus", "'7'"], ""),
     ("predict-model-missing", "predict {root}/none.cttm.npz {ds}", ["none.cttm.npz"], ""),
     ("raster-tau-nan", "raster {model} {ds} --out {new}.png --tau nan", ["--tau", "nan"],
      "raster --tau nan: traceback"),

@@ -8,14 +8,11 @@ channel) and through the CLI (exit 1, one line, no traceback); the files never c
 from __future__ import annotations
 
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _kit import (
     Case,
     assert_cli_error,

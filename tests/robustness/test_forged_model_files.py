@@ -19,8 +19,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _kit import assert_cli_error, assert_names, run_cli, write_tiny_dataset
 
 from cttm.data.tables import load_dataset

@@ -5,18 +5,14 @@ from __future__ import annotations
 
 import atexit
 import shutil
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _kit import events_of, hashes, signals_of, write_tiny_dataset
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from _kit import events_of, hashes, signals_of, write_tiny_dataset
 
 from cttm.data.tables import load_dataset
 from cttm.exceptions import CTTMError

@@ -13,17 +13,14 @@ from __future__ import annotations
 import json
 import pickle
 import struct
-import sys
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _kit import assert_cli_error, assert_names, hashes, run_cli, write_tiny_dataset
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _kit import assert_cli_error, assert_names, hashes, run_cli, write_tiny_dataset
 
 from cttm.data.tables import load_dataset
 from cttm.exceptions import CTTMError, ModelFileError

@@ -13,13 +13,8 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _kit import write_tiny_dataset
 from test_api_calls import make
 

@@ -6,14 +6,10 @@ without a word); every other damage is a CTTMError naming the file; no file chan
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from _kit import assert_cli_error, assert_names, hashes, run_cli
 from xdf_writer import XdfWriter
 

@@ -1,12 +1,11 @@
 """The whole loop on loopback: replay → live → decisions inlet; faults while running."""
 
-import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from xdf_writer import XdfWriter
 
 from cttm.data.segment import Recording
 from cttm.exceptions import DataError
@@ -15,9 +14,6 @@ from cttm.stream.live import LiveLoop
 from cttm.stream.online import stream_recording
 from cttm.stream.predictor import StreamingSpec, TriggerPolicy
 from cttm.stream.replay import Replayer, streams_from_xdf
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from xdf_writer import XdfWriter
 
 
 def _write_xdf(rec, ann, path, offset_s=1000.0):

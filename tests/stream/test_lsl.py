@@ -81,9 +81,7 @@ def test_replayed_streams_arrive_with_names_labels_values_and_timing(pylsl_loopb
 
 
 def test_xdf_streams_are_replayed_with_the_times_and_values_the_reader_uses(tmp_path):
-    import sys
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from xdf_writer import XdfWriter
 
     from cttm.data.xdf import read_xdf

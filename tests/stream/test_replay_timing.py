@@ -1,21 +1,17 @@
 """Replay timing: faster than real time, samples are stamped when pushed (never in the
 future) and the rate is announced as it arrives; gaps of an XDF file are announced."""
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
+from xdf_writer import XdfWriter
 
 from cttm.cli import app
 from cttm.exceptions import ConfigError
 from cttm.stream import lsl
 from cttm.stream.replay import Replayer, ReplayStream, gaps, streams_from_xdf
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from xdf_writer import XdfWriter
 
 runner = CliRunner()
 

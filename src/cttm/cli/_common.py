@@ -7,6 +7,7 @@ each other, so the command modules form no import circle.
 from __future__ import annotations
 
 import functools
+import math
 import re
 import sys
 import typing
@@ -19,11 +20,14 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from cttm._validation import check_taus
 from cttm._version import __version__
 from cttm.exceptions import ConfigError, CTTMError
 
-__all__ = ["SCHEDULER_HELP", "SVM_NEIGHBOURHOOD_HELP", "SVM_SEARCH_HELP", "app",
-           "clean_errors", "console", "err_console", "output_path", "progress_bar"]
+__all__ = ["FORCE_HELP", "PANELS", "SCHEDULER_HELP", "SVM_NEIGHBOURHOOD_HELP", "SVM_SEARCH_HELP",
+           "DataSeedOption", "ForceOption", "NJobsOption", "SeedOption", "app", "clean_errors",
+           "console", "err_console", "output_path", "parse_taus", "progress_bar",
+           "renamed_option"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -39,6 +43,18 @@ SVM_NEIGHBOURHOOD_HELP = ("Grid points the 'path' search's hill-climb scores aro
                           "or 4 (only those sharing its C or its γ). Applies to the methods "
                           "whose search is 'path'. Default: each method's own (4 for ishii, "
                           "8 for cttm and cttm-plus).")
+
+# The help panels of `cttm --help`, in order; each command names its own.
+PANELS = ("Data", "Evaluate", "Deploy", "Live", "Study")
+
+FORCE_HELP = "Write even if the output exists (files of the same name are replaced)."
+# Options that mean the same in every command, spelled and explained once.
+ForceOption = Annotated[bool, typer.Option("--force", help=FORCE_HELP)]
+SeedOption = Annotated[int, typer.Option("--seed", help="Model seed (every method's "
+                                                        "random_state).")]
+DataSeedOption = Annotated[int, typer.Option(
+    "--data-seed", help="Seed of the simulated data when DATASET is 'synthetic'.")]
+NJobsOption = Annotated[int, typer.Option("--n-jobs", help="Workers (-1: one per core).")]
 
 app = typer.Typer(
     name="cttm",
@@ -164,6 +180,36 @@ def clean_errors(fn: F) -> F:
             ) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+def parse_taus(text: str | None, default: tuple[float, ...] | None,
+               option: str = "--taus") -> tuple[float, ...] | None:
+    """Comma-separated observation fractions in (0, 1], or `default` when not given."""
+    if text is None:
+        return default
+    try:
+        values = tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        values = ()
+    if not values or any(not (math.isfinite(t) and 0 < t <= 1) for t in values):
+        shown = f" ({list(values)})" if values else ""
+        raise ConfigError(f"{option} must be comma-separated numbers in (0, 1]. Got "
+                          f"{text!r}{shown}.")
+    check_taus(values)  # strictly increasing, with its own message
+    return values
+
+
+def renamed_option(new_value: Any, old_value: Any, *, new: str, old: str,
+                   default: Any = None) -> Any:
+    """The value of an option that was renamed: the old spelling (a hidden option) still
+    works for one release, with a note on stderr; giving both is an error."""
+    if old_value is None:
+        return new_value
+    if new_value is not None and new_value != default:
+        raise ConfigError(f"{old} is the old spelling of {new}; give only {new}.")
+    err_console.print(f"note: {old} is now {new}; the old spelling will be removed in the next "
+                      "release.", highlight=False, soft_wrap=True)
+    return old_value
 
 
 def output_path(path: Path, *, force: bool, kind: str = "folder", option: str = "--out") -> Path:

@@ -11,12 +11,12 @@ from typing import Annotated
 
 import typer
 
-from cttm.cli._common import app, clean_errors, console
+from cttm.cli._common import app, clean_errors, console, parse_taus, renamed_option
 
 __all__ = ["ablation_command"]
 
 
-@app.command("ablation")
+@app.command("ablation", rich_help_panel="Evaluate")
 @clean_errors
 def ablation_command(
     datasets: Annotated[list[str] | None, typer.Argument(
@@ -24,11 +24,12 @@ def ablation_command(
     rows: Annotated[str | None, typer.Option(help="Comma-separated rows (default: all; "
                                                   "see docs/ablation.md).")] = None,
     taus: Annotated[str, typer.Option(help="Comma-separated τ.")] = "0.1,0.3,0.5,1.0",
-    out_dir: Annotated[Path, typer.Option("--out-dir", help="Folder of the per-dataset "
-                                                            "JSON results.")]
+    out: Annotated[Path, typer.Option("--out", help="Folder of the per-dataset JSON results.")]
     = Path("runs/ablation"),
+    out_dir: Annotated[Path | None, typer.Option("--out-dir", hidden=True,
+                                                 help="Old spelling of --out.")] = None,
     doc: Annotated[Path, typer.Option("--doc", help="Markdown table to (re)write from every "
-                                                    "JSON in --out-dir.")]
+                                                    "JSON in --out.")]
     = Path("docs/ablation.md"),
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     n_jobs: Annotated[int, typer.Option("--n-jobs", help="Outer folds in parallel.")] = 2,
@@ -36,15 +37,13 @@ def ablation_command(
 ) -> None:
     """Run the CTTM ablation rows on each dataset and write the table (docs/ablation.md).
 
-    With no DATASETS, only rewrites the table from the JSON files already in --out-dir.
+    With no DATASETS, only rewrites the table from the JSON files already in --out.
     """
     from cttm.ablation import render_ablation, run_ablation
-    from cttm.exceptions import ConfigError
 
-    try:
-        tau_values = tuple(float(t) for t in taus.split(",") if t.strip())
-    except ValueError:
-        raise ConfigError(f"--taus must be comma-separated numbers. Got {taus!r}.") from None
+    out_dir = renamed_option(out, out_dir, new="--out", old="--out-dir",
+                             default=Path("runs/ablation"))
+    tau_values = parse_taus(taus, None)
     row_names = None if rows is None else [r.strip() for r in rows.split(",") if r.strip()]
     for spec in datasets or []:
         command = f"cttm ablation {spec} --taus {taus} --seed {seed} --n-boot {n_boot}" + (

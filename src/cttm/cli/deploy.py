@@ -21,36 +21,27 @@ from cttm.cli._common import (
     clean_errors,
     console,
     output_path,
+    parse_taus,
     progress_bar,
+    renamed_option,
 )
+from cttm.config import MAX_EVENT_SAMPLES
 from cttm.exceptions import ConfigError
+from cttm.models.registry import method_names, methods_help
+
+SAVEABLE_HELP = methods_help(method_names(saveable=True)) + "."
 
 __all__ = ["inspect_command", "predict_command", "raster_command", "train_command"]
 
 
-def _taus(text: str | None, default: tuple[float, ...]) -> tuple[float, ...]:
-    if text is None:
-        return default
-    try:
-        values = tuple(float(t) for t in text.split(",") if t.strip())
-    except ValueError:
-        raise ConfigError(f"--taus must be comma-separated numbers in (0, 1]. Got "
-                          f"{text!r}.") from None
-    if not values or any(not (math.isfinite(t) and 0 < t <= 1) for t in values):
-        raise ConfigError(f"--taus must be comma-separated numbers in (0, 1]. Got {text!r}.")
-    return values
-
-
-@app.command("train")
+@app.command("train", rich_help_panel="Deploy")
 @clean_errors
 def train_command(
     dataset: Annotated[str, typer.Argument(help="Dataset folder, 'synthetic', 'hri:PATH', "
                                                 "'watch' or 'blink'.")],
     out: Annotated[Path, typer.Option("--out", help="Model file to write (*.cttm.npz); the "
                                                     "Markdown card goes beside it (*.cttm.md).")],
-    method: Annotated[str, typer.Option("--method", help="cttm, dtw, ishii, snn-png, "
-                                                         "snn-strings, prefix-lr or "
-                                                         "cttm-plus.")] = "cttm",
+    method: Annotated[str, typer.Option("--method", help=SAVEABLE_HELP)] = "cttm",
     taus: Annotated[str | None, typer.Option(help="Comma-separated τ with their own readout "
                                                   "(default 0.1..1.0).")] = None,
     cv: Annotated[bool, typer.Option("--cv", help="First score the method per τ by "
@@ -96,7 +87,7 @@ def train_command(
                 tasks[stage] = bar.add_task(stage, total=total)
             bar.update(tasks[stage], completed=done, total=total)
 
-        result = train_model(dataset, method, out, taus=_taus(taus, PAPER_TAUS), seed=seed,
+        result = train_model(dataset, method, out, taus=parse_taus(taus, PAPER_TAUS), seed=seed,
                              n_jobs=n_jobs, cv=cv, config=cfg, on_stage=on_stage,
                              svm_search=svm_search, svm_neighbourhood=svm_neighbourhood,
                              on_fold=lambda d, t: on_stage("cross-validation folds", d, t))
@@ -111,7 +102,7 @@ def train_command(
                   highlight=False, markup=False)
 
 
-@app.command("inspect")
+@app.command("inspect", rich_help_panel="Deploy")
 @clean_errors
 def inspect_command(
     model_path: Annotated[Path, typer.Argument(help="Model file (*.cttm.npz).")],
@@ -129,7 +120,7 @@ def inspect_command(
           end="")
 
 
-@app.command("predict")
+@app.command("predict", rich_help_panel="Deploy")
 @clean_errors
 def predict_command(
     model_path: Annotated[Path, typer.Argument(help="Model file from 'cttm train'.")],
@@ -139,12 +130,14 @@ def predict_command(
     events: Annotated[Path | None, typer.Option(
         "--events", help="Events table (onset, duration in s; trial_type optional) for an "
                          "XDF file or a signals table.")] = None,
-    tau: Annotated[str, typer.Option(help="Observed fraction(s) of each event, "
-                                          "comma-separated.")] = "1.0",
+    taus: Annotated[str, typer.Option("--taus", help="Observed fraction(s) of each event, "
+                                                     "comma-separated.")] = "1.0",
+    tau: Annotated[str | None, typer.Option("--tau", hidden=True,
+                                            help="Old spelling of --taus.")] = None,
     sample_rate_hz: Annotated[float | None, typer.Option(
         "--sample-rate-hz", help="Rate of a signals table (default: the model's).")] = None,
     max_samples: Annotated[int, typer.Option(help="Longer events keep their first samples.")]
-    = 39,
+    = MAX_EVENT_SAMPLES,
     out: Annotated[Path | None, typer.Option("--out", help="TSV file of per-event "
                                                            "predictions.")] = None,
     seed: Annotated[int, typer.Option(help="Seed when DATA is 'synthetic'.")] = 0,
@@ -159,7 +152,8 @@ def predict_command(
         output_path(out, force=False, kind="file")
     if max_samples < 1:
         raise ConfigError(f"--max-samples must be >= 1. Got {max_samples}.")
-    taus = _taus(tau, (1.0,))
+    taus = parse_taus(renamed_option(taus, tau, new="--taus", old="--tau", default="1.0"),
+                      (1.0,))
     result = predict_data(model_path, data, taus=taus, events=events,
                           sample_rate_hz=sample_rate_hz, max_samples=max_samples, seed=seed)
     frame = result.frame
@@ -180,7 +174,7 @@ def predict_command(
         console.print(f"wrote {out}", highlight=False, markup=False)
 
 
-@app.command("raster")
+@app.command("raster", rich_help_panel="Deploy")
 @clean_errors
 def raster_command(
     model_path: Annotated[Path, typer.Argument(help="A cttm, snn-png, snn-strings or "
@@ -230,7 +224,7 @@ def raster_command(
     console.print(f"wrote {out}", highlight=False, markup=False)
 
 
-@app.command("groups")
+@app.command("groups", rich_help_panel="Deploy")
 @clean_errors
 def groups_command(
     model_path: Annotated[Path, typer.Argument(help="An snn-png model file.")],

@@ -26,7 +26,9 @@ from cttm.cli._common import (
     output_path,
     progress_bar,
 )
+from cttm.config import MAX_EVENT_SAMPLES
 from cttm.exceptions import ModelFileError, ModelOutputError
+from cttm.models.registry import method_names, methods_help
 
 __all__ = ["evaluate_online_command", "live_command", "replay_command", "train_live_command"]
 
@@ -38,6 +40,9 @@ def _policy(threshold: float, min_samples: int, holdoff_s: float) -> Any:
     from cttm.stream.predictor import TriggerPolicy
 
     return TriggerPolicy(threshold=threshold, min_samples=min_samples, holdoff_s=holdoff_s)
+
+
+SAVEABLE_HELP = methods_help(method_names(saveable=True)) + "."
 
 
 def _estimator_factory(method: str, channel_names: Any, seed: int, taus: Any,
@@ -72,14 +77,12 @@ def _taus(text: str | None) -> tuple[float, ...] | None:
         raise ConfigError(f"--taus must be comma-separated numbers. Got {text!r}.") from None
 
 
-@app.command("train-live")
+@app.command("train-live", rich_help_panel="Live")
 @clean_errors
 def train_live_command(
     dataset: Annotated[str, typer.Argument(help="'synthetic' or a dataset folder.")],
     out: Annotated[Path, typer.Option("--out", help="Streaming model file (*.cttm.npz).")],
-    method: Annotated[str, typer.Option(help="cttm, cttm-plus, prefix-lr, dtw, ishii, snn-png "
-                                             "or snn-strings.")]
-    = "cttm",
+    method: Annotated[str, typer.Option(help=SAVEABLE_HELP)] = "cttm",
     mode: Annotated[str, typer.Option(help="'event' (onsets given) or 'window'.")] = "event",
     subjects: Annotated[int | None, typer.Option(help="Use only the first N subjects.")]
     = None,
@@ -113,7 +116,8 @@ def train_live_command(
         if mode == "event":
             from cttm.data.segment import segment_many
 
-            events, _ = segment_many(list(zip(recs, anns, strict=True)), max_samples=39)
+            events, _ = segment_many(list(zip(recs, anns, strict=True)),
+                                     max_samples=MAX_EVENT_SAMPLES)
             model, spec = fit_event_model(make(), list(events.X), events.y, events.groups,
                                           channel_names=events.channel_names,
                                           sample_rate_hz=events.sample_rate_hz,
@@ -142,7 +146,7 @@ def train_live_command(
                   f"{spec.policy.describe()}; wrote {path} and {card_path}")
 
 
-@app.command("replay")
+@app.command("replay", rich_help_panel="Live")
 @clean_errors
 def replay_command(
     source: Annotated[str, typer.Argument(help="An XDF file, 'synthetic' or a dataset "
@@ -288,7 +292,7 @@ def _live_policy(spec: Any, settings: dict[str, Any]) -> Any:
     return spec.with_policy(TriggerPolicy(**{**spec.policy.to_dict(), **given}))
 
 
-@app.command("live")
+@app.command("live", rich_help_panel="Live")
 @clean_errors
 def live_command(
     model_path: Annotated[Path | None, typer.Argument(
@@ -434,7 +438,7 @@ def _stop_on_signals(loop: Any, stopped_by: list[str]) -> dict[int, Any]:
     return {signum: signal.signal(signum, stop) for signum in (signal.SIGTERM, signal.SIGINT)}
 
 
-@app.command("evaluate-online")
+@app.command("evaluate-online", rich_help_panel="Evaluate")
 @clean_errors
 def evaluate_online_command(
     dataset: Annotated[str, typer.Argument(help="'synthetic' or a dataset folder.")],

@@ -22,7 +22,7 @@ study_app = typer.Typer(
          "local web page, score the answers beside the methods. See docs/study.md.",
     no_args_is_help=True,
 )
-app.add_typer(study_app, name="study")
+app.add_typer(study_app, name="study", rich_help_panel="Study")
 
 FORCE_HELP = "Write even if the output exists (files of the same name are replaced)."
 

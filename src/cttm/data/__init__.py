@@ -33,6 +33,9 @@ module                 what it offers
 ``public``             public datasets converted in memory (docs/methods.md §9):
                        `load_named_dataset` ("hri:PATH", "watch", "blink"), `load_hri`,
                        `load_watch`, `load_blink`, `read_ts`, `PublicDataset`
+``specs``              the one dataset grammar of every command: `parse_spec`
+                       (→ `DatasetSpec`), `load_events` (→ `DatasetInfo`),
+                       `load_recordings` (continuous recordings and annotations)
 =====================  ===================================================================
 
 The names in ``__all__`` can be imported from `cttm.data` directly (the `segment`
@@ -68,6 +71,8 @@ _MODULES = {
                   "SyntheticDataset", "simulate", "simulate_trial"),
     "public": ("PublicDataset", "blink_dataset", "hri_dataset", "load_blink", "load_hri",
                "load_named_dataset", "load_watch", "read_ts", "watch_dataset"),
+    "specs": ("DatasetInfo", "DatasetSpec", "NAMED_DATASETS", "SPEC_HELP", "load_events",
+              "load_recordings", "parse_spec"),
 }
 _LAZY = {name: f"cttm.data.{module}" for module, names in _MODULES.items() for name in names}
 

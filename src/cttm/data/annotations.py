@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from cttm.config import TIME_TOLERANCE_S
 from cttm.data.elan import read_eaf
 from cttm.data.labels import DEFAULT_LABEL_MAP, annotations_from_values, import_pympi
 from cttm.data.segment import Annotations
@@ -38,13 +39,12 @@ __all__ = [
 
 NONE_LABEL = "none"
 # A grid instant this close to an event boundary counts as on it (cf. segment.py).
-_TIME_TOLERANCE_S = 1e-6
 
 
 def shift_annotations(annotations: Annotations, offset_s: float) -> Annotations:
     """The same events with `offset_s` added to every onset (an error if one goes below 0)."""
     onset = annotations.onset_s + offset_s
-    if len(onset) and onset.min() < -_TIME_TOLERANCE_S:
+    if len(onset) and onset.min() < -TIME_TOLERANCE_S:
         i = int(np.argmin(onset))
         raise DataError(
             f"{annotations.source}: the {annotations.label[i]} event at "
@@ -199,9 +199,9 @@ def label_grid(annotations: Annotations, duration_s: float, rate_hz: float = 20.
     out = np.full(n, NONE_LABEL, dtype=object)
     owner = np.full(n, -1, dtype=np.int64)
     for i in np.argsort(annotations.onset_s, kind="stable"):
-        start = math.ceil((annotations.onset_s[i] - _TIME_TOLERANCE_S) * rate_hz)
+        start = math.ceil((annotations.onset_s[i] - TIME_TOLERANCE_S) * rate_hz)
         stop = math.ceil((annotations.onset_s[i] + annotations.duration_s[i]
-                          - _TIME_TOLERANCE_S) * rate_hz)
+                          - TIME_TOLERANCE_S) * rate_hz)
         start, stop = max(start, 0), min(stop, n)
         if stop <= start:
             continue

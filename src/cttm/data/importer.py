@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from cttm.config import TIME_TOLERANCE_S
 from cttm.data.annotations import read_annotations, shift_annotations
 from cttm.data.segment import Annotations, Recording
 from cttm.data.tables import read_toml, save_dataset
@@ -52,7 +53,6 @@ from cttm.exceptions import CTTMError, DataError, DatasetFormatError
 
 __all__ = ["ImportSummary", "Manifest", "Session", "import_manifest", "read_manifest"]
 
-_TIME_TOLERANCE_S = 1e-6
 
 
 @dataclass(frozen=True)
@@ -236,7 +236,7 @@ def _check_events(session: Session, recording: Recording, ann: Annotations,
     end = start + recording.duration_s
     onset = ann.onset_s + offset_s
     stop = onset + ann.duration_s
-    outside = (onset < start - _TIME_TOLERANCE_S) | (stop > end + _TIME_TOLERANCE_S)
+    outside = (onset < start - TIME_TOLERANCE_S) | (stop > end + TIME_TOLERANCE_S)
     if outside.all():
         raise DataError(
             f"{where}: all {len(ann)} events ({onset.min():.3f}–{stop.max():.3f} s in recording "

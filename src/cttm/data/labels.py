@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from cttm.config import TIME_TOLERANCE_S
 from cttm.data.segment import Annotations
 from cttm.exceptions import ConfigError, DataError, OptionalDependencyError
 
@@ -23,7 +24,6 @@ __all__ = ["DEFAULT_LABEL_MAP", "annotations_from_values", "import_pympi"]
 
 DEFAULT_LABEL_MAP: Mapping[str, str] = {"give": "give", "keep": "keep"}
 # A time this close below 0 counts as 0 (cf. segment.py).
-_TIME_TOLERANCE_S = 1e-6
 
 
 def import_pympi() -> Any:
@@ -101,7 +101,7 @@ def annotations_from_values(
         if not (math.isfinite(start) and math.isfinite(end)) or end < start:
             raise DataError(f"{source}: the '{value}' interval {start}–{end} s is invalid.")
         onset = start + offset_s
-        if onset < -_TIME_TOLERANCE_S:
+        if onset < -TIME_TOLERANCE_S:
             raise DataError(
                 f"{source}: the '{value}' annotation at {start:.3f} s falls at recording time "
                 f"{onset:.3f} s (offset {offset_s:+.3f} s), before the recording starts. Is "

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from cttm.config import MAX_EVENT_SAMPLES, TIME_TOLERANCE_S
 from cttm.data.events import EventSet
 from cttm.exceptions import ConfigError, DataError
 
@@ -27,7 +28,6 @@ __all__ = [
 LABELS = {"give": 1, "keep": 0}
 # Annotation times within this tolerance of a sample instant count as that instant, so
 # that 0.35 s at 20 Hz is sample 7 and not 8 through floating-point error.
-_TIME_TOLERANCE_S = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,7 +103,7 @@ class Recording:
 
     def sample_index(self, time_s: float) -> int:
         """Index of the first sample at or after `time_s`."""
-        return math.ceil((time_s - self.start_time_s) * self.sample_rate_hz - _TIME_TOLERANCE_S
+        return math.ceil((time_s - self.start_time_s) * self.sample_rate_hz - TIME_TOLERANCE_S
                          * self.sample_rate_hz)
 
 
@@ -244,7 +244,7 @@ def segment(
     recording: Recording,
     annotations: Annotations,
     *,
-    max_samples: int | None = 39,
+    max_samples: int | None = MAX_EVENT_SAMPLES,
     nan_policy: str = "raise",
 ) -> tuple[EventSet, SegmentReport]:
     """Cut a recording into turn events as its annotations give them (§III).
@@ -280,13 +280,13 @@ def segment(
         onset, end = onsets[j], ends[j]
         where = (f"{annotations.source}, {annotations.row_name(i)}: {annotations.label[i]} "
                  f"event at {onset:.3f} s of {recording.name}")
-        if j > 0 and onset < ends[j - 1] - _TIME_TOLERANCE_S:
+        if j > 0 and onset < ends[j - 1] - TIME_TOLERANCE_S:
             raise DataError(
                 f"{where} overlaps the previous event ({annotations.row_name(order[j - 1])}, "
                 f"{onsets[j - 1]:.3f}–{ends[j - 1]:.3f} s)."
             )
-        if onset < recording.start_time_s - _TIME_TOLERANCE_S or end > end_of_recording + \
-                _TIME_TOLERANCE_S:
+        if onset < recording.start_time_s - TIME_TOLERANCE_S or end > end_of_recording + \
+                TIME_TOLERANCE_S:
             raise DataError(
                 f"{where} (to {end:.3f} s) lies outside the recording "
                 f"({recording.start_time_s:.3f}–{end_of_recording:.3f} s)."
@@ -331,7 +331,7 @@ def segment(
 def segment_many(
     pairs: Sequence[tuple[Recording, Annotations]],
     *,
-    max_samples: int | None = 39,
+    max_samples: int | None = MAX_EVENT_SAMPLES,
     nan_policy: str = "raise",
 ) -> tuple[EventSet, SegmentReport]:
     """Segment several trials and concatenate their events; all must share channels and rate."""

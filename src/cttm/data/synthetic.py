@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from cttm.config import cited
+from cttm.config import MAX_EVENT_SAMPLES, cited
 from cttm.data.channels import PAPER_CHANNELS, PAPER_UNITS
 from cttm.data.events import EventSet
 from cttm.data.segment import Annotations, Recording, SegmentReport, segment_many
@@ -154,7 +154,8 @@ class SyntheticDataset:
     seed: int
     units: tuple[str, ...] = PAPER_UNITS
 
-    def segment(self, max_samples: int | None = 39) -> tuple[EventSet, SegmentReport]:
+    def segment(self, max_samples: int | None = MAX_EVENT_SAMPLES
+                ) -> tuple[EventSet, SegmentReport]:
         return segment_many(list(zip(self.recordings, self.annotations, strict=True)),
                             max_samples=max_samples)
 

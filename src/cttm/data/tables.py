@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from cttm.config import MAX_EVENT_SAMPLES
 from cttm.data.events import EventSet
 from cttm.data.segment import Annotations, Recording, SegmentReport, segment_many
 from cttm.exceptions import ConfigError, DataError, DatasetFormatError
@@ -57,7 +58,7 @@ class LoadedDataset:
     recordings: tuple[Recording, ...]
     annotations: tuple[Annotations, ...]
     units: tuple[str, ...]
-    max_samples: int | None = 39
+    max_samples: int | None = MAX_EVENT_SAMPLES
     nan_policy: str = "raise"
 
     def segment(self) -> tuple[EventSet, SegmentReport]:
@@ -317,7 +318,7 @@ def _trial_folder(text: str, where: Path) -> str:
 def load_dataset(
     path: str | Path,
     *,
-    max_samples: int | None = 39,
+    max_samples: int | None = MAX_EVENT_SAMPLES,
     nan_policy: str = "raise",
     progress: Callable[[int, int], None] | None = None,
 ) -> LoadedDataset:

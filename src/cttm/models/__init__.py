@@ -2,38 +2,52 @@
 
 Each takes X as a sequence of (L_k, M) raw event matrices and y as 0/1 labels; subjects
 travel as `groups`. Nothing here imports `cttm.data` (docs/architecture.md).
+
+The names below are imported when first used, so that importing one light module of the
+package (`cttm.models.registry`, which the command line reads for its help texts) does
+not compile every estimator.
 """
 
-from cttm.models._contract import EarlyPredictionMixin, FitPiece
-from cttm.models.cttm import CTTMClassifier
-from cttm.models.cttm_plus import CTTMPlusClassifier
-from cttm.models.dtw import DTWClassifier, dtw_distance
-from cttm.models.ishii import IshiiClassifier, ishii_features
-from cttm.models.persist import load_model, save_model
-from cttm.models.prefix_lr import PrefixLogisticClassifier, prefix_statistics
-from cttm.models.snn_bank import SNNBank, fit_snn_front_end, train_snn_bank
-from cttm.models.snn_png import SNNPNGClassifier
-from cttm.models.snn_strings import SNNStringsClassifier
-from cttm.models.svm import RBFSVMState, fit_rbf_svm
+from __future__ import annotations
 
-__all__ = [
-    "CTTMClassifier",
-    "CTTMPlusClassifier",
-    "DTWClassifier",
-    "EarlyPredictionMixin",
-    "FitPiece",
-    "IshiiClassifier",
-    "PrefixLogisticClassifier",
-    "RBFSVMState",
-    "SNNBank",
-    "SNNPNGClassifier",
-    "SNNStringsClassifier",
-    "dtw_distance",
-    "fit_rbf_svm",
-    "fit_snn_front_end",
-    "ishii_features",
-    "load_model",
-    "prefix_statistics",
-    "save_model",
-    "train_snn_bank",
-]
+from importlib import import_module
+from typing import Any
+
+_LAZY = {
+    "CTTMClassifier": "cttm.models.cttm",
+    "CTTMPlusClassifier": "cttm.models.cttm_plus",
+    "DTWClassifier": "cttm.models.dtw",
+    "EarlyPredictionMixin": "cttm.models._contract",
+    "FitPiece": "cttm.models._contract",
+    "IshiiClassifier": "cttm.models.ishii",
+    "MethodInfo": "cttm.models.registry",
+    "PrefixLogisticClassifier": "cttm.models.prefix_lr",
+    "RBFSVMState": "cttm.models.svm",
+    "SNNBank": "cttm.models.snn_bank",
+    "SNNPNGClassifier": "cttm.models.snn_png",
+    "SNNStringsClassifier": "cttm.models.snn_strings",
+    "dtw_distance": "cttm.models.dtw",
+    "fit_rbf_svm": "cttm.models.svm",
+    "fit_snn_front_end": "cttm.models.snn_bank",
+    "ishii_features": "cttm.models.ishii",
+    "load_model": "cttm.models.persist",
+    "make_method": "cttm.models.registry",
+    "method_names": "cttm.models.registry",
+    "prefix_statistics": "cttm.models.prefix_lr",
+    "save_model": "cttm.models.persist",
+    "train_snn_bank": "cttm.models.snn_bank",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'cttm.models' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -31,6 +31,7 @@ from cttm._prefix import truncate_events
 from cttm._types import FloatArray
 from cttm._validation import check_events, check_fitted, check_fraction, check_taus
 from cttm.exceptions import ConfigError, DataError, ModelOutputError
+from cttm.models._constraints import check_parameters
 
 __all__ = ["EarlyPredictionMixin", "EncodedPrefixMixin", "FitPiece", "check_random_state",
            "finite_probabilities", "resolve_seed"]
@@ -187,6 +188,12 @@ class EarlyPredictionMixin:
         self.n_channels_in_ = n_channels
         self.channel_names_in_ = names
         self.sample_rate_hz_ = check_sample_rate(sample_rate_hz)
+
+    def _check_parameters(self) -> None:
+        """ConfigError unless every parameter meets the class's `_parameter_constraints`
+        (`cttm.models._constraints`: the same check a model file's parameters pass)."""
+        if getattr(type(self), "_parameter_constraints", None):
+            check_parameters(type(self), self.get_params(deep=False))
 
     # -- a fit in parts --------------------------------------------------------------------
     def start_fit(self, X: Any, y: Any, groups: Any = None) -> list[FitPiece]:

@@ -37,7 +37,13 @@ from cttm.models._common import (
     fitted_taus,
 )
 from cttm.models._contract import EarlyPredictionMixin, resolve_seed
-from cttm.models.snn_bank import SNNBank, fit_snn_front_end, restore_snn_front_end
+from cttm.models.snn_bank import (
+    SNNBank,
+    fit_snn_front_end,
+    prefix_levels,
+    resolve_config,
+    restore_snn_front_end,
+)
 
 __all__ = ["SpikingTemplateClassifier"]
 
@@ -81,10 +87,7 @@ class SpikingTemplateClassifier(TemplateVoteMixin, EarlyPredictionMixin):
 
     # -- parameters --------------------------------------------------------------------
     def _config(self) -> CTTMConfig:
-        cfg = self.config if self.config is not None else CTTMConfig()
-        if not isinstance(cfg, CTTMConfig):
-            raise ConfigError(f"The 'config' parameter must be a CTTMConfig. Got {cfg!r}.")
-        return cfg
+        return resolve_config(self.config)
 
     def _check_params(self) -> tuple[int, int]:
         n_templates = check_positive_int(self.n_templates, "n_templates")
@@ -106,12 +109,10 @@ class SpikingTemplateClassifier(TemplateVoteMixin, EarlyPredictionMixin):
     def _descriptors(self, events: list[np.ndarray], taus: np.ndarray) -> list[list[Any]]:
         """Descriptors of each τ-prefix of each event, each prefix encoded from its own
         samples; returns [τ][network] records with one entry per event, in event order."""
-        per_tau = [self.quantizer_.transform(encoded)
-                   for encoded in self.feature_extractor_.transform_prefixes(events, taus)]
-        prefix_levels = [[per_tau[t][e] for t in range(taus.size)] for e in range(len(events))]
+        levels = prefix_levels(self.feature_extractor_, self.quantizer_, events, taus)
         out: list[list[Any]] = [[] for _ in taus]
         for i in range(self.bank_.n_features):
-            batch = self.bank_.responses(prefix_levels, i, n_jobs=self.n_jobs)
+            batch = self.bank_.responses(levels, i, n_jobs=self.n_jobs)
             records = self._describe(batch, i)
             # Responses come in the simulator's order; index them by (prefix, event).
             where = np.empty((taus.size, len(events)), dtype=np.int64)
@@ -137,6 +138,7 @@ class SpikingTemplateClassifier(TemplateVoteMixin, EarlyPredictionMixin):
         -------
         self
         """
+        self._check_parameters()
         n_templates, k = self._check_params()
         cfg = self._config()
         events = check_raw_events(X)

@@ -13,7 +13,7 @@ and classified by the SVM of its τ.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
@@ -31,13 +31,20 @@ from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.descriptors.nhnf import nhnf_from_counts
 from cttm.exceptions import ConfigError, DataError
 from cttm.features.filterbank import filter_reach
+from cttm.models._constraints import Constraint, choice, constraints
 from cttm.models._contract import (
     EarlyPredictionMixin,
     FitPiece,
     finite_probabilities,
     resolve_seed,
 )
-from cttm.models.snn_bank import SNNBank, fit_snn_front_end, restore_snn_front_end
+from cttm.models.snn_bank import (
+    SNNBank,
+    fit_snn_front_end,
+    prefix_levels,
+    resolve_config,
+    restore_snn_front_end,
+)
 from cttm.models.svm import (
     DEFAULT_NEIGHBOURHOOD,
     DEFAULT_SEARCH,
@@ -154,6 +161,11 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     (2, 2, 2)
     """
 
+    _parameter_constraints: ClassVar[dict[str, Constraint]] = constraints(
+        "config", "taus", "grid", "search", "neighbourhood", "per_tau", "channel_names",
+        "sample_rate_hz", "random_state", "n_jobs",
+        fusion=choice(None, "concatenate", "average"))
+
     def __init__(
         self,
         config: CTTMConfig | None = None,
@@ -185,10 +197,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
 
     # -- configuration -----------------------------------------------------------------
     def _config(self) -> CTTMConfig:
-        cfg = self.config if self.config is not None else CTTMConfig()
-        if not isinstance(cfg, CTTMConfig):
-            raise ConfigError(f"The 'config' parameter must be a CTTMConfig. Got {cfg!r}.")
-        return cfg
+        return resolve_config(self.config)
 
     def _per_tau(self) -> bool:
         return self._config().evaluation.per_tau_classifier if self.per_tau is None \
@@ -201,9 +210,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     # -- encoding ----------------------------------------------------------------------
     def _prefix_levels(self, X: list[np.ndarray], taus: np.ndarray) -> list[list[np.ndarray]]:
         """Quantised τ-prefixes, each encoded from its own samples only: [event][τ] (n_τ, m)."""
-        per_tau = [self.quantizer_.transform(features)
-                   for features in self.feature_extractor_.transform_prefixes(X, taus)]
-        return [[per_tau[t][e] for t in range(taus.size)] for e in range(len(X))]
+        return prefix_levels(self.feature_extractor_, self.quantizer_, X, taus)
 
     def _descriptors(self, X: list[np.ndarray], taus: np.ndarray) -> np.ndarray:
         levels = self._prefix_levels(X, taus)
@@ -235,6 +242,7 @@ class CTTMClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         pieces' results completes the fit; `fit` is exactly that (see
         `EarlyPredictionMixin.start_fit`).
         """
+        self._check_parameters()
         cfg = self._config()
         events = check_events(X)
         labels = check_labels(y, len(events))

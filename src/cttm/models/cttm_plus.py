@@ -23,20 +23,21 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import f1_score
 
+import cttm.models._constraints as con
 from cttm._validation import check_events, check_fitted, check_labels, check_taus
 from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.descriptors.nhnf import nhnf_from_counts
 from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import ConfigError, DataError
 from cttm.features.extractor import FeatureExtractor
+from cttm.models._constraints import Constraint, constraints, int_in, one_or_more
 from cttm.models._contract import (
     EarlyPredictionMixin,
     FitPiece,
@@ -44,7 +45,11 @@ from cttm.models._contract import (
     resolve_seed,
 )
 from cttm.models.prefix_lr import LogisticState
-from cttm.models.snn_bank import SNNBank, restore_snn_front_end, train_snn_bank
+from cttm.models.snn_bank import (
+    SpikingFrontEnd,
+    resolve_config,
+    train_snn_bank,
+)
 from cttm.models.svm import (
     DEFAULT_NEIGHBOURHOOD,
     PLUS_SEARCH,
@@ -82,42 +87,6 @@ _FITTED = ("fronts_", "choices_", "readouts_", "taus_")
 
 
 # -- front end ---------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class SpikingFrontEnd:
-    """A fitted feature extractor, quantiser and STDP-trained bank (one network per encoding)."""
-
-    extractor: FeatureExtractor
-    quantizer: PercentileQuantizer
-    bank: SNNBank
-
-    @property
-    def n_features(self) -> int:
-        return self.bank.n_features
-
-    def prefix_levels(self, X: list[np.ndarray], taus: np.ndarray) -> list[list[np.ndarray]]:
-        """Quantised τ-prefixes, each encoded from its own samples only: [event][τ] (n_τ, m)."""
-        per_tau = [self.quantizer.transform(features)
-                   for features in self.extractor.transform_prefixes(X, taus)]
-        return [[per_tau[t][e] for t in range(taus.size)] for e in range(len(X))]
-
-    # -- stored state (model files) ------------------------------------------------------
-    def to_arrays(self) -> dict[str, np.ndarray]:
-        """The three components' arrays under ``extractor/``, ``quantizer/``, ``bank/``."""
-        from cttm.models._state import prefixed
-
-        return {**prefixed("extractor/", self.extractor.to_arrays()),
-                **prefixed("quantizer/", self.quantizer.to_arrays()),
-                **prefixed("bank/", self.bank.to_arrays())}
-
-    @classmethod
-    def from_arrays(cls, arrays: Any, config: CTTMConfig,
-                    channel_names: Sequence[str] | None) -> SpikingFrontEnd:
-        """The front end stored by `to_arrays` (`restore_snn_front_end` checks every part);
-        `config` is the one it was fitted with (``features.n_selected`` = the bank's m)."""
-        extractor, quantizer, bank = restore_snn_front_end(arrays, config, channel_names)
-        return cls(extractor=extractor, quantizer=quantizer, bank=bank)
-
-
 def front_config(config: CTTMConfig, n_features: int) -> CTTMConfig:
     """`config` with m = `n_features` encodings selected: what a front end is fitted with."""
     return dataclasses.replace(
@@ -521,6 +490,14 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     on all training events. Nothing is chosen on held-out events (docs/ablation.md).
     """
 
+    _parameter_constraints: ClassVar[dict[str, Constraint]] = constraints(
+        "config", "taus", "grid", "search", "neighbourhood", "channel_names",
+        "sample_rate_hz", "random_state", "n_jobs",
+        selection=con.choice(*SELECTIONS), n_features=one_or_more(int_in(1, 10_000)),
+        descriptor=one_or_more(con.choice(*DESCRIPTORS)),
+        readout=one_or_more(con.choice(*READOUTS)),
+        n_windows=int_in(1, 1_000), sample_period_ms=int_in(1, 1_000, none=True))
+
     def __init__(
         self,
         config: CTTMConfig | None = None,
@@ -559,9 +536,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
     _fitted_attributes = _FITTED
 
     def _config(self) -> CTTMConfig:
-        cfg = self.config if self.config is not None else CTTMConfig()
-        if not isinstance(cfg, CTTMConfig):
-            raise ConfigError(f"The 'config' parameter must be a CTTMConfig. Got {cfg!r}.")
+        cfg = resolve_config(self.config)
         if self.sample_period_ms is not None:
             period = int(self.sample_period_ms)
             if period < cfg.quantize.neurons_per_level:
@@ -605,6 +580,7 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         with their results makes each τ's choice and completes the fit; `fit` is exactly
         that (see `EarlyPredictionMixin.start_fit`). Parameters as in `fit`.
         """
+        self._check_parameters()
         cfg = self._config()
         events = check_events(X)
         labels = check_labels(y, len(events))

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -50,6 +50,7 @@ from cttm.models._common import (
     draw_templates,
     make_feature_extractor,
 )
+from cttm.models._constraints import Constraint, choice, constraints, int_in, number_in
 from cttm.models._contract import EarlyPredictionMixin, resolve_seed
 
 __all__ = ["DTWClassifier", "dtw_distance"]
@@ -350,6 +351,14 @@ class DTWClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin, Ba
     [0, 1, 0, 1]
     """
 
+    _parameter_constraints: ClassVar[dict[str, Constraint]] = constraints(
+        "n_templates", "n_neighbors", "n_features", "preprocess", "features", "channel_names",
+        "sample_rate_hz", "random_state",
+        window=Constraint(lambda v: v is None or int_in(0, 1_000_000)(v) or (
+            isinstance(v, float) and number_in(0.0, 1.0)(v)),
+            "None, a number of samples in [0, 1000000] or a fraction in (0, 1]"),
+        normalize=choice(None, "path", "n+m"))
+
     def __init__(
         self,
         n_templates: int = 20,
@@ -403,6 +412,7 @@ class DTWClassifier(TemplateVoteMixin, EarlyPredictionMixin, ClassifierMixin, Ba
         -------
         self
         """
+        self._check_parameters()
         n_templates, k, _, _, _ = self._check_params()
         events = check_raw_events(X)
         labels = check_labels(y, len(events))

@@ -11,7 +11,7 @@ training prefixes at that τ.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -22,6 +22,7 @@ from cttm._validation import check_fitted, check_labels, check_positive_int
 from cttm.config import PAPER_TAUS, EvaluationConfig, FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
+from cttm.models._constraints import Constraint, constraints
 from cttm.models._contract import EarlyPredictionMixin, EncodedPrefixMixin, resolve_seed
 from cttm.models.svm import (
     ISHII_NEIGHBOURHOOD,
@@ -302,6 +303,10 @@ class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
         The rate given as `sample_rate_hz`; data at another rate are refused.
     """
 
+    _parameter_constraints: ClassVar[dict[str, Constraint]] = constraints(
+        "taus", "sample_rate_hz", "grid", "search", "neighbourhood", "inner_folds",
+        "n_features", "preprocess", "features", "channel_names", "random_state")
+
     def __init__(
         self,
         taus: Sequence[float] = PAPER_TAUS,
@@ -357,6 +362,7 @@ class IshiiClassifier(EncodedPrefixMixin, EarlyPredictionMixin, ClassifierMixin,
         -------
         self
         """
+        self._check_parameters()
         taus = fitted_taus(self.taus)
         rate = float(self.sample_rate_hz)
         if not np.isfinite(rate) or rate <= 0:

@@ -25,7 +25,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from cttm._validation import check_taus
 from cttm._version import __version__
 from cttm.config import (
     CTTMConfig,
@@ -36,6 +35,7 @@ from cttm.config import (
     config_to_dict,
 )
 from cttm.exceptions import CTTMError, ModelFileError
+from cttm.models._constraints import check_parameters
 from cttm.models._modelfile import (
     MAX_BYTES,
     StoredArrays,
@@ -43,14 +43,7 @@ from cttm.models._modelfile import (
     open_container,
     write_container,
 )
-from cttm.models.cttm import CTTMClassifier
-from cttm.models.cttm_plus import DESCRIPTORS, READOUTS, SELECTIONS, CTTMPlusClassifier
-from cttm.models.dtw import DTWClassifier
-from cttm.models.ishii import IshiiClassifier
-from cttm.models.prefix_lr import PrefixLogisticClassifier
-from cttm.models.snn_png import SNNPNGClassifier
-from cttm.models.snn_strings import SNNStringsClassifier
-from cttm.models.svm import NEIGHBOURHOODS, SEARCHES
+from cttm.models.registry import estimator_class, method_names
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "METHOD_OF", "ModelFile", "decode_params",
            "load_model", "load_model_file", "save_model"]
@@ -59,16 +52,10 @@ FORMAT = "cttm-model"
 FORMAT_VERSION = 2
 MAX_EXTRA_BYTES = 4 * 2**20
 
-# Method name (as `cttm evaluate --methods`) of each estimator class.
-METHOD_OF: dict[type, str] = {
-    CTTMClassifier: "cttm",
-    DTWClassifier: "dtw",
-    IshiiClassifier: "ishii",
-    SNNPNGClassifier: "snn-png",
-    SNNStringsClassifier: "snn-strings",
-    PrefixLogisticClassifier: "prefix-lr",
-    CTTMPlusClassifier: "cttm-plus",
-}
+# Method name (as `cttm evaluate --methods`) of each estimator class that can be saved: the
+# registry's saveable rows.
+METHOD_OF: dict[type, str] = {estimator_class(name): name
+                              for name in method_names(saveable=True)}
 _CLASSES = {cls.__name__: cls for cls in METHOD_OF}
 _CONFIG_CLASSES = {cls.__name__: cls for cls in (CTTMConfig, PreprocessConfig, FeatureConfig,
                                                   PolychronyConfig)}
@@ -121,195 +108,10 @@ def _decode(value: Any) -> Any:
     return value
 
 
-# Bounds on config values read from a file: wide around the paper's values, tight enough
-# that no value makes prediction hang or allocate without end (e.g. tail_ms = 1e7).
-_CONFIG_BOUNDS: dict[str, tuple[float, float]] = {
-    "features.n_selected": (1, 10_000),
-    "quantize.n_levels": (2, 10_000),
-    "quantize.neurons_per_level": (1, 10_000),
-    "quantize.sample_period_ms": (1, 1_000),
-    "network.n_excitatory": (1, 100_000),
-    "network.n_inhibitory": (0, 100_000),
-    "network.n_synapses": (1, 10_000),
-    "network.max_delay_ms": (1, 1_000),
-    "training.n_presentations": (1, 10_000_000),
-    "training.presentation_ms": (1, 100_000),
-    "descriptor.n_bins": (1, 10_000),
-    "descriptor.tail_ms": (0, 1_000),
-    "descriptor.fixed_duration_ms": (1, 100_000),
-    "evaluation.inner_folds": (2, 1_000),
-    "stdp.update_interval_ms": (1, 1_000_000),
-    "polychrony.anchor_width": (1, 16),
-    "polychrony.min_path_length": (1, 10_000),
-    "polychrony.max_group_ms": (1, 10_000),
-    "polychrony.psp_window_ms": (1, 1_000),
-    "polychrony.min_anchor_links": (0, 10_000),
-    "polychrony.jitter_ms": (0, 1_000),
-}
-_DEFAULT_BOUND = 1e9
-
-
-def _check_config(cfg: Any, where: str, default: Any = None) -> None:
-    """Every field of a config (nested) has its default's type and lies in its bounds."""
-    default = type(cfg)() if default is None else default
-    for f in dataclasses.fields(cfg):
-        value, ref = getattr(cfg, f.name), getattr(default, f.name)
-        key = f"{where}.{f.name}" if where else f.name
-        if dataclasses.is_dataclass(ref):
-            if type(value) is not type(ref):
-                raise ValueError(f"{key} must be a {type(ref).__name__} table")
-            _check_config(value, key, ref)
-            continue
-        if value is None:
-            if ref is not None:
-                raise ValueError(f"{key} must not be empty")
-            continue
-        if isinstance(ref, bool) or isinstance(value, bool):
-            if not isinstance(value, bool) or not (ref is None or isinstance(ref, bool)):
-                raise ValueError(f"{key} = {_short(value)} has the wrong type")
-            continue
-        if isinstance(ref, str) or isinstance(value, str):
-            if not isinstance(value, str) or not (ref is None or isinstance(ref, str)):
-                raise ValueError(f"{key} = {_short(value)} has the wrong type")
-            continue
-        if isinstance(ref, tuple) or isinstance(value, tuple):
-            if not isinstance(value, tuple) or len(value) > 10_000:
-                raise ValueError(f"{key} must be a list")
-            for v in value:
-                if isinstance(v, float) and not math.isfinite(v):
-                    raise ValueError(f"{key} holds a non-finite value")
-            continue
-        if not isinstance(value, int | float) or (isinstance(ref, int) and not isinstance(
-                value, int)):
-            raise ValueError(f"{key} = {value!r} must be "
-                             f"{'an integer' if isinstance(ref, int) else 'a number'}")
-        low, high = _CONFIG_BOUNDS.get(_suffix(key), (-_DEFAULT_BOUND, _DEFAULT_BOUND))
-        if not (math.isfinite(value) and low <= value <= high):
-            raise ValueError(f"{key} = {value!r} is outside [{low:g}, {high:g}]")
-
-
-def _suffix(key: str) -> str:
-    """'params.config.descriptor.tail_ms' → 'descriptor.tail_ms' (the table's key)."""
-    parts = key.split(".")
-    return ".".join(parts[-2:])
-
-
-def _int_in(low: int, high: int, *, none: bool = False, also: tuple = ()) -> Callable:
-    def check(v: Any) -> bool:
-        if v is None:
-            return none
-        if v in also and not isinstance(v, bool):
-            return True
-        return isinstance(v, int) and not isinstance(v, bool) and low <= v <= high
-    return check
-
-
-def _number_in(low: float, high: float, *, none: bool = False, open_low: bool = True
-               ) -> Callable:
-    def check(v: Any) -> bool:
-        if v is None:
-            return none
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            return False
-        return (low < v if open_low else low <= v) and v <= high
-    return check
-
-
-def _choice(*options: Any) -> Callable:
-    return lambda v: any(v is o or (isinstance(v, str) and v == o) for o in options)
-
-
-def _names(v: Any) -> bool:
-    return v is None or (isinstance(v, tuple) and 0 < len(v) <= 100_000 and all(
-        isinstance(n, str) for n in v) and len(set(v)) == len(v))
-
-
-def _grid(v: Any) -> bool:
-    if v in ("small", "paper"):
-        return True
-    return (isinstance(v, tuple) and len(v) == 2 and all(
-        isinstance(g, tuple) and 0 < len(g) <= 100 and all(
-            isinstance(e, int) and not isinstance(e, bool) and -60 <= e <= 60 for e in g)
-        for g in v))
-
-
-def _window(v: Any) -> bool:
-    return v is None or _int_in(0, 1_000_000)(v) or (_number_in(0.0, 1.0)(v) and isinstance(
-        v, float))
-
-
-def _taus(v: Any) -> bool:
-    try:
-        check_taus(v)
-    except (CTTMError, TypeError, ValueError):
-        return False
-    return isinstance(v, tuple) and len(v) <= 1_000
-
-
-def _one_or_more(check: Callable[[Any], bool]) -> Callable[[Any], bool]:
-    """A value `check` accepts, or a non-empty tuple (at most 100) of such values."""
-    def many(v: Any) -> bool:
-        if isinstance(v, tuple):
-            return 0 < len(v) <= 100 and all(check(x) for x in v)
-        return check(v)
-    return many
-
-
-def _is_config(kind: type) -> Callable:
-    return lambda v: v is None or type(v) is kind
-
-
-_PARAM_CHECKS: dict[str, Callable[[Any], bool]] = {
-    "config": _is_config(CTTMConfig),
-    "preprocess": _is_config(PreprocessConfig),
-    "features": _is_config(FeatureConfig),
-    "polychrony": _is_config(PolychronyConfig),
-    "taus": _taus,
-    "grid": _grid,
-    "search": _choice(*SEARCHES),
-    "neighbourhood": lambda v: type(v) is int and v in NEIGHBOURHOODS,
-    "per_tau": _choice(None, True, False),
-    "fusion": _choice(None, "concatenate", "average"),
-    "channel_names": _names,
-    "random_state": _int_in(0, 2**32 - 1, none=True),
-    "n_jobs": _int_in(1, 1024, also=(-1,)),
-    "n_templates": _int_in(1, 100_000),
-    "n_neighbors": _int_in(1, 100_000),
-    "window": _window,
-    "normalize": _choice(None, "path", "n+m"),
-    "n_features": _int_in(1, 10_000, none=True),
-    "sample_rate_hz": _number_in(0.0, 1e6, none=True),
-    "inner_folds": _int_in(2, 1_000, none=True),
-    "jaccard_threshold": _number_in(0.0, 1.0),
-    "channels": _choice("all", "selected"),
-    "C": _number_in(0.0, 1e12),
-    "max_iter": _int_in(1, 10_000_000),
-    "selection": _choice(*SELECTIONS),
-    "descriptor": _one_or_more(_choice(*DESCRIPTORS)),
-    "readout": _one_or_more(_choice(*READOUTS)),
-    "n_windows": _int_in(1, 1_000),
-    "sample_period_ms": _int_in(1, 1_000, none=True),
-}
-# Where a parameter name means something else in one estimator (CTTM+'s n_features holds
-# candidates for m).
-_CLASS_PARAM_CHECKS: dict[type, dict[str, Callable[[Any], bool]]] = {
-    CTTMPlusClassifier: {"n_features": _one_or_more(_int_in(1, 10_000))},
-}
-
-
 def _check_params(cls: type, params: dict[str, Any]) -> None:
-    expected = set(cls().get_params(deep=False))
-    if set(params) != expected:
-        raise ValueError(f"the parameters {sorted(params)} are not those of {cls.__name__} "
-                         f"({sorted(expected)})")
-    checks = {**_PARAM_CHECKS, **_CLASS_PARAM_CHECKS.get(cls, {})}
-    for name, value in params.items():
-        check = checks.get(name)
-        if check is None or not check(value):
-            raise ValueError(f"parameter {name} = {_short(value)} is out of bounds or of the "
-                             "wrong type")
-        if dataclasses.is_dataclass(value):
-            _check_config(value, name)
+    """The parameters read from a file are exactly the class's, each within its declared
+    constraints (`cttm.models._constraints`)."""
+    check_parameters(cls, params, exact=True)
 
 
 def _short(value: Any) -> str:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.special import expit
@@ -26,6 +26,7 @@ from cttm._validation import check_choice, check_fitted, check_labels
 from cttm.config import PAPER_TAUS, FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError, DataError
 from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
+from cttm.models._constraints import Constraint, choice, constraints, int_in, number_in
 from cttm.models._contract import EarlyPredictionMixin, EncodedPrefixMixin
 
 __all__ = ["LogisticState", "PrefixLogisticClassifier", "prefix_statistics"]
@@ -175,6 +176,12 @@ class PrefixLogisticClassifier(EncodedPrefixMixin, EarlyPredictionMixin, Classif
     ([0, 1, 0, 1], [0, 1, 0, 1])
     """
 
+    _parameter_constraints: ClassVar[dict[str, Constraint]] = constraints(
+        "taus", "n_features", "preprocess", "features", "channel_names", "sample_rate_hz",
+        "random_state",
+        channels=choice("all", "selected"), C=number_in(0.0, 1e12),
+        max_iter=int_in(1, 10_000_000))
+
     def __init__(
         self,
         taus: Sequence[float] = PAPER_TAUS,
@@ -262,6 +269,7 @@ class PrefixLogisticClassifier(EncodedPrefixMixin, EarlyPredictionMixin, Classif
         -------
         self
         """
+        self._check_parameters()
         taus = fitted_taus(self.taus)
         try:
             C = float(self.C)

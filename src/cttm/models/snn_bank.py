@@ -25,7 +25,7 @@ from cttm.config import (
 from cttm.descriptors.nhnf import nhnf_from_counts
 from cttm.encoding.mapping import level_neuron_map
 from cttm.encoding.quantize import PercentileQuantizer
-from cttm.exceptions import DataError
+from cttm.exceptions import ConfigError, DataError
 from cttm.features.extractor import FeatureExtractor
 from cttm.snn.raster import RasterBatch
 from cttm.snn.simulate import (
@@ -35,7 +35,8 @@ from cttm.snn.simulate import (
 )
 from cttm.snn.topology import Network, build_network
 
-__all__ = ["SNNBank", "fit_snn_front_end", "presentation_order", "train_snn_bank"]
+__all__ = ["SNNBank", "SpikingFrontEnd", "fit_snn_front_end", "prefix_levels", "presentation_order",
+           "resolve_config", "restore_snn_front_end", "train_snn_bank"]
 
 
 def presentation_order(n_patterns: int, n_presentations: int,
@@ -282,3 +283,55 @@ def restore_snn_front_end(
         raise DataError("The stored SNN bank's sample period or stimulus current differs "
                         "from its config.")
     return ex, qu, bank
+
+
+def resolve_config(config: Any) -> CTTMConfig:
+    """An estimator's `config` parameter: None is the paper's `CTTMConfig()`; anything but
+    a CTTMConfig is a ConfigError. CTTM, CTTM+, SNN-PNG and SNN-strings read it so."""
+    cfg = config if config is not None else CTTMConfig()
+    if not isinstance(cfg, CTTMConfig):
+        raise ConfigError(f"The 'config' parameter must be a CTTMConfig. Got {cfg!r}.")
+    return cfg
+
+
+def prefix_levels(extractor: FeatureExtractor, quantizer: PercentileQuantizer,
+                  X: list[np.ndarray], taus: np.ndarray) -> list[list[np.ndarray]]:
+    """Quantised τ-prefixes of each event, each encoded from its own samples only (the
+    one prefix rule, `FeatureExtractor.transform_prefixes`): [event][τ] arrays (n_τ, m)."""
+    per_tau = [quantizer.transform(features)
+               for features in extractor.transform_prefixes(X, taus)]
+    return [[per_tau[t][e] for t in range(len(taus))] for e in range(len(X))]
+
+
+@dataclass(frozen=True, eq=False)
+class SpikingFrontEnd:
+    """A fitted feature extractor, quantiser and STDP-trained bank (one network per encoding)."""
+
+    extractor: FeatureExtractor
+    quantizer: PercentileQuantizer
+    bank: SNNBank
+
+    @property
+    def n_features(self) -> int:
+        return self.bank.n_features
+
+    def prefix_levels(self, X: list[np.ndarray], taus: np.ndarray) -> list[list[np.ndarray]]:
+        """Quantised τ-prefixes, each encoded from its own samples only: [event][τ] (n_τ, m)."""
+        return prefix_levels(self.extractor, self.quantizer, X, taus)
+
+    # -- stored state (model files) ------------------------------------------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The three components' arrays under ``extractor/``, ``quantizer/``, ``bank/``."""
+        from cttm.models._state import prefixed
+
+        return {**prefixed("extractor/", self.extractor.to_arrays()),
+                **prefixed("quantizer/", self.quantizer.to_arrays()),
+                **prefixed("bank/", self.bank.to_arrays())}
+
+    @classmethod
+    def from_arrays(cls, arrays: Any, config: CTTMConfig,
+                    channel_names: Sequence[str] | None) -> SpikingFrontEnd:
+        """The front end stored by `to_arrays` (`restore_snn_front_end` checks every part);
+        `config` is the one it was fitted with (``features.n_selected`` = the bank's m)."""
+        extractor, quantizer, bank = restore_snn_front_end(arrays, config, channel_names)
+        return cls(extractor=extractor, quantizer=quantizer, bank=bank)

@@ -19,7 +19,7 @@ docs/methods.md §8 lists the parameters, their sources and what the papers leav
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
@@ -32,6 +32,7 @@ from cttm.descriptors.group_sequences import (
     group_similarity_matrix,
 )
 from cttm.exceptions import ConfigError, DataError
+from cttm.models._constraints import Constraint, constraints
 from cttm.models._spiking_templates import SpikingTemplateClassifier
 from cttm.snn.polychrony import PolychronousGroups, find_groups
 
@@ -98,6 +99,10 @@ class SNNPNGClassifier(SpikingTemplateClassifier, ClassifierMixin, BaseEstimator
 
     _fitted_attributes = SpikingTemplateClassifier._fitted_attributes + ("groups_",)
     _descriptor_key = "activations"
+
+    _parameter_constraints: ClassVar[dict[str, Constraint]] = constraints(
+        "config", "taus", "n_templates", "n_neighbors", "polychrony", "channel_names",
+        "sample_rate_hz", "random_state", "n_jobs")
 
     def __init__(
         self,

@@ -20,7 +20,7 @@ networks of the normalised weighted LCS of their strings; the class score is the
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
@@ -30,6 +30,7 @@ from cttm._validation import check_fraction
 from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.descriptors.spike_strings import SpikeStrings, similarity_matrix, spike_strings
 from cttm.exceptions import DataError
+from cttm.models._constraints import Constraint, constraints, number_in
 from cttm.models._spiking_templates import SpikingTemplateClassifier
 
 __all__ = ["SNNStringsClassifier"]
@@ -95,6 +96,10 @@ class SNNStringsClassifier(SpikingTemplateClassifier, ClassifierMixin, BaseEstim
     >>> clf.predict_proba([x[:5] for x in X[:2]], tau=0.5).shape
     (2, 2)
     """
+
+    _parameter_constraints: ClassVar[dict[str, Constraint]] = constraints(
+        "config", "taus", "n_templates", "n_neighbors", "channel_names", "sample_rate_hz",
+        "random_state", "n_jobs", jaccard_threshold=number_in(0.0, 1.0))
 
     def __init__(
         self,

@@ -28,7 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from cttm.config import MAX_EVENT_SAMPLES
 from cttm.data.segment import Annotations, Recording, segment_many
+from cttm.data.specs import load_recordings
 from cttm.exceptions import ConfigError, DataError
 from cttm.stream.online import (
     Trace,
@@ -43,33 +45,6 @@ from cttm.stream.training import fit_event_model, fit_window_model
 __all__ = ["DEFAULT_THRESHOLDS", "evaluate_online", "load_recordings", "write_online"]
 
 DEFAULT_THRESHOLDS = tuple(round(0.05 * k, 2) for k in range(1, 20))
-
-
-def load_recordings(spec: str, *, seed: int = 0, n_subjects: int | None = None) -> tuple[
-        str, list[Recording], list[Annotations]]:
-    """Continuous recordings of ``synthetic`` (the simulator) or of a dataset folder."""
-    if spec == "synthetic":
-        from cttm.data.synthetic import SimulatorConfig, simulate
-
-        cfg = SimulatorConfig() if n_subjects is None else SimulatorConfig(n_subjects=n_subjects)
-        ds = simulate(cfg, seed=seed)
-        return f"{ds.name} (seed {seed}, {cfg.n_subjects} subjects)", list(ds.recordings), \
-            list(ds.annotations)
-    path = Path(spec)
-    if not path.is_dir():
-        raise ConfigError(
-            f"Online evaluation needs continuous recordings: 'synthetic' or a dataset folder "
-            f"(cttm import). Got {spec!r}; the public event sets (hri, watch, blink) hold cut "
-            "events only.")
-    from cttm.data.tables import load_dataset
-
-    loaded = load_dataset(path)
-    recs, anns = list(loaded.recordings), list(loaded.annotations)
-    if n_subjects is not None:
-        keep = sorted({r.subject for r in recs})[:n_subjects]
-        pairs = [(r, a) for r, a in zip(recs, anns, strict=True) if r.subject in keep]
-        recs, anns = [p[0] for p in pairs], [p[1] for p in pairs]
-    return loaded.name, recs, anns
 
 
 def _summary(scores: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -102,7 +77,7 @@ def evaluate_online(
     window_samples: int = 20,
     hop_samples: int = 1,
     train_hop_samples: int = 5,
-    max_samples: int = 39,
+    max_samples: int = MAX_EVENT_SAMPLES,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Leave-one-subject-out online evaluation of one method (module docstring).

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from cttm._prefix import prefix_length
+from cttm.config import MAX_EVENT_SAMPLES
 from cttm.exceptions import ConfigError, DataError, ModelOutputError
 
 __all__ = [
@@ -158,7 +159,7 @@ class StreamingSpec:
     channel_names: tuple[str, ...]
     sample_rate_hz: float
     policy: TriggerPolicy = field(default_factory=TriggerPolicy)
-    max_samples: int = 39
+    max_samples: int = MAX_EVENT_SAMPLES
     taus: tuple[float, ...] = (1.0,)
     tau_for_n: tuple[float, ...] | None = None
     window_samples: int | None = None

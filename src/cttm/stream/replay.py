@@ -172,7 +172,13 @@ def load_trial(source: str, *, subject: str | None = None, trial: int | str | No
 
     Without `subject`/`trial`, the first subject's first trial.
     """
-    if source == "synthetic":
+    from cttm.data.specs import parse_spec
+
+    spec = parse_spec(source)
+    if spec.kind not in ("synthetic", "folder"):
+        raise ConfigError(f"Replay plays an XDF file or one trial of 'synthetic' or a dataset "
+                          f"folder. Got {source!r}.")
+    if spec.kind == "synthetic":
         from cttm.data.synthetic import SimulatorConfig, simulate
 
         sub = subject or "P01"
@@ -191,7 +197,7 @@ def load_trial(source: str, *, subject: str | None = None, trial: int | str | No
     else:
         from cttm.data.tables import load_dataset
 
-        loaded = load_dataset(Path(source))
+        loaded = load_dataset(spec.path)
         recordings, annotations = loaded.recordings, loaded.annotations
     wanted_subject = subject if subject is not None else recordings[0].subject
     candidates = [(r, a) for r, a in zip(recordings, annotations, strict=True)

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from cttm.config import PAPER_TAUS
+from cttm.config import MAX_EVENT_SAMPLES, PAPER_TAUS
 from cttm.data.segment import Annotations, Recording
 from cttm.exceptions import ConfigError, DataError
 from cttm.stream.predictor import StreamingSpec, TriggerPolicy, tau_schedule
@@ -57,8 +57,9 @@ def request_mask(recording: Recording, annotations: Annotations) -> np.ndarray:
 def window_training_set(recordings: Sequence[Recording], annotations: Sequence[Annotations],
                         *, window_samples: int, hop_samples: int) -> WindowSet:
     """Windows cut from continuous recordings, labelled by where they end (module doc)."""
-    if not (isinstance(window_samples, int) and 1 <= window_samples <= 39):
-        raise ConfigError(f"The 'window_samples' parameter must be an int in [1, 39]. Got "
+    if not (isinstance(window_samples, int) and 1 <= window_samples <= MAX_EVENT_SAMPLES):
+        raise ConfigError(f"The 'window_samples' parameter must be an int in "
+                          f"[1, {MAX_EVENT_SAMPLES}]. Got "
                           f"{window_samples!r}.")
     if not (isinstance(hop_samples, int) and hop_samples >= 1):
         raise ConfigError(f"The 'hop_samples' parameter must be an int >= 1. Got "
@@ -129,7 +130,7 @@ def fit_window_model(estimator: Any, recordings: Sequence[Recording],
     first = recordings[0]
     spec = StreamingSpec(mode="window", channel_names=tuple(first.channel_names),
                          sample_rate_hz=float(first.sample_rate_hz),
-                         policy=policy or TriggerPolicy(), max_samples=39,
+                         policy=policy or TriggerPolicy(), max_samples=MAX_EVENT_SAMPLES,
                          taus=_fitted_taus(estimator), window_samples=window_samples,
                          hop_samples=hop_samples, method=method)
     return estimator, spec, windows
