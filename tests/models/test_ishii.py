@@ -5,6 +5,7 @@ import copy
 import numpy as np
 import pytest
 from sklearn.base import clone
+from toy import bump_events
 
 from cttm._prefix import prefix_length
 from cttm.config import FeatureConfig
@@ -17,16 +18,7 @@ SEEDED = {**SMALL_GRID, "random_state": 0}
 
 
 def _bump_events(seed=0, n=36, m=4, bump=3.0, subjects=4):
-    """Give events carry a bump in channel 0 over their middle; keep events are noise."""
-    rng = np.random.default_rng(seed)
-    y = np.array([0, 1] * (n // 2))
-    X = []
-    for label in y:
-        length = int(rng.integers(10, 20))
-        x = rng.normal(scale=0.5, size=(length, m))
-        x[:, 0] += bump * label * np.sin(np.linspace(0, np.pi, length))
-        X.append(x)
-    return X, y, np.arange(n) % subjects
+    return bump_events(seed, n, m, bump, subjects)
 
 
 # -- features ----------------------------------------------------------------------------

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from sklearn.base import clone
+from toy import bump_events
 
 from cttm._prefix import prefix_length
 from cttm.config import PreprocessConfig
@@ -17,16 +18,7 @@ NO_SMOOTHING = PreprocessConfig(ewma_weight=1.0)
 
 
 def _bump_events(seed=0, n=40, m=4, bump=3.0):
-    """Give events carry a bump in channel 0 over their middle; keep events are noise."""
-    rng = np.random.default_rng(seed)
-    y = np.array([0, 1] * (n // 2))
-    X = []
-    for label in y:
-        length = int(rng.integers(10, 20))
-        x = rng.normal(scale=0.5, size=(length, m))
-        x[:, 0] += bump * label * np.sin(np.linspace(0, np.pi, length))
-        X.append(x)
-    return X, y
+    return bump_events(seed, n, m, bump)
 
 
 def test_prefix_statistics_by_hand():

@@ -8,6 +8,7 @@ methods. The fit is constrained to a non-negative slope (see `fit_rbf_svm`).
 
 import numpy as np
 import pytest
+from toy import bump_events
 
 from cttm.config import CTTMConfig, FeatureConfig, TrainingConfig
 from cttm.models.cttm import CTTMClassifier
@@ -20,16 +21,7 @@ CFG = CTTMConfig(features=FeatureConfig(n_selected=2), training=TrainingConfig(n
 
 
 def _events(bump, seed=0, n=36, m=4, subjects=4):
-    """Give events carry a bump of height `bump` in channel 0; bump=0 is pure noise."""
-    rng = np.random.default_rng(seed)
-    y = np.array([0, 1] * (n // 2))
-    X = []
-    for label in y:
-        length = int(rng.integers(10, 20))
-        x = rng.normal(scale=0.5, size=(length, m))
-        x[:, 0] += bump * label * np.sin(np.linspace(0, np.pi, length))
-        X.append(x)
-    return X, y, np.arange(n) % subjects
+    return bump_events(seed, n, m, bump, subjects)
 
 
 def _states(model):

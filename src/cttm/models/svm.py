@@ -47,34 +47,19 @@ PAPER_GRID = (tuple(range(-5, 16, 2)), tuple(range(-15, 4, 2)))
 # at C ≥ 2 lost about 0.1 F1 at τ ≤ 0.2 against the paper grid.
 SMALL_GRID = ((-5, -3, -1, 1), (-4, -2, 0, 2))
 # Searches over a grid (see fit_rbf_svm): every point on all rows, successive halving, or a
-# path over τ. CTTM searches exhaustively by default, as the
-# paper does. The path lands where the paper's 11 × 10 grid lands on the simulated data
-# (4 LOSO folds, benchmarks/bench_grid.py: mean F1(give) over τ +0.009, worst τ −0.006,
-# 0.59 of the points), but on real data CTTM lost with it against the exhaustive search on
-# blink (mean F1(give) over τ −0.019, τ = 0.4 −0.137) and watch (τ = 0.7 −0.064): the
-# project's rule (mean ≥ −0.01, no τ below −0.03) fails there. Successive halving passes on
-# the simulator's first 4 folds and on blink, hri and watch (F1(give) mean / worst τ +0.003
-# / +0.000, +0.000 / +0.000, +0.065 / +0.000) but fails on the demo's 12 folds (−0.013 /
-# τ = 0.1 −0.096, while macro-F1 gains +0.029 / up to +0.131), so CTTM keeps the paper's
-# exhaustive search. Ishii's descriptors pass the path
-# on all three real datasets and the simulator, so Ishii keeps the path (ISHII_SEARCH).
-# CTTM+'s SVM candidates (macro-F1 on the NHNF and windowed descriptors) pass it too on
-# the real data (cttm evaluate, 10 τ, path vs exhaustive, mean / worst τ of F1(give):
-# blink +0.010 / +0.000, hri +0.001 / +0.000, watch −0.000 / −0.002; macro-F1 worst τ
-# −0.007) and on the simulator (the 12 LOSO folds of the demo; README), so CTTM+ takes the
-# path (PLUS_SEARCH); CTTM keeps the paper's exhaustive search (DEFAULT_SEARCH).
+# path over τ. A search replaces the exhaustive one for a method only where it passes the
+# project's rule against it (mean F1(give) over τ ≥ −0.01, no τ below −0.03) on the
+# simulator and on blink, hri and watch; docs/performance.md ("The searches") holds the
+# measurements. CTTM keeps the paper's exhaustive search (the path and halving each fail
+# the rule on some dataset); Ishii's and CTTM+'s readouts pass it with the path.
 SEARCHES = ("exhaustive", "halving", "path")
 DEFAULT_SEARCH = "exhaustive"
 ISHII_SEARCH = "path"
 PLUS_SEARCH = "path"
 # The path's climb scores around its current point either the 8 grid neighbours (rows,
-# columns and diagonals) or only the 4 sharing its C or its γ. Ishii climbs with 4: against
-# the exhaustive search it passes the same rule on the simulator (4 LOSO folds, replayed
-# by benchmarks/bench_grid.py --neighbourhoods: mean F1(give) over τ −0.004, worst τ
-# −0.017) and on the real data (cttm evaluate, 10 τ: blink −0.002 / −0.015, hri +0.000 /
-# −0.007, watch +0.040 / −0.017), scoring 0.77–0.79 of the 8-neighbour climb's points.
-# On CTTM's descriptors the 4-neighbour climb fails the rule on the simulator already
-# (−0.018 / −0.091), so CTTM and CTTM+ keep 8 (for when they are run with the path).
+# columns and diagonals) or only the 4 sharing its C or its γ. Ishii climbs with 4 (it
+# passes the same rule with about 0.8 of the points); on CTTM's descriptors the 4-neighbour
+# climb fails it, so CTTM and CTTM+ keep 8 (docs/performance.md).
 NEIGHBOURHOODS = (8, 4)
 DEFAULT_NEIGHBOURHOOD = 8
 ISHII_NEIGHBOURHOOD = 4
