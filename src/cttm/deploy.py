@@ -25,10 +25,10 @@ import pandas as pd
 
 from cttm._version import __version__
 from cttm.config import MAX_EVENT_SAMPLES, PAPER_TAUS, CTTMConfig
+from cttm.data.tables import TABLE_SUFFIXES, read_events_table, signals_columns
 from cttm.exceptions import (
     ConfigError,
     DataError,
-    DatasetFormatError,
     ModelFileError,
     ModelOutputError,
 )
@@ -491,62 +491,6 @@ class PredictionResult:
     metrics: list[dict[str, Any]] | None
 
 
-_TABLE_SUFFIXES = (".csv", ".tsv", ".parquet")
-
-
-def _read_events_table(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """onset, duration (s) and, when a trial_type column holds give/keep, the labels."""
-    if not path.is_file():
-        raise DatasetFormatError(f"{path}: no such events table.")
-    try:
-        if path.suffix == ".parquet":
-            frame = pd.read_parquet(path)
-        else:
-            frame = pd.read_csv(path, sep="\t" if path.suffix == ".tsv" else ",", dtype=str,
-                                keep_default_na=False)
-    except Exception as exc:  # pandas/pyarrow raise many types for unreadable files
-        raise DatasetFormatError(f"{path}: not a readable events table ({exc}).") from None
-    missing = [c for c in ("onset", "duration") if c not in frame.columns]
-    if missing:
-        raise DatasetFormatError(f"{path}: missing column(s) {missing}; an events table needs "
-                                 "onset and duration in seconds (trial_type is optional).")
-    if len(frame) == 0:
-        raise DatasetFormatError(f"{path}: holds no events.")
-    values = {}
-    for col in ("onset", "duration"):
-        numeric = pd.to_numeric(frame[col], errors="coerce").to_numpy(dtype=np.float64)
-        bad = ~np.isfinite(numeric) | (numeric < 0)
-        if bad.any():
-            row = int(np.flatnonzero(bad)[0])
-            raise DatasetFormatError(f"{path}: row {row + 2}, column '{col}': "
-                                     f"{frame[col].iloc[row]!r} is not a non-negative number "
-                                     "of seconds.")
-        values[col] = numeric
-    labels = None
-    if "trial_type" in frame.columns:
-        kinds = frame["trial_type"].astype(str).str.strip()
-        if kinds.isin(["give", "keep"]).all():
-            labels = (kinds == "give").to_numpy().astype(np.int64)
-    return values["onset"], values["duration"], labels
-
-
-def _signals_columns(path: Path) -> list[str]:
-    try:
-        if path.suffix == ".parquet":
-            import pyarrow.parquet as pq
-
-            columns = list(pq.read_schema(path).names)
-        else:
-            columns = list(pd.read_csv(path, sep="\t" if path.suffix == ".tsv" else ",",
-                                       nrows=0).columns)
-    except Exception as exc:  # pandas/pyarrow raise many types for unreadable files
-        raise DatasetFormatError(f"{path}: not a readable signals table ({exc}).") from None
-    if not columns or columns[0] != "time":
-        raise DatasetFormatError(f"{path}: the first column must be 'time' (seconds). Got "
-                                 f"{columns[:1]}.")
-    return [str(c) for c in columns[1:]]
-
-
 def _cut(recording: Any, onset: np.ndarray, duration: np.ndarray, labels: np.ndarray | None,
          max_samples: int | None, source: str) -> PredictionInput:
     from cttm.data.segment import Annotations, segment
@@ -601,7 +545,7 @@ def read_prediction_input(
         recording, annotations, _ = read_xdf(path, streams, sample_rate_hz=rate,
                                              subject=path.stem)
         if events is not None:
-            onset, duration, labels = _read_events_table(Path(events))
+            onset, duration, labels = read_events_table(Path(events))
         elif annotations is not None and len(annotations):
             onset, duration = annotations.onset_s, annotations.duration_s
             labels = (annotations.label == "give").astype(np.int64)
@@ -609,7 +553,7 @@ def read_prediction_input(
             raise DataError(f"{path}: no marker stream with events; pass an events table "
                             "(--events) with onset and duration columns.")
         return _cut(recording, onset, duration, labels, max_samples, str(path))
-    if path.suffix in _TABLE_SUFFIXES and path.is_file():
+    if path.suffix in TABLE_SUFFIXES and path.is_file():
         from cttm.data.segment import Recording
         from cttm.data.tables import read_signals
 
@@ -619,12 +563,12 @@ def read_prediction_input(
         if sample_rate_hz is None:
             raise ConfigError(f"{path}: give the table's sample rate (--sample-rate-hz); the "
                             "model does not record one.")
-        channels = _signals_columns(path)
+        channels = signals_columns(path)
         signals, start = read_signals(path, channels, float(sample_rate_hz))
         recording = Recording(signals=signals, channel_names=tuple(channels),
                               sample_rate_hz=float(sample_rate_hz), subject=path.stem,
                               trial=1, start_time_s=start)
-        onset, duration, labels = _read_events_table(Path(events))
+        onset, duration, labels = read_events_table(Path(events))
         return _cut(recording, onset, duration, labels, max_samples, str(path))
     if events is not None:
         raise ConfigError("--events is for an XDF file or a signals table; a dataset carries "

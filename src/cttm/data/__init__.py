@@ -13,7 +13,8 @@ module                 what it offers
                        intervals), `segment` / `segment_many` → EventSet with a
                        `SegmentReport`, `interpolate_nans`, `concatenate_events`
 ``tables``             CSV / Parquet datasets on disk: `save_dataset`, `load_dataset`
-                       (→ `LoadedDataset`), `read_signals`, `read_events_tsv`, `read_toml`
+                       (→ `LoadedDataset`), `read_signals`, `read_events_tsv`, `read_toml`,
+                       `read_events_table` and `signals_columns` (tables given to predict)
 ``xdf``                XDF recordings (pyxdf): `list_streams`, `read_xdf` (resampled onto
                        one grid, → `XdfReport` with `Gap` s), `markers_to_annotations`,
                        `sample_and_hold`
@@ -56,8 +57,9 @@ _MODULES = {
     # `segment` the function is not re-exported: the name is its module's.
     "segment": ("Annotations", "Recording", "SegmentReport", "concatenate_events",
                 "interpolate_nans", "segment_many"),
-    "tables": ("LoadedDataset", "load_dataset", "read_events_tsv", "read_signals",
-               "read_toml", "save_dataset"),
+    "tables": ("TABLE_SUFFIXES", "LoadedDataset", "load_dataset", "read_events_table",
+               "read_events_tsv", "read_signals", "read_toml", "save_dataset",
+               "signals_columns"),
     "xdf": ("Gap", "StreamInfo", "XdfReport", "list_streams", "markers_to_annotations",
             "read_xdf", "sample_and_hold"),
     "labels": ("DEFAULT_LABEL_MAP", "annotations_from_values", "import_pympi"),

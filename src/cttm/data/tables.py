@@ -37,8 +37,8 @@ from cttm.data.events import EventSet
 from cttm.data.segment import Annotations, Recording, SegmentReport, segment_many
 from cttm.exceptions import ConfigError, DataError, DatasetFormatError
 
-__all__ = ["LoadedDataset", "load_dataset", "read_events_tsv", "read_signals", "read_toml",
-           "save_dataset"]
+__all__ = ["TABLE_SUFFIXES", "LoadedDataset", "load_dataset", "read_events_table",
+           "read_events_tsv", "read_signals", "read_toml", "save_dataset", "signals_columns"]
 
 # Times in a signals file may differ from the nominal grid by this fraction of a period
 # (float text round-off); a larger deviation is a wrong sample rate or a gap.
@@ -411,3 +411,61 @@ def load_dataset(
     return LoadedDataset(name=name, path=root, recordings=tuple(recordings),
                          annotations=tuple(annotations), units=units,
                          max_samples=max_samples, nan_policy=nan_policy)
+
+
+# The suffixes of signal and event tables (`read_signals`, `read_events_table`).
+TABLE_SUFFIXES = (".csv", ".tsv", ".parquet")
+
+
+def read_events_table(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """onset, duration (s) and, when a trial_type column holds give/keep, the labels."""
+    if not path.is_file():
+        raise DatasetFormatError(f"{path}: no such events table.")
+    try:
+        if path.suffix == ".parquet":
+            frame = pd.read_parquet(path)
+        else:
+            frame = pd.read_csv(path, sep="\t" if path.suffix == ".tsv" else ",", dtype=str,
+                                keep_default_na=False)
+    except Exception as exc:  # pandas/pyarrow raise many types for unreadable files
+        raise DatasetFormatError(f"{path}: not a readable events table ({exc}).") from None
+    missing = [c for c in ("onset", "duration") if c not in frame.columns]
+    if missing:
+        raise DatasetFormatError(f"{path}: missing column(s) {missing}; an events table needs "
+                                 "onset and duration in seconds (trial_type is optional).")
+    if len(frame) == 0:
+        raise DatasetFormatError(f"{path}: holds no events.")
+    values = {}
+    for col in ("onset", "duration"):
+        numeric = pd.to_numeric(frame[col], errors="coerce").to_numpy(dtype=np.float64)
+        bad = ~np.isfinite(numeric) | (numeric < 0)
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            raise DatasetFormatError(f"{path}: row {row + 2}, column '{col}': "
+                                     f"{frame[col].iloc[row]!r} is not a non-negative number "
+                                     "of seconds.")
+        values[col] = numeric
+    labels = None
+    if "trial_type" in frame.columns:
+        kinds = frame["trial_type"].astype(str).str.strip()
+        if kinds.isin(["give", "keep"]).all():
+            labels = (kinds == "give").to_numpy().astype(np.int64)
+    return values["onset"], values["duration"], labels
+
+
+def signals_columns(path: Path) -> list[str]:
+    """The channel columns of a signals table (its first column must be ``time``)."""
+    try:
+        if path.suffix == ".parquet":
+            import pyarrow.parquet as pq
+
+            columns = list(pq.read_schema(path).names)
+        else:
+            columns = list(pd.read_csv(path, sep="\t" if path.suffix == ".tsv" else ",",
+                                       nrows=0).columns)
+    except Exception as exc:  # pandas/pyarrow raise many types for unreadable files
+        raise DatasetFormatError(f"{path}: not a readable signals table ({exc}).") from None
+    if not columns or columns[0] != "time":
+        raise DatasetFormatError(f"{path}: the first column must be 'time' (seconds). Got "
+                                 f"{columns[:1]}.")
+    return [str(c) for c in columns[1:]]
