@@ -254,3 +254,10 @@ def test_the_readme_shows_the_demo_headline_table():
     table = render_headline(read_results(RESULTS / "demo.json"))
     assert table in _text(ROOT / "README.md"), (
         "README.md lacks the headline table rendered from docs/results/demo.json:\n" + table)
+
+
+def test_the_index_lists_every_page():
+    listed = {Path(target.partition("#")[0]).name
+              for target in relative_links(_text(DOCS / "index.md"))}
+    pages = {page.name for page in DOCS.glob("*.md")} - {"index.md"}
+    assert not pages - listed, f"docs/index.md does not list {sorted(pages - listed)}"
