@@ -157,13 +157,15 @@ def render_headline(results: Mapping[str, Any], taus: Sequence[float] = HEADLINE
 def _dataset_spec(dataset: Mapping[str, Any]) -> str:
     """The DATASET argument that loads this dataset again, as far as results.json says.
 
-    A recorded ``dataset.spec`` is taken as it is. Otherwise the spec is rebuilt from the
-    name: the public datasets by their names (hri with its PATH left to the reader), a
-    dataset folder by its source path, and the simulator by its number of subjects (the
-    trials per subject are not recorded, so the default five are assumed).
+    A recorded ``dataset.spec`` is taken as it is, but for hri's folder, which is the
+    reader's own (``hri:PATH``). Otherwise the spec is rebuilt from the name: the public
+    datasets by their names, a dataset folder by its source path, and the simulator by
+    its number of subjects (the trials per subject are not recorded, so the default five
+    are assumed).
     """
     if dataset.get("spec"):
-        return str(dataset["spec"])
+        spec = str(dataset["spec"])
+        return "hri:PATH" if spec.startswith("hri:") else spec
     name = str(dataset["name"])
     if name == "hri":
         return "hri:PATH"

@@ -128,6 +128,8 @@ def test_the_command_names_only_what_departs_from_the_defaults():
     del recorded["bootstrap"]
     assert reproduce_command(recorded) == ("cttm evaluate synthetic:6x3 --methods "
                                            "cttm,prefix-lr --n-boot 0 --out DIR")
+    recorded["dataset"]["spec"] = "hri:/home/someone/data/hri-topic-change"
+    assert reproduce_command(recorded).startswith("cttm evaluate hri:PATH --methods")
 
 
 def test_the_headline_is_f1_give_at_a_few_taus_with_the_floor():
