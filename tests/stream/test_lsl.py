@@ -146,3 +146,38 @@ def test_a_stream_named_as_another_streams_type_is_preferred(pylsl_loopback, uni
         assert lsl.find_stream(word, timeout_s=2.0).name() == word
     finally:
         del named, typed
+
+
+def test_an_inlet_wakes_on_data_and_keeps_the_sample_it_woke_on(pylsl_loopback, unique_name):
+    import threading
+
+    pylsl = pylsl_loopback
+    name = unique_name("wake")
+    info = pylsl.StreamInfo(name, "EEG", 2, 20.0, "float32", name)
+    outlets = [pylsl.StreamOutlet(info)]  # dropped after the inlet is closed
+    inlet = lsl.SensorInlet(name, timeout_s=5.0)
+    try:
+        time.sleep(0.3)  # the inlet's connection settles
+        start = time.monotonic()
+        assert not inlet.wait_for_data(0.1)  # nothing sent: waits its timeout, then False
+        assert time.monotonic() - start >= 0.09
+        timer = threading.Timer(0.2, lambda: outlets[0].push_chunk([[1.0, 2.0], [3.0, 4.0]],
+                                                                   [50.0, 50.05]))
+        timer.start()
+        start = time.monotonic()
+        assert inlet.wait_for_data(5.0)
+        waited = time.monotonic() - start
+        assert 0.15 <= waited < 2.0  # woke on the sample, long before the timeout
+        deadline = time.monotonic() + 2.0
+        times, values = inlet.pull()
+        while times.size < 2 and time.monotonic() < deadline:
+            more_t, more_v = inlet.pull()
+            times, values = np.concatenate([times, more_t]), np.vstack([values, more_v])
+        # The sample the wait took comes first, nothing lost or repeated.
+        np.testing.assert_allclose(times, [50.0, 50.05])
+        np.testing.assert_allclose(values, [[1.0, 2.0], [3.0, 4.0]])
+        assert inlet.health.n_samples == 2
+        timer.join(timeout=1.0)
+    finally:
+        inlet.close()
+        outlets.clear()

@@ -473,10 +473,17 @@ class LiveLoop:
     def stop(self) -> None:
         self._stop.set()
 
-    def run(self, *, duration_s: float | None = None, idle_s: float = 0.002,
+    def run(self, *, duration_s: float | None = None, idle_s: float = 0.05,
             on_tick: Callable[[LiveLoop], None] | None = None,
             tick_s: float = 0.25) -> None:
-        """Poll until `stop()`, `duration_s` (wall clock) or KeyboardInterrupt."""
+        """Run until `stop()`, `duration_s` (wall clock) or KeyboardInterrupt.
+
+        Between iterations the loop waits on data: it blocks on the input stream whose
+        samples arrived last (the one the sample grid is waiting for) until a sample comes
+        or `idle_s` passes, so a row is predicted as soon as its last sample arrives, not
+        on the next tick of a fixed poll. Rows held for markers (event mode) are taken
+        once their wait is over.
+        """
         start = time.monotonic()
         next_tick = start
         while not self._stop.is_set():
@@ -487,7 +494,23 @@ class LiveLoop:
                 next_tick = now + tick_s
             if duration_s is not None and now - start >= duration_s:
                 break
-            self._stop.wait(idle_s)
+            self._wait_for_data(idle_s)
+
+    def _wait_for_data(self, idle_s: float) -> None:
+        """Block until the stream the grid waits for sends a sample, a held row's marker
+        wait ends, or `idle_s` passes."""
+        wait = float(idle_s)
+        if self._pending:  # a row waits for its markers: wake when that wait ends
+            wait = min(wait, max(0.0, self._pending[0].arrived + self.marker_delay_s
+                                 - time.monotonic()))
+        behind = min(range(len(self.inlets)), key=lambda s: (
+            self.inlets[s].health.last_timestamp
+            if math.isfinite(self.inlets[s].health.last_timestamp) else -math.inf))
+        waiter = getattr(self.inlets[behind], "wait_for_data", None)
+        if waiter is None or wait <= 0:
+            self._stop.wait(wait)
+        else:
+            waiter(wait)
 
     def close(self) -> None:
         """Inlets first, then outlets (liblsl tears down cleanly in that order)."""

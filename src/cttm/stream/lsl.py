@@ -308,12 +308,31 @@ class SensorInlet:
         self.labels = _channel_labels(self.info)
         self.channel_names = tuple(f"{self.name}.{lab}" for lab in self.labels)
         self._max_chunk = int(max_chunk)
+        self._held: tuple[float, list[float]] | None = None  # taken by wait_for_data
         self._inlet.open_stream(timeout=timeout_s)
         self.health = StreamHealth(self.name)
+
+    def wait_for_data(self, timeout_s: float) -> bool:
+        """Block until a sample arrives or `timeout_s` passes; True when one arrived.
+
+        The sample is kept and comes first in the next `pull`, so a loop that waits here
+        wakes on data instead of polling on a fixed period.
+        """
+        if self._held is not None:
+            return True
+        value, stamp = self._inlet.pull_sample(timeout=max(0.0, float(timeout_s)))
+        if stamp is None:
+            return False
+        self._held = (float(stamp), list(value))
+        return True
 
     def pull(self) -> tuple[np.ndarray, np.ndarray]:
         """Everything that arrived: (timestamps (k,), values (k, C) float64), no waiting."""
         values, stamps = self._inlet.pull_chunk(timeout=0.0, max_samples=self._max_chunk)
+        if self._held is not None:
+            stamp, value = self._held
+            self._held = None
+            values, stamps = [value, *values], [stamp, *stamps]
         if not stamps:
             return np.empty(0), np.empty((0, len(self.labels)))
         times = np.asarray(stamps, dtype=np.float64)
