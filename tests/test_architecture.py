@@ -16,7 +16,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "cttm"
 LAYERS = ["foundation", "data", "features", "encoding", "snn", "descriptors", "models",
           "anchors", "evaluation", "study", "outputs", "cli"]
 FOUNDATION = {"_types", "exceptions", "_validation", "config", "_version", "_prefix",
-              "_parallel"}
+              "_parallel", "_lazy"}
 FORBIDDEN = {
     "models": {"data"},
     "anchors": {"data"},

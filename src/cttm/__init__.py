@@ -8,9 +8,8 @@ scikit-learn estimators) load on first use, so ``import cttm`` stays fast.
 'CTTMClassifier'
 """
 
-from importlib import import_module
-from typing import Any
 
+from cttm._lazy import lazy_attributes
 from cttm._version import __version__
 from cttm.config import CTTMConfig
 from cttm.exceptions import (
@@ -69,13 +68,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'cttm' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY)

@@ -49,8 +49,7 @@ import the others (nor pyxdf or pympi-ling, which load only when a file of their
 3
 """
 
-from importlib import import_module
-from typing import Any
+from cttm._lazy import lazy_attributes
 
 _MODULES = {
     "events": ("EventSet", "prefix_length"),
@@ -81,13 +80,4 @@ _LAZY = {name: f"cttm.data.{module}" for module, names in _MODULES.items() for n
 __all__ = sorted(_LAZY)
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'cttm.data' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY)

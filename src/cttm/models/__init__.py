@@ -10,8 +10,7 @@ not compile every estimator.
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import Any
+from cttm._lazy import lazy_attributes
 
 _LAZY = {
     "CTTMClassifier": "cttm.models.cttm",
@@ -41,13 +40,4 @@ _LAZY = {
 __all__ = sorted(_LAZY)
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'cttm.models' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY)
