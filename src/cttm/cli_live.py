@@ -34,12 +34,6 @@ _MODES = ("event", "window")
 _SPARK = " ▁▂▃▄▅▆▇█"
 
 
-def _policy(threshold: float, min_samples: int, holdoff_s: float) -> Any:
-    from cttm.stream.predictor import TriggerPolicy
-
-    return TriggerPolicy(threshold=threshold, min_samples=min_samples, holdoff_s=holdoff_s)
-
-
 def _estimator_factory(method: str, channel_names: Any, seed: int, taus: Any,
                        n_jobs: int = 1) -> Any:
     from cttm.experiment import make_estimator
@@ -89,26 +83,45 @@ def train_live_command(
     hop: Annotated[int, typer.Option(help="Window mode: samples between windows live.")] = 1,
     train_hop: Annotated[int, typer.Option(help="Window mode: samples between training "
                                                 "windows.")] = 5,
-    threshold: Annotated[float, typer.Option(help="Give when P(give) >= this.")] = 0.5,
-    min_samples: Annotated[int, typer.Option(help="Event mode: no decision before n "
-                                                  "samples.")] = 2,
-    holdoff_s: Annotated[float, typer.Option(help="Window mode: seconds between "
-                                                  "decisions.")] = 2.0,
+    threshold: Annotated[float | None, typer.Option(
+        help="Give when P(give) >= this (default: chosen on held-out training subjects "
+             "for --max-false-per-min).")] = None,
+    max_false_per_min: Annotated[float, typer.Option(
+        help="Operating goal of the chosen threshold: at most this many false gives per "
+             "minute.")] = 1.0,
+    min_samples: Annotated[int | None, typer.Option(help="Event mode: no decision before n "
+                                                         "samples (default 2).")] = None,
+    holdoff_s: Annotated[float | None, typer.Option(
+        help="Window mode: refractory seconds after a decision (default 3).")] = None,
+    rearm_fraction: Annotated[float | None, typer.Option(
+        help="Window mode: re-arm when P(give) < this × threshold (default 0.5; < 0: no "
+             "hysteresis).")] = None,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
 ) -> None:
     """Fit a streaming model on every subject of a dataset and save it with its settings
-    and its model card (also written as Markdown beside it; `cttm inspect` shows both)."""
+    and its model card (also written as Markdown beside it; `cttm inspect` shows both).
+    Unless --threshold is given, the threshold is chosen on out-of-sample runs of the
+    training subjects (grouped inner folds) for --max-false-per-min and stored."""
     import numpy as np
 
     from cttm.deploy import fitted_card, write_card
-    from cttm.stream.evaluate import load_recordings
+    from cttm.stream.evaluate import fold_fitter, load_recordings, select_policy
     from cttm.stream.modelfile import save_streaming_model
     from cttm.stream.training import fit_event_model, fit_window_model
+    from cttm.stream.trigger import OperatingGoal, mode_policy
 
     _check_mode(mode)
     name, recs, anns = load_recordings(dataset, seed=seed, n_subjects=subjects)
-    policy = _policy(threshold, min_samples, holdoff_s)
+    policy = mode_policy(mode, threshold=threshold, min_samples=min_samples,
+                         holdoff_s=holdoff_s, rearm_fraction=rearm_fraction)
     make = _estimator_factory(method, recs[0].channel_names, seed, _taus(taus), n_jobs=-1)
+    if threshold is None:
+        fit = fold_fitter(make, mode=mode, method=method, policy=policy,
+                          window_samples=window, hop_samples=hop, train_hop_samples=train_hop)
+        with err_console.status(f"choosing the threshold of {method} ({mode} mode) on "
+                                "held-out training subjects"):
+            policy, _ = select_policy(recs, anns, fit, policy,
+                                      OperatingGoal(max_false_per_min=max_false_per_min))
     with err_console.status(f"fitting {method} ({mode} mode) on {name}"):
         if mode == "event":
             from cttm.data.segment import segment_many
@@ -285,6 +298,8 @@ def _live_policy(spec: Any, settings: dict[str, Any]) -> Any:
              if settings[k] is not None}
     if not given:
         return spec
+    if "threshold" in given:  # the stored choice no longer describes the threshold
+        given["selection"] = None
     return spec.with_policy(TriggerPolicy(**{**spec.policy.to_dict(), **given}))
 
 
@@ -438,9 +453,12 @@ def _stop_on_signals(loop: Any, stopped_by: list[str]) -> dict[int, Any]:
 @clean_errors
 def evaluate_online_command(
     dataset: Annotated[str, typer.Argument(help="'synthetic' or a dataset folder.")],
-    method: Annotated[str, typer.Option(help="Comma-separated methods.")] = "cttm",
-    mode: Annotated[str, typer.Option(help="'event' (annotated onsets) or 'window'.")]
-    = "event",
+    methods: Annotated[str | None, typer.Option(
+        "--methods", help="Comma-separated methods (default: cttm).")] = None,
+    method: Annotated[str | None, typer.Option("--method", hidden=True)] = None,
+    mode: Annotated[str, typer.Option(help="Comma-separated modes: 'window' (continuous, no "
+                                           "onsets) and/or 'event' (annotated onsets).")]
+    = "window,event",
     out: Annotated[Path, typer.Option("--out", help="Output folder.")]
     = Path("runs/online"),
     subjects: Annotated[int | None, typer.Option(help="Use only the first N subjects.")]
@@ -451,43 +469,79 @@ def evaluate_online_command(
     hop: Annotated[int, typer.Option(help="Window mode: samples between windows.")] = 1,
     train_hop: Annotated[int, typer.Option(help="Window mode: samples between training "
                                                 "windows.")] = 5,
-    threshold: Annotated[float, typer.Option(help="Default threshold.")] = 0.5,
-    min_samples: Annotated[int, typer.Option(help="Event mode: no decision before n "
-                                                  "samples.")] = 2,
-    holdoff_s: Annotated[float, typer.Option(help="Window mode: seconds between "
-                                                  "decisions.")] = 2.0,
+    threshold: Annotated[float | None, typer.Option(
+        help="A fixed threshold for every fold (default: each fold's is chosen on its "
+             "training subjects for --max-false-per-min).")] = None,
+    max_false_per_min: Annotated[float, typer.Option(
+        help="Operating goal of the chosen threshold: at most this many false gives per "
+             "minute on held-out training subjects.")] = 1.0,
+    min_samples: Annotated[int | None, typer.Option(help="Event mode: no decision before n "
+                                                         "samples (default 2).")] = None,
+    holdoff_s: Annotated[float | None, typer.Option(
+        help="Window mode: refractory seconds after a decision (default 3).")] = None,
+    rearm_fraction: Annotated[float | None, typer.Option(
+        help="Window mode: re-arm when P(give) < this × threshold (default 0.5; < 0: no "
+             "hysteresis).")] = None,
+    n_boot: Annotated[int, typer.Option(help="Subject-bootstrap replicates.")] = 2000,
+    jobs: Annotated[int, typer.Option("--jobs", help="Worker processes of each fit (-1: "
+                                                     "all cores).")] = -1,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     force: Annotated[bool, typer.Option("--force", help="Write even if the output exists "
                                                         "(files of the same name are "
                                                         "replaced).")] = False,
 ) -> None:
-    """Leave-one-subject-out streaming evaluation: detection, lead time, false decisions."""
+    """Leave-one-subject-out streaming evaluation: detection, lead time, false decisions,
+    start-up, with subject-bootstrap intervals, beside the floors that need no model."""
     from cttm.stream.evaluate import evaluate_online, load_recordings, write_online
+    from cttm.stream.trigger import OperatingGoal, floor_points, mode_policy
 
-    _check_mode(mode)
+    modes = [_check_mode(m.strip()) for m in mode.split(",") if m.strip()]
     output_path(out, force=force)
     name, recs, anns = load_recordings(dataset, seed=seed, n_subjects=subjects)
-    policy = _policy(threshold, min_samples, holdoff_s)
-    results = {}
-    methods = [m.strip() for m in method.split(",") if m.strip()]
+    goal = None if threshold is not None else OperatingGoal(
+        max_false_per_min=max_false_per_min)
+    results: dict[str, dict[str, Any]] = {}
+    names = [m.strip() for m in (methods or method or "cttm").split(",") if m.strip()]
     with progress_bar() as bar:
-        for m in methods:
-            task = bar.add_task(f"{m}: folds", total=len({r.subject for r in recs}))
-            results[m] = evaluate_online(
-                recs, anns, _estimator_factory(m, recs[0].channel_names, seed, _taus(taus),
-                                               n_jobs=-1),
-                mode=mode, method=m, policy=policy, window_samples=window, hop_samples=hop,
-                train_hop_samples=train_hop,
-                progress=lambda d, t, task=task: bar.update(task, completed=d, total=t))
-    paths = write_online(results, out, dataset=name, seed=seed)
-    table = Table(title=f"online ({mode} mode, threshold {policy.threshold:g}) — {name}")
-    for col in ("method", "requests", "detected", "median lead (s)", "false / min",
-                "seconds"):
+        for m in names:
+            for md in modes:
+                policy = mode_policy(md, threshold=threshold, min_samples=min_samples,
+                                     holdoff_s=holdoff_s, rearm_fraction=rearm_fraction)
+                task = bar.add_task(f"{m} ({md}): folds", total=len({r.subject for r in recs}))
+                results.setdefault(m, {})[md] = evaluate_online(
+                    recs, anns, _estimator_factory(m, recs[0].channel_names, seed,
+                                                   _taus(taus), n_jobs=jobs),
+                    mode=md, method=m, policy=policy, goal=goal, window_samples=window,
+                    hop_samples=hop, train_hop_samples=train_hop, n_boot=n_boot, seed=seed,
+                    progress=lambda d, t, task=task: bar.update(task, completed=d, total=t))
+    floors = floor_points(recs, anns)
+    paths = write_online(results, out, dataset=name, seed=seed, floors=floors)
+    how = (f"threshold {threshold:g}" if threshold is not None else
+           f"threshold chosen per fold for ≤ {max_false_per_min:g} false / min")
+    table = Table(title=f"online, leave one subject out ({how}) — {name}")
+    for col in ("method", "mode", "requests", "detected [95 % CI]", "median lead s [CI]",
+                "false / min [CI]", "start-up s", "seconds"):
         table.add_column(col, justify="right")
-    for m, block in results.items():
-        d = block["at_default"]
-        table.add_row(m, str(d["n_requests"]), f"{d['detection_rate']:.3f}",
-                      f"{d['median_lead_time_s']:.3f}", f"{d['false_per_min']:.3f}",
-                      f"{block['seconds']:.0f}")
+    for m, by_mode in results.items():
+        for md, block in by_mode.items():
+            d, ci = block["at_default"], block["at_default"]["ci"]
+            table.add_row(m, md, str(d["n_requests"]),
+                          _with_ci(d["detection_rate"], ci["detection_rate"]),
+                          _with_ci(d["median_lead_time_s"], ci["median_lead_time_s"]),
+                          _with_ci(d["false_per_min"], ci["false_per_min"]),
+                          f"{d['median_startup_s']:.2f}", f"{block['seconds']:.0f}")
+    for row in floors:
+        table.add_row(f"floor: {row['floor']}", "—", str(row["n_requests"]),
+                      f"{row['detection_rate']:.3f}", f"{row['median_lead_time_s']:.2f}",
+                      f"{row['false_per_min']:.2f}", "—", "—")
     console.print(table)
     console.print("wrote " + ", ".join(str(p) for p in paths.values()))
+
+
+def _with_ci(value: float, ci: Any) -> str:
+    lo, hi = ci
+    if not math.isfinite(value):
+        return "—"
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return f"{value:.3g}"
+    return f"{value:.3g} [{lo:.3g}, {hi:.3g}]"

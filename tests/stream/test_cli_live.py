@@ -72,18 +72,42 @@ def test_evaluate_online_writes_the_sweep_the_plot_and_a_results_section(tmp_pat
     out = tmp_path / "online"
     result = runner.invoke(app, ["evaluate-online", "synthetic", "--method", "prefix-lr",
                                  "--subjects", "2", "--out", str(out), "--taus",
-                                 "0.25,0.5,0.75,1.0"])
+                                 "0.25,0.5,0.75,1.0", "--mode", "event", "--threshold",
+                                 "0.5", "--n-boot", "200"])
     assert result.exit_code == 0, result.output
     data = json.loads((out / "results.json").read_text())
-    block = data["online"]["methods"]["prefix-lr"]
+    block = data["online"]["methods"]["prefix-lr"]["event"]
     d = block["at_default"]
     assert block["n_folds"] == 2 and d["threshold"] == 0.5
+    assert d["thresholds_per_fold"] == [0.5, 0.5] and block["threshold_choice"] == "fixed"
+    lo, hi = d["ci"]["detection_rate"]
+    assert lo <= d["detection_rate"] <= hi
     assert 0.0 <= d["detection_rate"] <= 1.0 and d["n_requests"] > 20
     assert d["false_per_min"] >= 0 and d["median_lead_time_s"] > 0
     rates = [row["detection_rate"] for row in block["sweep"]]
     assert rates == sorted(rates, reverse=True)  # a higher threshold never detects more
     assert (out / "online_tradeoff.png").stat().st_size > 1000
     assert (out / "online_sweep.tsv").is_file() and (out / "online_requests.tsv").is_file()
+
+
+def test_evaluate_online_chooses_each_folds_threshold_and_draws_the_floors(tmp_path):
+    out = tmp_path / "online"
+    result = runner.invoke(app, ["evaluate-online", "synthetic", "--methods", "prefix-lr",
+                                 "--mode", "window", "--subjects", "3", "--train-hop", "20",
+                                 "--n-boot", "200", "--jobs", "1", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    online = json.loads((out / "results.json").read_text())["online"]
+    block = online["methods"]["prefix-lr"]["window"]
+    assert block["threshold_choice"] == "nested" and block["goal"]["max_false_per_min"] == 1
+    for fold in block["folds"]:
+        assert fold["held_out"] not in fold["selection"]["inner_subjects"]
+        assert fold["threshold"] == fold["selection"]["inner"]["threshold"]
+    assert block["at_default"]["median_startup_s"] == pytest.approx(19 / 20)  # W − 1 samples
+    floors = {row["floor"]: row for row in online["floors"]}
+    assert floors["onsets"]["detection_rate"] == 1.0 and floors["never"]["n_false"] == 0
+    assert "floor: every 5 s" in result.output
+    assert (out / "online_summary.tsv").read_text().count("\n") == 2
+    assert (out / "online_tradeoff.png").stat().st_size > 1000
 
 
 @pytest.mark.parametrize("args, message", [
@@ -102,7 +126,8 @@ def test_evaluate_online_refuses_a_non_empty_output_folder_without_force(tmp_pat
     (out / "results.json").write_text('{"online": {"methods": {"cttm": {}}}}')
     before = (out / "results.json").read_text()
     args = ["evaluate-online", "synthetic", "--method", "prefix-lr", "--subjects", "2",
-            "--out", str(out), "--taus", "0.5,1.0"]
+            "--out", str(out), "--taus", "0.5,1.0", "--mode", "event", "--threshold", "0.5",
+            "--n-boot", "200"]
     result = runner.invoke(app, args)
     assert result.exit_code == 1
     assert "already exists and is not empty; pass --force" in result.output
@@ -111,7 +136,8 @@ def test_evaluate_online_refuses_a_non_empty_output_folder_without_force(tmp_pat
     result = runner.invoke(app, [*args, "--force"])
     assert result.exit_code == 0, result.output
     methods = json.loads((out / "results.json").read_text())["online"]["methods"]
-    assert list(methods) == ["prefix-lr"]  # the earlier run's section is not merged in
+    # the earlier run's section is not merged in
+    assert list(methods) == ["prefix-lr"] and list(methods["prefix-lr"]) == ["event"]
 
 
 class _SignalReachedTheTest(Exception):

@@ -30,19 +30,26 @@ import numpy as np
 
 from cttm.data.segment import Annotations, Recording, segment_many
 from cttm.exceptions import ConfigError, DataError
-from cttm.stream.online import (
-    Trace,
-    decisions_from_trace,
-    event_windows,
-    probability_trace,
-    score_decisions,
-)
+from cttm.stream.online import event_windows, probability_trace
 from cttm.stream.predictor import StreamingSpec, TriggerPolicy
 from cttm.stream.training import fit_event_model, fit_window_model
+from cttm.stream.trigger import (
+    INNER_FOLDS,
+    THRESHOLD_GRID,
+    OperatingGoal,
+    Run,
+    bootstrap_online,
+    choose_threshold,
+    inner_runs,
+    pooled_summary,
+    score_runs,
+    sweep_runs,
+)
 
-__all__ = ["DEFAULT_THRESHOLDS", "evaluate_online", "load_recordings", "write_online"]
+__all__ = ["DEFAULT_THRESHOLDS", "evaluate_online", "fold_fitter", "load_recordings",
+           "select_policy", "write_online"]
 
-DEFAULT_THRESHOLDS = tuple(round(0.05 * k, 2) for k in range(1, 20))
+DEFAULT_THRESHOLDS = THRESHOLD_GRID
 
 
 def load_recordings(spec: str, *, seed: int = 0, n_subjects: int | None = None) -> tuple[
@@ -72,22 +79,56 @@ def load_recordings(spec: str, *, seed: int = 0, n_subjects: int | None = None) 
     return loaded.name, recs, anns
 
 
-def _summary(scores: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    leads = [v for s in scores for v in s["lead_times_s"]]
-    n_requests = sum(s["n_requests"] for s in scores)
-    detected = [v for v in leads if not math.isnan(v)]
-    outside_min = sum(s["outside_s"] for s in scores) / 60.0
-    n_false = sum(s["n_false"] for s in scores)
-    return {
-        "n_requests": n_requests,
-        "n_detected": len(detected),
-        "detection_rate": len(detected) / n_requests if n_requests else math.nan,
-        "median_lead_time_s": float(np.median(detected)) if detected else math.nan,
-        "mean_lead_time_s": float(np.mean(detected)) if detected else math.nan,
-        "n_false": n_false,
-        "minutes_outside_requests": outside_min,
-        "false_per_min": n_false / outside_min if outside_min > 0 else math.nan,
+def fold_fitter(make_estimator: Callable[[], Any], *, mode: str, method: str,
+                policy: TriggerPolicy, window_samples: int = 20, hop_samples: int = 1,
+                train_hop_samples: int = 5, max_samples: int = 39) -> Callable[
+                    [list[Recording], list[Annotations]], tuple[Any, StreamingSpec]]:
+    """A function building a streaming model of `mode` on given training recordings."""
+    def fit(recs: list[Recording], anns: list[Annotations]) -> tuple[Any, StreamingSpec]:
+        est = make_estimator()
+        if mode == "event":
+            events, _ = segment_many(list(zip(recs, anns, strict=True)),
+                                     max_samples=max_samples)
+            return fit_event_model(
+                est, list(events.X), events.y, events.groups,
+                channel_names=events.channel_names, sample_rate_hz=events.sample_rate_hz,
+                policy=policy, max_samples=max_samples, method=method)
+        model, spec, _ = fit_window_model(
+            est, recs, anns, window_samples=window_samples, hop_samples=hop_samples,
+            train_hop_samples=train_hop_samples, policy=policy, method=method)
+        return model, spec
+
+    return fit
+
+
+def select_policy(recordings: Sequence[Recording], annotations: Sequence[Annotations],
+                  fit: Callable[[list[Recording], list[Annotations]],
+                                tuple[Any, StreamingSpec]],
+                  policy: TriggerPolicy, goal: OperatingGoal, *,
+                  thresholds: Sequence[float] = THRESHOLD_GRID,
+                  n_folds: int = INNER_FOLDS) -> tuple[TriggerPolicy, list[dict[str, Any]]]:
+    """`policy` with the threshold `goal` picks on out-of-sample runs of `recordings`
+    (grouped inner folds of their subjects, `cttm.stream.trigger.inner_runs`); returns it
+    and the inner sweep. Only `recordings` are used: pass the training subjects'."""
+    runs = inner_runs(list(recordings), list(annotations), fit, probability_trace,
+                      n_folds=n_folds)
+    rows = sweep_runs(runs, policy, thresholds)
+    row = choose_threshold(rows, goal)
+    selection = {
+        "max_false_per_min": goal.max_false_per_min,
+        "rule": "most requests detected with at most max_false_per_min false gives per "
+                "minute on the training subjects' out-of-sample runs (grouped inner "
+                "folds); ties: longer median lead, lower threshold; none meeting it: the "
+                "fewest false gives",
+        "inner_folds": min(int(n_folds), len({str(r.subject) for r in recordings})),
+        "inner_subjects": sorted({str(r.subject) for r in recordings}),
+        "met": bool(row["false_per_min"] <= goal.max_false_per_min),
+        "inner": {k: row[k] for k in ("threshold", "detection_rate", "median_lead_time_s",
+                                       "false_per_min", "n_requests")},
     }
+    chosen = dataclasses.replace(policy, threshold=float(row["threshold"]),
+                                 selection=selection)
+    return chosen, rows
 
 
 def evaluate_online(
@@ -98,11 +139,14 @@ def evaluate_online(
     mode: str = "event",
     method: str = "",
     policy: TriggerPolicy | None = None,
+    goal: OperatingGoal | None = None,
     thresholds: Sequence[float] = DEFAULT_THRESHOLDS,
     window_samples: int = 20,
     hop_samples: int = 1,
     train_hop_samples: int = 5,
     max_samples: int = 39,
+    n_boot: int = 2000,
+    seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Leave-one-subject-out online evaluation of one method (module docstring).
@@ -110,74 +154,90 @@ def evaluate_online(
     Parameters
     ----------
     make_estimator : callable
-        Returns a fresh, unfitted estimator (one per fold).
+        Returns a fresh, unfitted estimator (one per fit).
     mode : {"event", "window"}
     policy : TriggerPolicy
-        The default policy; the sweep varies its threshold.
+        The policy; the sweep varies its threshold.
+    goal : OperatingGoal, optional
+        Choose each fold's threshold for this goal on the fold's training subjects only
+        (`select_policy`); None: use `policy`'s threshold in every fold.
+    n_boot, seed
+        Subject bootstrap of the intervals (`cttm.stream.trigger.bootstrap_online`).
 
     Returns
     -------
     dict
-        The ``online`` section of results.json for this method (plus ``requests``: one row
-        per request at the default threshold).
+        The ``online`` block of this method and mode: ``at_default`` (each fold's chosen,
+        or the given, threshold) with ``ci``, ``folds``, ``sweep`` (held-out runs at each
+        threshold of the grid, the operating curve), plus ``requests`` (one row per
+        request at ``at_default``) and ``scores`` (per recording) for the writer.
     """
     policy = policy or TriggerPolicy()
     if mode not in ("event", "window"):
         raise ConfigError(f"The 'mode' parameter must be 'event' or 'window'. Got {mode!r}.")
     sweep_t = sorted({round(float(t), 6) for t in thresholds} | {policy.threshold})
     subjects = sorted({r.subject for r in recordings})
-    if len(subjects) < 2:
-        raise DataError("Leave-one-subject-out needs recordings of at least 2 subjects.")
+    if len(subjects) < (3 if goal is not None else 2):
+        raise DataError("Leave-one-subject-out needs recordings of at least 2 subjects (3 "
+                        "when the threshold is chosen on held-out training subjects).")
+    fit = fold_fitter(make_estimator, mode=mode, method=method, policy=policy,
+                      window_samples=window_samples, hop_samples=hop_samples,
+                      train_hop_samples=train_hop_samples, max_samples=max_samples)
     t0 = time.perf_counter()
-    runs: list[tuple[Trace, StreamingSpec, Recording, Annotations]] = []
+    runs: list[Run] = []
+    fold_policy: dict[str, TriggerPolicy] = {}
+    folds = []
     specs = []
     for f, held_out in enumerate(subjects):
         train = [(r, a) for r, a in zip(recordings, annotations, strict=True)
                  if r.subject != held_out]
         test = [(r, a) for r, a in zip(recordings, annotations, strict=True)
                 if r.subject == held_out]
-        est = make_estimator()
-        if mode == "event":
-            events, _ = segment_many(train, max_samples=max_samples)
-            model, spec = fit_event_model(
-                est, list(events.X), events.y, events.groups,
-                channel_names=events.channel_names, sample_rate_hz=events.sample_rate_hz,
-                policy=policy, max_samples=max_samples, method=method)
-        else:
-            model, spec, _ = fit_window_model(
-                est, [r for r, _ in train], [a for _, a in train],
-                window_samples=window_samples, hop_samples=hop_samples,
-                train_hop_samples=train_hop_samples, policy=policy, method=method)
+        model, spec = fit([r for r, _ in train], [a for _, a in train])
         specs.append(spec)
+        rule = policy
+        if goal is not None:
+            rule, _ = select_policy([r for r, _ in train], [a for _, a in train], fit,
+                                    policy, goal, thresholds=thresholds)
+        fold_policy[str(held_out)] = rule
+        folds.append({"held_out": str(held_out), "threshold": rule.threshold,
+                      "selection": None if rule.selection is None else dict(rule.selection)})
         for rec, ann in test:
-            runs.append((probability_trace(model, spec, rec, ann), spec, rec, ann))
+            runs.append(Run(probability_trace(model, spec, rec, ann), spec, rec, ann))
         if progress is not None:
             progress(f + 1, len(subjects))
-    sweep = []
-    for threshold in sweep_t:
-        rule = dataclasses.replace(policy, threshold=threshold)
-        scores = [score_decisions(decisions_from_trace(tr, spec, rule), rec, ann)
-                  for tr, spec, rec, ann in runs]
-        sweep.append({"threshold": threshold, **_summary(scores)})
+    sweep = sweep_runs(runs, policy, sweep_t)
+    scores = []
+    for run in runs:
+        scores += score_runs([run], fold_policy[str(run.recording.subject)])
+    at_default = {"threshold": policy.threshold if goal is None else None,
+                  "thresholds_per_fold": [f["threshold"] for f in folds],
+                  **pooled_summary(scores),
+                  "ci": bootstrap_online(scores, n_boot=n_boot, seed=seed)}
     requests = []
-    for tr, spec, rec, ann in runs:
-        score = score_decisions(decisions_from_trace(tr, spec, policy), rec, ann)
+    for run, score in zip(runs, scores, strict=True):
+        rec, ann = run.recording, run.annotations
         give = [ev for ev in event_windows(rec, ann) if ev.label == "give"]
         for ev, lead in zip(give, score["lead_times_s"], strict=True):
             requests.append({"subject": rec.subject, "trial": str(rec.trial),
                              "onset_s": ev.onset_s, "end_s": ev.end_s,
+                             "threshold": fold_policy[str(rec.subject)].threshold,
                              "detected": not math.isnan(lead), "lead_time_s": lead})
-    at_default = next(row for row in sweep if row["threshold"] == round(policy.threshold, 6))
-    minutes = sum(r.n_samples / r.sample_rate_hz for _, _, r, _ in runs) / 60.0
+    minutes = sum(r.recording.n_samples / r.recording.sample_rate_hz for r in runs) / 60.0
     return {
-        "method": method, "mode": mode, "policy": policy.to_dict(),
+        "method": method, "mode": mode,
+        "policy": dataclasses.replace(policy, selection=None).to_dict(),
+        "threshold_choice": "fixed" if goal is None else "nested",
+        "goal": None if goal is None else dataclasses.asdict(goal),
         "window_samples": window_samples if mode == "window" else None,
         "hop_samples": hop_samples if mode == "window" else None,
         "tau_for_n_fold1": list(specs[0].tau_for_n) if specs[0].tau_for_n else None,
-        "protocol": "leave-one-subject-out on continuous recordings",
+        "protocol": "leave-one-subject-out on continuous recordings"
+                    + ("; each fold's threshold chosen on its training subjects' "
+                       "out-of-sample runs (grouped inner folds)" if goal is not None else ""),
         "n_folds": len(subjects), "n_recordings": len(runs), "minutes": minutes,
-        "at_default": at_default, "sweep": sweep, "requests": requests,
-        "seconds": time.perf_counter() - t0,
+        "at_default": at_default, "folds": folds, "sweep": sweep, "requests": requests,
+        "scores": scores, "seconds": time.perf_counter() - t0,
     }
 
 
@@ -193,12 +253,16 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
-def write_online(results: dict[str, dict[str, Any]], out: str | Path, *,
-                 dataset: str, seed: int) -> dict[str, Path]:
-    """Write results.json (``online`` section), the sweep and request tables, the plot.
+def write_online(results: dict[str, dict[str, dict[str, Any]]], out: str | Path, *,
+                 dataset: str, seed: int,
+                 floors: Sequence[dict[str, Any]] | None = None) -> dict[str, Path]:
+    """Write results.json (``online`` section), the summary, sweep and request tables and
+    the operating-curve plot.
 
-    An existing results.json keeps its other sections; its ``online`` section is replaced
-    by this run's, never merged with an earlier run's methods.
+    `results` maps method → mode → the block of `evaluate_online`; `floors` are the rows
+    of `cttm.stream.trigger.floor_points` on the same held-out recordings. An existing
+    results.json keeps its other sections; its ``online`` section is replaced by this
+    run's, never merged with an earlier run's methods.
     """
     import pandas as pd
 
@@ -212,49 +276,125 @@ def write_online(results: dict[str, dict[str, Any]], out: str | Path, *,
         except json.JSONDecodeError:
             raise DataError(f"{path} exists but is not valid JSON; pass another --out.") \
                 from None
-    methods = {name: {k: v for k, v in block.items() if k != "requests"}
-               for name, block in results.items()}
-    data["online"] = {"dataset": dataset, "seed": seed, "methods": methods}
+    methods = {name: {mode: {k: v for k, v in block.items() if k not in ("requests",
+                                                                          "scores")}
+                      for mode, block in modes.items()}
+               for name, modes in results.items()}
+    data["online"] = {"dataset": dataset, "seed": seed, "methods": methods,
+                      "floors": list(floors or [])}
     path.write_text(json.dumps(_json_safe(data), indent=2, allow_nan=False), encoding="utf-8")
-    sweep_rows = [{"method": n, **row} for n, b in methods.items() for row in b["sweep"]]
+    rows = []
+    for name, modes in methods.items():
+        for mode, block in modes.items():
+            d, ci = block["at_default"], block["at_default"]["ci"]
+            rows.append({
+                "method": name, "mode": mode, "threshold": block["threshold_choice"],
+                "thresholds_per_fold": ",".join(f"{t:g}" for t in d["thresholds_per_fold"]),
+                "requests": d["n_requests"], "detection_rate": d["detection_rate"],
+                "detection_ci": _ci_text(ci["detection_rate"]),
+                "median_lead_s": d["median_lead_time_s"],
+                "median_lead_ci": _ci_text(ci["median_lead_time_s"]),
+                "false_per_min": d["false_per_min"],
+                "false_per_min_ci": _ci_text(ci["false_per_min"]),
+                "median_startup_s": d["median_startup_s"],
+                "median_first_give_s": d["median_first_give_s"],
+                "seconds": block["seconds"]})
+    pd.DataFrame(rows).to_csv(out / "online_summary.tsv", sep="\t", index=False)
+    sweep_rows = [{"method": n, "mode": m, **row} for n, modes in methods.items()
+                  for m, b in modes.items() for row in b["sweep"]]
     pd.DataFrame(sweep_rows).to_csv(out / "online_sweep.tsv", sep="\t", index=False)
-    request_rows = [{"method": n, **row} for n, b in results.items() for row in b["requests"]]
+    request_rows = [{"method": n, "mode": m, **row} for n, modes in results.items()
+                    for m, b in modes.items() for row in b["requests"]]
     pd.DataFrame(request_rows).to_csv(out / "online_requests.tsv", sep="\t", index=False)
-    plot = plot_tradeoff(methods, out / "online_tradeoff.png", title=dataset)
-    return {"results": path, "sweep": out / "online_sweep.tsv",
-            "requests": out / "online_requests.tsv", "plot": plot}
+    plot = plot_tradeoff(methods, out / "online_tradeoff.png", title=dataset,
+                         floors=floors or [])
+    return {"results": path, "summary": out / "online_summary.tsv",
+            "sweep": out / "online_sweep.tsv", "requests": out / "online_requests.tsv",
+            "plot": plot}
 
 
-def plot_tradeoff(methods: dict[str, dict[str, Any]], out: Path, *, title: str = "") -> Path:
-    """Median lead time and detection rate against false decisions per minute."""
+def _ci_text(ci: Sequence[float]) -> str:
+    lo, hi = ci
+    return "" if not (math.isfinite(lo) and math.isfinite(hi)) else f"[{lo:.3g}, {hi:.3g}]"
+
+
+def plot_tradeoff(methods: dict[str, dict[str, dict[str, Any]]], out: Path, *,
+                  title: str = "", floors: Sequence[dict[str, Any]] = ()) -> Path:
+    """The operating curve: detection rate (left) and median lead time (right axis)
+    against false give decisions per minute, one curve per method and mode over the
+    threshold sweep of the held-out runs, the nested choice (★, with its bootstrap
+    interval), and the floors that need no model (grey)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
-    for name, block in methods.items():
-        rows = block["sweep"]
-        fp = [r["false_per_min"] for r in rows]
-        lead = [r["median_lead_time_s"] for r in rows]
-        det = [r["detection_rate"] for r in rows]
-        line, = ax1.plot(fp, lead, marker="o", ms=3, label=f"{name} ({block['mode']})")
-        ax2.plot(fp, det, marker="o", ms=3, color=line.get_color(), label=name)
-        d = block["at_default"]
-        ax1.plot([d["false_per_min"]], [d["median_lead_time_s"]], marker="*", ms=12,
-                 color=line.get_color())
-        ax2.plot([d["false_per_min"]], [d["detection_rate"]], marker="*", ms=12,
-                 color=line.get_color())
-        for r in rows[::4]:
-            ax1.annotate(f"{r['threshold']:g}", (r["false_per_min"], r["median_lead_time_s"]),
-                         fontsize=7, alpha=0.7)
-    ax1.set_xlabel("false give decisions per minute (outside requests)")
-    ax1.set_ylabel("median lead time (s): request end − first give")
-    ax2.set_xlabel("false give decisions per minute (outside requests)")
-    ax2.set_ylabel("detection rate (requests with a give decision)")
-    ax1.legend(fontsize=8)
-    fig.suptitle(f"Online trade-off over the threshold sweep (★ default) — {title}",
-                 fontsize=10)
+    n_modes = max(1, len({m for modes in methods.values() for m in modes}))
+    mode_names = sorted({m for modes in methods.values() for m in modes},
+                        key=lambda m: (m != "window", m))
+    fig, axes = plt.subplots(1, n_modes, figsize=(6.5 * n_modes, 4.6), squeeze=False,
+                             constrained_layout=True)
+    for ax, mode in zip(axes[0], mode_names, strict=True):
+        lead_ax = ax.twinx()
+        for k, (name, modes) in enumerate(methods.items()):
+            if mode not in modes:
+                continue
+            block = modes[mode]
+            colour = f"C{k}"
+            rows = [r for r in block["sweep"] if math.isfinite(r["false_per_min"])]
+            fp = [r["false_per_min"] for r in rows]
+            ax.plot(fp, [r["detection_rate"] for r in rows], marker="o", ms=3,
+                    color=colour, label=f"{name}: detection")
+            lead_ax.plot(fp, [r["median_lead_time_s"] for r in rows], ls="--", lw=1,
+                         color=colour, alpha=0.7, label=f"{name}: median lead")
+            d = block["at_default"]
+            ci = d["ci"]
+            x, y = d["false_per_min"], d["detection_rate"]
+            if math.isfinite(x) and math.isfinite(y):
+                xerr = _err(x, ci["false_per_min"])
+                yerr = _err(y, ci["detection_rate"])
+                ax.errorbar([x], [y], xerr=xerr, yerr=yerr, marker="*", ms=13,
+                            color=colour, mec="black", capsize=2, lw=1, zorder=5)
+        fl = [r for r in floors if math.isfinite(r["false_per_min"])]
+        periodic = [r for r in fl if "period_s" in r]
+        if periodic:
+            ax.plot([r["false_per_min"] for r in periodic],
+                    [r["detection_rate"] for r in periodic], color="0.55", ls=":",
+                    marker="s", ms=3, label="floor: fire every k s")
+            for r in periodic:
+                ax.annotate(f"{r['period_s']:g}s", (r["false_per_min"], r["detection_rate"]),
+                            fontsize=7, color="0.4")
+            lead_ax.plot([r["false_per_min"] for r in periodic],
+                         [r["median_lead_time_s"] for r in periodic], color="0.55", ls="-.",
+                         lw=1, label="floor every k s: median lead")
+        for r in fl:
+            if r["floor"] == "onsets":
+                ax.plot([r["false_per_min"]], [r["detection_rate"]], marker="D",
+                        color="0.3", ls="none", label="floor: fire at every action onset")
+            if r["floor"] == "never":
+                ax.plot([r["false_per_min"]], [r["detection_rate"]], marker="X",
+                        color="0.3", ls="none", label="floor: never fire")
+        ax.set_xscale("symlog", linthresh=1.0)
+        ax.axvline(1.0, color="0.8", lw=0.8, zorder=0)
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_xlabel("false give decisions per minute outside requests")
+        ax.set_ylabel("detection rate (requests with a give decision)")
+        lead_ax.set_ylabel("median lead time (s): request end − first give")
+        lead_ax.set_ylim(bottom=0)
+        ax.set_title(f"{'continuous (window)' if mode == 'window' else mode} mode",
+                     fontsize=10)
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = lead_ax.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="lower right")
+    fig.suptitle(f"Operating curves on held-out subjects (★ threshold chosen on training "
+                 f"subjects, 95 % subject-bootstrap bars) — {title}", fontsize=10)
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+def _err(value: float, ci: Sequence[float]) -> list[list[float]] | None:
+    lo, hi = ci
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return None
+    return [[max(0.0, value - lo)], [max(0.0, hi - value)]]

@@ -152,6 +152,7 @@ def decisions_from_trace(trace: Trace, spec: StreamingSpec,
     rule = policy or spec.policy
     out: list[Decision] = []
     last = -math.inf
+    armed = True  # hysteresis, as `StreamingPredictor` keeps it
     decided_event = -1
     for i in np.flatnonzero(np.isfinite(trace.p_give)):
         t = float(trace.times_s[i])
@@ -166,9 +167,12 @@ def decisions_from_trace(trace: Trace, spec: StreamingSpec,
                 decided_event = start
         else:
             n = int(spec.window_samples or 0)
-            if rule.fires(p, n_samples=n, time_s=t, last_decision_s=last):
+            if not armed and rule.rearms(p):
+                armed = True
+            if rule.fires(p, n_samples=n, time_s=t, last_decision_s=last, armed=armed):
                 out.append(Decision(t, 1, p, n, None))
                 last = t
+                armed = False
     return out
 
 

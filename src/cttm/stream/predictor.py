@@ -67,13 +67,20 @@ class TriggerPolicy:
     threshold : give when P(give) ≥ threshold (default 0.5).
     min_samples : event mode, no decision before this many samples since onset (default 2,
         0.1 s at 20 Hz: one sample is too little to be told apart from operating).
-    holdoff_s : window mode, no decision within this time after the last one (default 2 s,
-        about one request plus the delivery it starts).
+    holdoff_s : window mode, no decision within this time after the last one (the
+        refractory period; default 2 s, about one request plus the delivery it starts).
+    rearm_fraction : window mode, hysteresis: after a decision, none until P(give) has
+        fallen below ``rearm_fraction × threshold`` (None, the default: no hysteresis;
+        docs/methods.md §10).
+    selection : how the threshold was chosen (`cttm.stream.trigger.choose_threshold`: the
+        operating goal and the inner operating point), or None when it was given.
     """
 
     threshold: float = 0.5
     min_samples: int = 2
     holdoff_s: float = 2.0
+    rearm_fraction: float | None = None
+    selection: Mapping[str, Any] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.threshold, int | float) and 0.0 < self.threshold <= 1.0):
@@ -86,27 +93,53 @@ class TriggerPolicy:
                 and math.isfinite(self.holdoff_s)):
             raise ConfigError(f"The 'holdoff_s' parameter must be a number >= 0. Got "
                               f"{self.holdoff_s!r}.")
+        r = self.rearm_fraction
+        if r is not None and not (isinstance(r, int | float) and 0.0 <= r <= 1.0):
+            raise ConfigError(f"The 'rearm_fraction' parameter must be in [0, 1] or None. "
+                              f"Got {r!r}.")
 
     def fires(self, p_give: float, *, n_samples: int, time_s: float,
-              last_decision_s: float) -> bool:
-        """Whether P(give) at this sample is a decision (the one rule, online and offline)."""
+              last_decision_s: float, armed: bool = True) -> bool:
+        """Whether P(give) at this sample is a decision (the one rule, online and offline).
+
+        `armed` is the hysteresis state (`rearms`): False from a decision until P(give)
+        has fallen below the re-arm level."""
         if not p_give >= self.threshold:  # NaN never fires
             return False
-        if n_samples < self.min_samples:
+        if n_samples < self.min_samples or not armed:
             return False
         return not time_s - last_decision_s < self.holdoff_s - 1e-9
 
+    def rearms(self, p_give: float) -> bool:
+        """Whether P(give) re-arms the trigger after a decision (always without hysteresis;
+        NaN, no prediction, never does)."""
+        if self.rearm_fraction is None:
+            return True
+        return bool(p_give < self.rearm_fraction * self.threshold)
+
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        out = asdict(self)
+        out["selection"] = None if self.selection is None else dict(self.selection)
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TriggerPolicy:
+        rearm = data.get("rearm_fraction")
+        selection = data.get("selection")
         return cls(threshold=float(data["threshold"]), min_samples=int(data["min_samples"]),
-                   holdoff_s=float(data["holdoff_s"]))
+                   holdoff_s=float(data["holdoff_s"]),
+                   rearm_fraction=None if rearm is None else float(rearm),
+                   selection=None if selection is None else dict(selection))
 
     def describe(self) -> str:
-        return (f"threshold {self.threshold:g}, min {self.min_samples} samples, hold-off "
+        text = (f"threshold {self.threshold:g}, min {self.min_samples} samples, hold-off "
                 f"{self.holdoff_s:g} s")
+        if self.rearm_fraction is not None:
+            text += f", re-arm below {self.rearm_fraction * self.threshold:.3g}"
+        if self.selection is not None and "max_false_per_min" in self.selection:
+            text += (f" (chosen for ≤ {self.selection['max_false_per_min']:g} false gives / "
+                     "min on held-out training subjects)")
+        return text
 
 
 def tau_schedule(lengths: Sequence[int], taus: Sequence[float], max_samples: int) -> tuple[
@@ -326,6 +359,7 @@ class StreamingPredictor:
         self._pending_onset: float | None = None
         self._since_reset = 0
         self._last_decision_s = -math.inf
+        self._armed = True  # the policy's hysteresis (window mode)
         # the current event's outcome, until it is a give or reported at its end
         self._outcome_pending = False
         self._last_p = math.nan
@@ -488,9 +522,13 @@ class StreamingPredictor:
             return math.nan, None
         p = self._predict(np.vstack([r for _, r, _ in rows]), 1.0)
         self.status = "predicting"
-        if self.spec.policy.fires(p, n_samples=W, time_s=time_s,
-                                  last_decision_s=self._last_decision_s):
+        policy = self.spec.policy
+        if not self._armed and policy.rearms(p):
+            self._armed = True
+        if policy.fires(p, n_samples=W, time_s=time_s, last_decision_s=self._last_decision_s,
+                        armed=self._armed):
             self._last_decision_s = time_s
+            self._armed = False
             return p, Decision(time_s, 1, p, W, None)
         return p, None
 
