@@ -313,6 +313,18 @@ def streaming_lines(settings: dict[str, Any]) -> list[str]:
              "(window mode)",
              f"- sample rate: {_fmt(spec.get('sample_rate_hz'))} Hz, "
              f"{len(spec.get('channel_names') or [])} channels"]
+    if policy.get("rearm_fraction") is not None and policy.get("threshold") is not None:
+        lines.insert(-1, "- hysteresis: after a give, none until P(give) < "
+                         f"{_fmt(policy['rearm_fraction'] * policy['threshold'])}")
+    chosen = policy.get("selection") or {}
+    inner = chosen.get("inner") or {}
+    if inner:
+        lines.insert(-1, f"- threshold chosen on held-out training subjects "
+                         f"({chosen.get('inner_folds')} grouped inner folds) for at most "
+                         f"{_fmt(chosen.get('max_false_per_min'))} false gives / min: there "
+                         f"{_fmt(inner.get('detection_rate'))} of requests detected, median "
+                         f"lead {_fmt(inner.get('median_lead_time_s'))} s, "
+                         f"{_fmt(inner.get('false_per_min'))} false gives / min")
     if spec.get("mode") == "window":
         lines.append(f"- window: the last {spec.get('window_samples')} samples after every "
                      f"{spec.get('hop_samples')} sample(s), read at τ = 1")

@@ -222,6 +222,10 @@ def test_the_chosen_policy_round_trips_and_threshold_overrides_it(lr_window_mode
     _, loaded, _ = load_streaming_model(path)
     assert loaded.policy == chosen and loaded.policy.selection == chosen.selection
     assert loaded.policy.rearm_fraction == 0.5 and loaded.policy.holdoff_s == 3.0
+    from cttm.deploy import streaming_lines
+
+    card = "\n".join(streaming_lines({"spec": loaded.to_dict()}))
+    assert "none until P(give) < 0.465" in card and "at most 1.000 false gives" in card
     # no flag: the stored policy, unchanged
     kept = _live_policy(loaded, _live_settings(None, {}))
     assert kept.policy == chosen and kept.policy.selection is not None
