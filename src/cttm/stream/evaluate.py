@@ -375,7 +375,10 @@ def plot_tradeoff(methods: dict[str, dict[str, dict[str, Any]]], out: Path, *,
                 ax.plot([r["false_per_min"]], [r["detection_rate"]], marker="X",
                         color="0.3", ls="none", label="floor: never fire")
         ax.set_xscale("symlog", linthresh=1.0)
-        ax.axvline(1.0, color="0.8", lw=0.8, zorder=0)
+        goals = {b["goal"]["max_false_per_min"] for modes in methods.values()
+                 for md, b in modes.items() if md == mode and b.get("goal")}
+        for bound in goals:  # the operating goal the thresholds were chosen for
+            ax.axvline(bound, color="0.75", lw=0.8, zorder=0)
         ax.set_ylim(-0.02, 1.02)
         ax.set_xlabel("false give decisions per minute outside requests")
         ax.set_ylabel("detection rate (requests with a give decision)")
