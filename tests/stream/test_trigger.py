@@ -239,3 +239,23 @@ def test_the_chosen_policy_round_trips_and_threshold_overrides_it(lr_window_mode
     assert _live_policy(loaded, _live_settings(toml, {})).policy.threshold == 0.7
     assert _live_policy(loaded, _live_settings(toml, {"threshold": 0.55})).policy.threshold \
         == 0.55
+
+
+def test_train_live_stores_the_threshold_it_chose_on_held_out_training_subjects(tmp_path):
+    from typer.testing import CliRunner
+
+    from cttm.cli import app
+    from cttm.stream.modelfile import load_streaming_model
+
+    out = tmp_path / "w.cttm.npz"
+    result = CliRunner().invoke(app, ["train-live", "synthetic", "--method", "prefix-lr",
+                                      "--mode", "window", "--subjects", "3", "--train-hop",
+                                      "20", "--max-false-per-min", "2", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    _, spec, _ = load_streaming_model(out)
+    chosen = spec.policy.selection
+    assert chosen["inner_subjects"] == ["P01", "P02", "P03"] and chosen["inner_folds"] == 3
+    assert chosen["max_false_per_min"] == 2.0
+    assert spec.policy.threshold == chosen["inner"]["threshold"]
+    assert (spec.policy.holdoff_s, spec.policy.rearm_fraction) == (3.0, 0.5)
+    assert "chosen for ≤ 2 false gives / min" in result.output
