@@ -1,19 +1,26 @@
 """`evaluate_online`: leave-one-subject-out streaming evaluation on continuous recordings.
 
 Each fold builds the streaming model on the other subjects' recordings only (event mode:
-their segmented events; window mode: windows cut from their recordings), runs it over the
-held-out subject's whole recordings (`cttm.stream.online.probability_trace`), and scores
-the decisions of the trigger policy at every threshold of a sweep:
+their segmented events; window mode: windows cut from their recordings), chooses the
+trigger threshold for an operating goal on those subjects' own out-of-sample runs
+(`select_policy`; or takes a given one), runs the model over the held-out subject's whole
+recordings (`cttm.stream.online.probability_trace`) and scores the policy's decisions
+(docs/methods.md §10):
 
 - detection rate: requests (give events) with at least one give decision inside them;
 - lead time: request end − the first give decision inside it (detected requests only;
   median and mean, seconds);
 - false decisions per minute: give decisions outside every request, per minute of
-  recording time outside requests.
+  recording time outside requests;
+- start-up: a recording's first sample → the first sample the policy could decide on;
+  and the time to its first give.
 
-Results go into ``results.json`` (section ``online``, this run's only; added to an existing
-file of ``cttm evaluate``), ``online_sweep.tsv``, ``online_requests.tsv`` (each request at
-the default threshold) and the trade-off plot ``online_tradeoff.png``.
+Each has a subject-bootstrap interval at the chosen thresholds; the same measures over a
+threshold sweep of the held-out runs make the operating curve. Results go into
+``results.json`` (section ``online``, this run's only; added to an existing file of
+``cttm evaluate``), ``online_summary.tsv``, ``online_sweep.tsv``, ``online_requests.tsv``
+(each request at the chosen threshold) and the plot ``online_tradeoff.png``, with the
+floors of `cttm.stream.trigger.floor_points`.
 """
 
 from __future__ import annotations
