@@ -396,8 +396,8 @@ def plot_tradeoff(methods: dict[str, dict[str, dict[str, Any]]], out: Path, *,
         h1, l1 = ax.get_legend_handles_labels()
         h2, l2 = lead_ax.get_legend_handles_labels()
         ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="lower right")
-    fig.suptitle(f"Operating curves on held-out subjects (★ threshold chosen on training "
-                 f"subjects, 95 % subject-bootstrap bars) — {title}", fontsize=10)
+    fig.suptitle(f"Operating curves on held-out subjects — {title}\n(★ threshold chosen "
+                 "on the training subjects, 95 % subject-bootstrap bars)", fontsize=10)
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
