@@ -16,7 +16,7 @@ on simulated subjects and prints, one row per network:
 Then the number of groups against the strong-weight fraction f (s > f·s_max) and against
 the number of training presentations (`TrainingConfig.n_presentations`), each with the
 other settings at their defaults, mean over the networks. docs/methods.md §8 quotes the
-path-length histogram; docs/performance of SNN-PNG's fold is in the README's tables.
+path-length histogram; the cost of SNN-PNG's fold is in docs/performance.md.
 """
 
 from __future__ import annotations

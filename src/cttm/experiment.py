@@ -303,7 +303,10 @@ def run_experiment(
         estimator_params[method] = recorded
     counts = events.counts()
     dataset_block = {
-        "name": info.name, "n_events": len(events),
+        "name": info.name,
+        # The spec as given (`cttm.data.specs`), so that a command can be rebuilt from it.
+        "spec": None if isinstance(dataset, DatasetInfo) else str(dataset),
+        "n_events": len(events),
         "n_subjects": int(np.unique(events.groups).size),
         "counts": {"give": counts["give"], "keep": counts["keep"]},
         "n_channels": events.n_channels, "sample_rate_hz": events.sample_rate_hz,

@@ -78,3 +78,18 @@ def test_features_train_predict_raster_commands(tmp_path, tiny):
     assert (tmp_path / "r.png").read_bytes()[:4] == b"\x89PNG"
     result = runner.invoke(app, ["predict", str(model), str(folder), "--tau", "0.3"])
     assert result.exit_code == 1 and "has no model for τ = 0.3" in result.output
+
+
+def test_results_record_the_dataset_spec_as_given(tmp_path):
+    out = run_experiment("synthetic:3x1", methods=("prefix-lr",), taus=(1.0,), seed=0,
+                         n_jobs=1, out=tmp_path / "r", figures=False, n_boot=0, data_seed=7)
+    written = json.loads((tmp_path / "r" / "results.json").read_text())
+    assert written["dataset"]["spec"] == out["dataset"]["spec"] == "synthetic:3x1"
+    assert written["dataset"]["n_subjects"] == 3
+    info = DatasetInfo(name="tiny", events=simulate(SimulatorConfig(n_subjects=3, n_trials=1),
+                                                      seed=7).events)
+    given = run_experiment(info, methods=("prefix-lr",), taus=(1.0,), n_jobs=1,
+                           out=tmp_path / "s", figures=False, n_boot=0)
+    assert given["dataset"]["spec"] is None
+    # Same data either way: the spec only says how it was named.
+    assert given["methods"]["prefix-lr"]["f1_give"] == written["methods"]["prefix-lr"]["f1_give"]

@@ -54,7 +54,8 @@ def build_results(
     reference: str | None = DEFAULT_REFERENCE,
     level: float = 0.95,
 ) -> dict[str, Any]:
-    """The results.json object (schema in the README), with bootstrap intervals.
+    """The results.json object (schema in docs/evaluate.md, "results.json"), with bootstrap
+    intervals.
 
     Parameters
     ----------
