@@ -20,7 +20,6 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from cttm._validation import check_taus
 from cttm._version import __version__
 from cttm.exceptions import ConfigError, CTTMError
 
@@ -195,6 +194,8 @@ def parse_taus(text: str | None, default: tuple[float, ...] | None,
         shown = f" ({list(values)})" if values else ""
         raise ConfigError(f"{option} must be comma-separated numbers in (0, 1]. Got "
                           f"{text!r}{shown}.")
+    from cttm._validation import check_taus  # numpy: loaded once a command runs
+
     check_taus(values)  # strictly increasing, with its own message
     return values
 
