@@ -25,6 +25,7 @@ from cttm.cli._common import (
     err_console,
     output_path,
     progress_bar,
+    renamed_option,
 )
 from cttm.config import MAX_EVENT_SAMPLES
 from cttm.exceptions import ModelFileError, ModelOutputError
@@ -498,8 +499,10 @@ def evaluate_online_command(
         help="Window mode: re-arm when P(give) < this × threshold (default 0.5; < 0: no "
              "hysteresis).")] = None,
     n_boot: Annotated[int, typer.Option(help="Subject-bootstrap replicates.")] = 2000,
-    jobs: Annotated[int, typer.Option("--jobs", help="Worker processes of each fit (-1: "
-                                                     "all cores).")] = -1,
+    n_jobs: Annotated[int, typer.Option("--n-jobs", help="Worker processes of each fit (-1: "
+                                                         "all cores).")] = -1,
+    jobs: Annotated[int | None, typer.Option("--jobs", hidden=True,
+                                             help="Old spelling of --n-jobs.")] = None,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     force: Annotated[bool, typer.Option("--force", help="Write even if the output exists "
                                                         "(files of the same name are "
@@ -511,6 +514,7 @@ def evaluate_online_command(
     from cttm.stream.trigger import OperatingGoal, floor_points, mode_policy
 
     modes = [_check_mode(m.strip()) for m in mode.split(",") if m.strip()]
+    jobs = renamed_option(n_jobs, jobs, new="--n-jobs", old="--jobs", default=-1)
     output_path(out, force=force)
     name, recs, anns = load_recordings(dataset, seed=seed,
                                        n_subjects=_first_subjects(dataset, subjects))
