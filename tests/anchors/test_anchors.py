@@ -363,3 +363,19 @@ def test_teaser_decides_itself_and_its_decision_ignores_samples_after_its_point(
     # the decision at its point reads the same samples, so it stops there with that label
     np.testing.assert_array_equal(when2, when)
     np.testing.assert_array_equal(label2, label)
+
+
+@needs_aeon
+def test_teaser_on_a_grid_short_of_the_whole_event_also_decides_at_its_end():
+    # aeon's TEASER classifies the whole series as well when the τ grid stops before 1: its
+    # decisions fall on the grid's τ or on τ = 1, and its per-τ rows stay on the grid.
+    X, y, g = _events()
+    train = g != "S2"
+    X_train = [x for x, t in zip(X, train, strict=True) if t]
+    X_test = [x for x, t in zip(X, train, strict=True) if not t]
+    model = TEASERClassifier(taus=(0.3, 0.6), n_kernels=84, channel_names=NAMES,
+                             random_state=0).fit(X_train, y[train])
+    label, when = model.own_early_decisions(X_test)
+    assert set(label.tolist()) <= {0, 1} and set(when.tolist()) <= {0.3, 0.6, 1.0}
+    labels, proba = model.predict_with_proba_taus(X_test, [0.3, 0.6])
+    assert labels.shape == (2, len(X_test)) and np.allclose(proba.sum(axis=2), 1.0)

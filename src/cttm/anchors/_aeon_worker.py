@@ -188,7 +188,10 @@ def teaser(params: dict, arrays: dict) -> dict:
     model = TEASER(estimator=estimator, classification_points=points, random_state=seed,
                    n_jobs=1).fit(np.asarray(arrays["X_train"], dtype=np.float64), y)
     used = [int(p) for p in model._classification_points]
-    if used != points:
+    # TEASER always classifies the whole series too: it appends the series length as the
+    # last point when the τ grid stops short of τ = 1.
+    length = int(np.asarray(arrays["X_train"]).shape[-1])
+    if used not in (points, [*points, length]):
         raise ValueError(f"TEASER kept the classification points {used} of {points}.")
     out = {"consecutive": np.array([int(model._consecutive_predictions)])}
     if "X_test" in arrays:  # TEASER's own decisions on whole events

@@ -230,10 +230,13 @@ class TEASERClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         events = self._checked_events(X)
         out = self._request(events, self.taus_)
         point = np.asarray(out["decision_point"], dtype=np.int64)
-        if point.shape != (len(events),) or point.min() < 0 or point.max() >= self.taus_.size:
+        # TEASER's points are the τ grid's, plus the whole event (τ = 1) when the grid
+        # stops short of it (aeon appends that point).
+        grid = self.taus_ if self.taus_[-1] == 1.0 else np.append(self.taus_, 1.0)
+        if point.shape != (len(events),) or point.min() < 0 or point.max() >= grid.size:
             raise DataError("The aeon worker returned TEASER decisions outside its points.")
         self.consecutive_ = int(out["consecutive"][0])
-        return np.asarray(out["decision_label"], dtype=np.int64), self.taus_[point].copy()
+        return np.asarray(out["decision_label"], dtype=np.int64), grid[point].copy()
 
     def fold_info(self) -> dict[str, Any]:
         """TEASER's grid, points and (after a prediction) its consecutive-decision count."""
