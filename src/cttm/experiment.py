@@ -22,7 +22,7 @@ from cttm.evaluation.cluster import scheduler_context
 from cttm.evaluation.loso import EarlyEvaluation, EvaluationTask, evaluate_early, evaluate_many
 from cttm.evaluation.results import DEFAULT_REFERENCE, build_results, write_results
 from cttm.exceptions import ConfigError
-from cttm.models.registry import make_method, method_info, method_names
+from cttm.models.registry import make_method, method_names
 
 __all__ = ["ANCHOR_METHODS", "METHODS", "DatasetInfo", "check_experiment_options",
            "make_estimator", "resolve_dataset", "run_experiment"]
@@ -89,7 +89,6 @@ def check_svm_search(svm_search: str | None, svm_neighbourhood: int | None = Non
 
 def _estimator(method: str, *, channel_names: Sequence[str], seed: int, n_jobs: int,
                config: CTTMConfig | None, sample_rate_hz: float) -> Any:
-    method_info(method)  # ConfigError naming the known methods
     return make_method(method, channel_names=channel_names, seed=seed, n_jobs=n_jobs,
                        config=config, sample_rate_hz=sample_rate_hz)
 

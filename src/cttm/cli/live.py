@@ -24,6 +24,7 @@ from cttm.cli._common import (
     console,
     err_console,
     output_path,
+    parse_taus,
     progress_bar,
     renamed_option,
 )
@@ -40,8 +41,22 @@ _SPARK = " ▁▂▃▄▅▆▇█"
 SAVEABLE_HELP = methods_help(method_names(saveable=True)) + "."
 SUBJECTS_HELP = "Old spelling: give the dataset as synthetic:N (N simulated subjects)."
 
+# Options train-live and evaluate-online share, spelled and explained once.
+EventTausOption = Annotated[str | None, typer.Option(
+    "--taus", help="Event mode: τ with a readout each (default 0.1..1.0).")]
+WindowOption = Annotated[int, typer.Option("--window", help="Window mode: W samples.")]
+TrainHopOption = Annotated[int, typer.Option(
+    "--train-hop", help="Window mode: samples between training windows.")]
+MinSamplesOption = Annotated[int | None, typer.Option(
+    "--min-samples", help="Event mode: no decision before n samples (default 2).")]
+HoldoffOption = Annotated[float | None, typer.Option(
+    "--holdoff-s", help="Window mode: refractory seconds after a decision (default 3).")]
+RearmOption = Annotated[float | None, typer.Option(
+    "--rearm-fraction", help="Window mode: re-arm when P(give) < this × threshold (default "
+                             "0.5; < 0: no hysteresis).")]
 
-def _first_subjects(dataset: str, subjects: int | None) -> int | None:
+
+def _first_subjects(subjects: int | None) -> int | None:
     """`--subjects N`, the old spelling of ``synthetic:N``, with a note saying so."""
     if subjects is not None:
         err_console.print(f"note: --subjects is now part of the dataset spec (synthetic:"
@@ -71,17 +86,6 @@ def _check_mode(mode: str) -> str:
     return mode
 
 
-def _taus(text: str | None) -> tuple[float, ...] | None:
-    from cttm.exceptions import ConfigError
-
-    if text is None:
-        return None
-    try:
-        return tuple(float(t) for t in text.split(",") if t.strip())
-    except ValueError:
-        raise ConfigError(f"--taus must be comma-separated numbers. Got {text!r}.") from None
-
-
 @app.command("train-live", rich_help_panel="Live")
 @clean_errors
 def train_live_command(
@@ -91,25 +95,19 @@ def train_live_command(
     mode: Annotated[str, typer.Option(help="'event' (onsets given) or 'window'.")] = "event",
     subjects: Annotated[int | None, typer.Option(hidden=True, help=SUBJECTS_HELP)]
     = None,
-    taus: Annotated[str | None, typer.Option(help="Event mode: τ with a readout each "
-                                                  "(default 0.1..1.0).")] = None,
-    window: Annotated[int, typer.Option(help="Window mode: W samples.")] = 20,
+    taus: EventTausOption = None,
+    window: WindowOption = 20,
     hop: Annotated[int, typer.Option(help="Window mode: samples between windows live.")] = 1,
-    train_hop: Annotated[int, typer.Option(help="Window mode: samples between training "
-                                                "windows.")] = 5,
+    train_hop: TrainHopOption = 5,
     threshold: Annotated[float | None, typer.Option(
         help="Give when P(give) >= this (default: chosen on held-out training subjects "
              "for --max-false-per-min).")] = None,
     max_false_per_min: Annotated[float, typer.Option(
         help="Operating goal of the chosen threshold: at most this many false gives per "
              "minute.")] = 1.0,
-    min_samples: Annotated[int | None, typer.Option(help="Event mode: no decision before n "
-                                                         "samples (default 2).")] = None,
-    holdoff_s: Annotated[float | None, typer.Option(
-        help="Window mode: refractory seconds after a decision (default 3).")] = None,
-    rearm_fraction: Annotated[float | None, typer.Option(
-        help="Window mode: re-arm when P(give) < this × threshold (default 0.5; < 0: no "
-             "hysteresis).")] = None,
+    min_samples: MinSamplesOption = None,
+    holdoff_s: HoldoffOption = None,
+    rearm_fraction: RearmOption = None,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
 ) -> None:
     """Fit a streaming model on every subject of a dataset and save it with its settings
@@ -126,10 +124,11 @@ def train_live_command(
 
     _check_mode(mode)
     name, recs, anns = load_recordings(dataset, seed=seed,
-                                       n_subjects=_first_subjects(dataset, subjects))
+                                       n_subjects=_first_subjects(subjects))
     policy = mode_policy(mode, threshold=threshold, min_samples=min_samples,
                          holdoff_s=holdoff_s, rearm_fraction=rearm_fraction)
-    make = _estimator_factory(method, recs[0].channel_names, seed, _taus(taus), n_jobs=-1)
+    make = _estimator_factory(method, recs[0].channel_names, seed, parse_taus(taus, None),
+                              n_jobs=-1)
     if threshold is None:
         fit = fold_fitter(make, mode=mode, method=method, policy=policy,
                           window_samples=window, hop_samples=hop, train_hop_samples=train_hop)
@@ -479,25 +478,19 @@ def evaluate_online_command(
     = Path("runs/online"),
     subjects: Annotated[int | None, typer.Option(hidden=True, help=SUBJECTS_HELP)]
     = None,
-    taus: Annotated[str | None, typer.Option(help="Event mode: τ with a readout each "
-                                                  "(default 0.1..1.0).")] = None,
-    window: Annotated[int, typer.Option(help="Window mode: W samples.")] = 20,
+    taus: EventTausOption = None,
+    window: WindowOption = 20,
     hop: Annotated[int, typer.Option(help="Window mode: samples between windows.")] = 1,
-    train_hop: Annotated[int, typer.Option(help="Window mode: samples between training "
-                                                "windows.")] = 5,
+    train_hop: TrainHopOption = 5,
     threshold: Annotated[float | None, typer.Option(
         help="A fixed threshold for every fold (default: each fold's is chosen on its "
              "training subjects for --max-false-per-min).")] = None,
     max_false_per_min: Annotated[float, typer.Option(
         help="Operating goal of the chosen threshold: at most this many false gives per "
              "minute on held-out training subjects.")] = 1.0,
-    min_samples: Annotated[int | None, typer.Option(help="Event mode: no decision before n "
-                                                         "samples (default 2).")] = None,
-    holdoff_s: Annotated[float | None, typer.Option(
-        help="Window mode: refractory seconds after a decision (default 3).")] = None,
-    rearm_fraction: Annotated[float | None, typer.Option(
-        help="Window mode: re-arm when P(give) < this × threshold (default 0.5; < 0: no "
-             "hysteresis).")] = None,
+    min_samples: MinSamplesOption = None,
+    holdoff_s: HoldoffOption = None,
+    rearm_fraction: RearmOption = None,
     n_boot: Annotated[int, typer.Option(help="Subject-bootstrap replicates.")] = 2000,
     n_jobs: Annotated[int, typer.Option("--n-jobs", help="Worker processes of each fit (-1: "
                                                          "all cores).")] = -1,
@@ -515,9 +508,10 @@ def evaluate_online_command(
 
     modes = [_check_mode(m.strip()) for m in mode.split(",") if m.strip()]
     jobs = renamed_option(n_jobs, jobs, new="--n-jobs", old="--jobs", default=-1)
+    tau_values = parse_taus(taus, None)
     output_path(out, force=force)
     name, recs, anns = load_recordings(dataset, seed=seed,
-                                       n_subjects=_first_subjects(dataset, subjects))
+                                       n_subjects=_first_subjects(subjects))
     goal = None if threshold is not None else OperatingGoal(
         max_false_per_min=max_false_per_min)
     results: dict[str, dict[str, Any]] = {}
@@ -530,7 +524,7 @@ def evaluate_online_command(
                 task = bar.add_task(f"{m} ({md}): folds", total=len({r.subject for r in recs}))
                 results.setdefault(m, {})[md] = evaluate_online(
                     recs, anns, _estimator_factory(m, recs[0].channel_names, seed,
-                                                   _taus(taus), n_jobs=jobs),
+                                                   tau_values, n_jobs=jobs),
                     mode=md, method=m, policy=policy, goal=goal, window_samples=window,
                     hop_samples=hop, train_hop_samples=train_hop, n_boot=n_boot, seed=seed,
                     progress=lambda d, t, task=task: bar.update(task, completed=d, total=t))

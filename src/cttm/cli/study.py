@@ -12,7 +12,15 @@ from typing import Annotated
 
 import typer
 
-from cttm.cli._common import app, clean_errors, console, err_console, output_path
+from cttm.cli._common import (
+    app,
+    clean_errors,
+    console,
+    err_console,
+    output_path,
+    parse_taus,
+)
+from cttm.config import PAPER_TAUS
 
 __all__ = ["study_app"]
 
@@ -25,18 +33,6 @@ study_app = typer.Typer(
 app.add_typer(study_app, name="study", rich_help_panel="Study")
 
 FORCE_HELP = "Write even if the output exists (files of the same name are replaced)."
-
-
-def _taus(text: str | None) -> tuple[float, ...]:
-    from cttm.config import PAPER_TAUS
-    from cttm.exceptions import ConfigError
-
-    if text is None:
-        return PAPER_TAUS
-    try:
-        return tuple(float(t) for t in text.split(",") if t.strip())
-    except ValueError:
-        raise ConfigError(f"--taus must be comma-separated numbers. Got {text!r}.") from None
 
 
 @study_app.command("create")
@@ -87,6 +83,7 @@ def create_command(
     )
 
     mapping = read_participant_map(participant_map) if participant_map is not None else None
+    tau_values = parse_taus(taus, PAPER_TAUS)
     info = resolve_dataset(dataset, seed=data_seed)
     folder = Path(dataset) if Path(dataset).is_dir() else None
     plan = create_study(
@@ -94,7 +91,7 @@ def create_command(
                                    "source": info.source, "notes": info.notes},
         dataset_folder=folder, n_participants=participants,
         events_per_participant=events_per_participant, raters_per_clip=raters_per_clip,
-        taus=_taus(taus), seed=seed, participant_subjects=mapping, break_every=break_every,
+        taus=tau_values, seed=seed, participant_subjects=mapping, break_every=break_every,
         playback_rate=playback_rate,
         channels=None if channels is None else [c.strip() for c in channels.split(",")
                                                 if c.strip()],
@@ -104,7 +101,7 @@ def create_command(
             ["cttm", "study", "create", dataset, "--out", str(out), "--participants",
              str(participants), "--events-per-participant", str(events_per_participant),
              "--raters-per-clip", str(raters_per_clip), "--taus", ",".join(
-                 f"{t:g}" for t in _taus(taus)), "--seed", str(seed), "--data-seed",
+                 f"{t:g}" for t in tau_values), "--seed", str(seed), "--data-seed",
              str(data_seed), "--break-every", str(break_every), "--playback-rate",
              f"{playback_rate:g}"]
             + ([] if participant_map is None else ["--participant-map", str(participant_map)])
