@@ -183,3 +183,46 @@ def test_activations_equal_scoring_every_offset_directly(data, jitter, fraction)
                            min_activation=fraction)
     assert seq.activations(0)[:, 0].tolist() == _reference_activations(
         spikes, 60, pattern, jitter, fraction)
+
+
+def _prefix_batch(events, duration):
+    """Responses of events' prefixes, adjacent per event: [(event, spikes), ...]."""
+    rows = [(r, t, n) for r, (_, spikes) in enumerate(events) for t, n in spikes]
+    spikes = np.array(rows, dtype=np.int64).reshape(-1, 3)
+    return RasterBatch(spikes=spikes, durations_ms=np.full(len(events), duration),
+                       n_neurons=N, event_index=np.array([e for e, _ in events]),
+                       prefix_index=np.zeros(len(events), dtype=int))
+
+
+@settings(max_examples=30, deadline=None)
+@given(data=st.data(), jitter=st.integers(0, 2), fraction=st.sampled_from([0.5, 0.75, 1.0]))
+def test_prefixes_of_one_event_screened_together_lose_no_activation(data, jitter, fraction):
+    # τ-prefix responses share their trunk and differ in their tails; the screen over an
+    # event's union of spikes must give each response exactly what it gets on its own.
+    patterns = []
+    for _ in range(data.draw(st.integers(1, 3))):
+        size = data.draw(st.integers(2, 6))
+        times = sorted(data.draw(st.lists(st.integers(0, 15), min_size=size, max_size=size)))
+        neurons = data.draw(st.lists(st.integers(0, 6), min_size=size, max_size=size))
+        patterns.append([(t - times[0], n) for t, n in zip(times, neurons, strict=True)])
+    spike = st.tuples(st.integers(0, 69), st.integers(0, 6))
+    responses = []
+    for event in range(2):
+        trunk = data.draw(st.lists(spike, max_size=30))
+        for p in patterns:  # plant copies so that activations occur
+            at = data.draw(st.integers(0, 50))
+            trunk += [(at + t, n) for t, n in p if at + t < 70]
+        for _ in range(data.draw(st.integers(1, 4))):
+            cut = data.draw(st.integers(0, 70))
+            tail = [(t, n) for t, n in data.draw(st.lists(spike, max_size=10)) if t >= cut]
+            responses.append((event, sorted({s for s in trunk if s[0] < cut} | set(tail))))
+    groups = _groups(patterns)
+    together = activated_groups(_prefix_batch(responses, 70), groups, jitter_ms=jitter,
+                                min_activation=fraction)
+    for r, (_, spikes) in enumerate(responses):
+        alone = activated_groups(_batch([spikes], duration=70), groups, jitter_ms=jitter,
+                                 min_activation=fraction)
+        assert together.activations(r).tolist() == alone.activations(0).tolist()
+        expected = sorted((o, g) for g, p in enumerate(patterns)
+                          for o in _reference_activations(spikes, 70, p, jitter, fraction))
+        assert together.activations(r).tolist() == [list(x) for x in expected]

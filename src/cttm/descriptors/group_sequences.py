@@ -126,7 +126,60 @@ class GroupSequences:
 
 
 @njit(cache=True, nogil=True)
-def _activate(spikes, bounds, durations, n_neurons, g_ptr, g_t, g_n, need, jitter,
+def _by_neuron(times, neurons, n_spikes, n_neurons, n_ptr, n_times, fill):  # pragma: no cover
+    """Spike times grouped by neuron (CSR in n_ptr/n_times), in the given order."""
+    n_ptr[:] = 0
+    for k in range(n_spikes):
+        n_ptr[neurons[k] + 1] += 1
+    for i in range(n_neurons):
+        n_ptr[i + 1] += n_ptr[i]
+        fill[i] = n_ptr[i]
+    for k in range(n_spikes):
+        i = neurons[k]
+        n_times[fill[i]] = times[k]
+        fill[i] += 1
+
+
+@njit(cache=True, nogil=True)
+def _may_activate(a, b, need, g_t, g_n, n_ptr, n_times, shift, jitter, bound,
+                  pair_base):  # pragma: no cover - compiled
+    """False when no offset can collect `need` votes: an upper bound first.
+
+    Each spike of a group neuron adds one to every offset it could match, without the
+    once-per-firing rule, so bound[o] ≥ the votes of o. The pass has no data-dependent
+    branch; most groups peak far below `need` and are done after it. Returns
+    (possible, pair_base) — the scratch array may grow.
+    """
+    n_pairs = 0
+    for j in range(a, b):
+        i = g_n[j]
+        n_pairs += n_ptr[i + 1] - n_ptr[i]
+    if n_pairs < need:
+        return False, pair_base
+    if n_pairs > pair_base.shape[0]:
+        pair_base = np.empty(2 * n_pairs, dtype=np.int64)
+    n_pairs = 0
+    peak = 0
+    for j in range(a, b):
+        i = g_n[j]
+        tj = g_t[j]
+        for q in range(n_ptr[i], n_ptr[i + 1]):
+            idx = n_times[q] - tj + shift
+            pair_base[n_pairs] = idx
+            n_pairs += 1
+            for delta in range(-jitter, jitter + 1):
+                v = bound[idx + delta] + 1
+                bound[idx + delta] = v
+                peak = max(peak, v)
+    for q in range(n_pairs):
+        idx = pair_base[q]
+        for delta in range(-jitter, jitter + 1):
+            bound[idx + delta] = 0
+    return peak >= need, pair_base
+
+
+@njit(cache=True, nogil=True)
+def _activate(spikes, bounds, durations, events, n_neurons, g_ptr, g_t, g_n, need, jitter,
               r0, r1):  # pragma: no cover - compiled
     """Activations of responses r0..r1−1: rows (response, offset, group), sorted.
 
@@ -134,6 +187,12 @@ def _activate(spikes, bounds, durations, n_neurons, g_ptr, g_t, g_n, need, jitte
     o = t − t_j + δ (|δ| ≤ jitter) once per firing j, so an offset's votes are the number
     of the group's firings matched there; only offsets with at least `need` votes are
     scored for their timing error and chained into runs.
+
+    Consecutive responses of one event (its τ-prefixes, which share the trunk of their
+    simulation) are screened together first: a group that cannot collect `need` votes in
+    the union of their spikes (`_may_activate`, each distinct spike once) cannot in any of
+    them, so only the groups that pass are voted on per response. The screen removes
+    work, never an activation.
     """
     n_groups = g_ptr.shape[0] - 1
     max_t = 1
@@ -145,7 +204,10 @@ def _activate(spikes, bounds, durations, n_neurons, g_ptr, g_t, g_n, need, jitte
             max_span = max(max_span, g_t[g_ptr[g + 1] - 1])
     fired = np.zeros((max_t, n_neurons), dtype=np.bool_)
     n_ptr = np.zeros(n_neurons + 1, dtype=np.int64)
-    n_times = np.empty(max(spikes.shape[0], 1), dtype=np.int64)
+    n_spk = max(spikes.shape[0], 1)
+    n_times = np.empty(n_spk, dtype=np.int64)
+    u_times = np.empty(n_spk, dtype=np.int64)
+    u_neurons = np.empty(n_spk, dtype=np.int64)
     fill = np.empty(n_neurons, dtype=np.int64)
     shift = max_span + jitter
     size = max_t + shift + jitter + 1
@@ -153,105 +215,133 @@ def _activate(spikes, bounds, durations, n_neurons, g_ptr, g_t, g_n, need, jitte
     voter = np.full(size, -1, dtype=np.int64)  # last firing j that voted for an offset
     touched = np.empty(size, dtype=np.int64)
     matched = np.empty(size, dtype=np.int64)
+    bound = np.zeros(size, dtype=np.int64)
+    pair_base = np.empty(1024, dtype=np.int64)
+    candidates = np.empty(max(n_groups, 1), dtype=np.int64)
     out = np.empty((1024, 3), dtype=np.int64)
     n_out = 0
-    for r in range(r0, r1):
-        s0, s1 = bounds[r], bounds[r + 1]
-        dur = durations[r]
-        n_ptr[:] = 0
-        for k in range(s0, s1):
-            fired[spikes[k, 1], spikes[k, 2]] = True
-            n_ptr[spikes[k, 2] + 1] += 1
-        for i in range(n_neurons):
-            n_ptr[i + 1] += n_ptr[i]
-            fill[i] = n_ptr[i]
-        for k in range(s0, s1):
-            i = spikes[k, 2]
-            n_times[fill[i]] = spikes[k, 1]
-            fill[i] += 1
-        rows_start = n_out
+    run_start = r0
+    while run_start < r1:
+        run_end = run_start + 1
+        while run_end < r1 and events[run_end] == events[run_start]:
+            run_end += 1
+        # the screen: the union of the run's spikes, each (t, neuron) once
+        n_union = 0
+        for k in range(bounds[run_start], bounds[run_end]):
+            t, i = spikes[k, 1], spikes[k, 2]
+            if not fired[t, i]:
+                fired[t, i] = True
+                u_times[n_union] = t
+                u_neurons[n_union] = i
+                n_union += 1
+        for k in range(n_union):
+            fired[u_times[k], u_neurons[k]] = False
+        _by_neuron(u_times, u_neurons, n_union, n_neurons, n_ptr, n_times, fill)
+        n_cand = 0
         for g in range(n_groups):
             a, b = g_ptr[g], g_ptr[g + 1]
             if b - a < need[g]:
                 continue
-            n_touched = 0
-            for j in range(a, b):
-                i = g_n[j]
-                for q in range(n_ptr[i], n_ptr[i + 1]):
-                    base = n_times[q] - g_t[j]
-                    for delta in range(-jitter, jitter + 1):
-                        o = base + delta
-                        if o < -jitter or o >= dur:
-                            continue
-                        idx = o + shift
-                        if voter[idx] == j:
-                            continue  # this firing already counted at this offset
-                        if votes[idx] == 0:
-                            touched[n_touched] = idx
-                            n_touched += 1
-                        voter[idx] = j
-                        votes[idx] += 1
-            n_match = 0
-            for q in range(n_touched):
-                idx = touched[q]
-                if votes[idx] >= need[g]:
-                    matched[n_match] = idx - shift
-                    n_match += 1
-                votes[idx] = 0
-                voter[idx] = -1
-            if n_match == 0:
-                continue
-            offs = np.sort(matched[:n_match])
-            last = -(1 << 60)  # last matching offset of the open run
-            best_o = 0
-            best_score = -1
-            for q in range(n_match + 1):
-                if q == n_match or (best_score >= 0 and offs[q] > last + 2 * jitter):
-                    if best_score >= 0:  # close the run: keep its best alignment
-                        if n_out == out.shape[0]:
-                            bigger = np.empty((2 * out.shape[0], 3), dtype=np.int64)
-                            bigger[:n_out] = out[:n_out]
-                            out = bigger
-                        out[n_out, 0] = r
-                        out[n_out, 1] = best_o
-                        out[n_out, 2] = g
-                        n_out += 1
-                        best_score = -1
-                    if q == n_match:
-                        break
-                o = offs[q]
-                count = 0
-                error = 0
+            ok, pair_base = _may_activate(a, b, need[g], g_t, g_n, n_ptr, n_times, shift,
+                                          jitter, bound, pair_base)
+            if ok:
+                candidates[n_cand] = g
+                n_cand += 1
+        for r in range(run_start, run_end):
+            s0, s1 = bounds[r], bounds[r + 1]
+            dur = durations[r]
+            for k in range(s0, s1):
+                fired[spikes[k, 1], spikes[k, 2]] = True
+            _by_neuron(spikes[s0:s1, 1], spikes[s0:s1, 2], s1 - s0, n_neurons, n_ptr,
+                       n_times, fill)
+            rows_start = n_out
+            for c in range(n_cand):
+                g = candidates[c]
+                a, b = g_ptr[g], g_ptr[g + 1]
+                if run_end - run_start > 1:  # a run of one was screened on its own spikes
+                    ok, pair_base = _may_activate(a, b, need[g], g_t, g_n, n_ptr, n_times,
+                                                  shift, jitter, bound, pair_base)
+                    if not ok:
+                        continue
+                n_touched = 0
                 for j in range(a, b):
                     i = g_n[j]
-                    centre = o + g_t[j]
-                    for dist in range(jitter + 1):  # the nearest spike within the jitter
-                        if (centre - dist >= 0 and centre - dist < dur
-                                and fired[centre - dist, i]) or (
-                                dist > 0 and centre + dist >= 0 and centre + dist < dur
-                                and fired[centre + dist, i]):
-                            count += 1
-                            error += dist
+                    for q in range(n_ptr[i], n_ptr[i + 1]):
+                        base = n_times[q] - g_t[j]
+                        for delta in range(-jitter, jitter + 1):
+                            o = base + delta
+                            if o < -jitter or o >= dur:
+                                continue
+                            idx = o + shift
+                            if voter[idx] == j:
+                                continue  # this firing already counted at this offset
+                            if votes[idx] == 0:
+                                touched[n_touched] = idx
+                                n_touched += 1
+                            voter[idx] = j
+                            votes[idx] += 1
+                n_match = 0
+                for q in range(n_touched):
+                    idx = touched[q]
+                    if votes[idx] >= need[g]:
+                        matched[n_match] = idx - shift
+                        n_match += 1
+                    votes[idx] = 0
+                    voter[idx] = -1
+                if n_match == 0:
+                    continue
+                offs = np.sort(matched[:n_match])
+                last = -(1 << 60)  # last matching offset of the open run
+                best_o = 0
+                best_score = -1
+                for q in range(n_match + 1):
+                    if q == n_match or (best_score >= 0 and offs[q] > last + 2 * jitter):
+                        if best_score >= 0:  # close the run: keep its best alignment
+                            if n_out == out.shape[0]:
+                                bigger = np.empty((2 * out.shape[0], 3), dtype=np.int64)
+                                bigger[:n_out] = out[:n_out]
+                                out = bigger
+                            out[n_out, 0] = r
+                            out[n_out, 1] = best_o
+                            out[n_out, 2] = g
+                            n_out += 1
+                            best_score = -1
+                        if q == n_match:
                             break
-                # most firings matched, then the smallest total timing error
-                score = count * (jitter * (b - a) + 1) - error
-                if score > best_score:
-                    best_score = score
-                    best_o = o
-                last = o
-        # order this response's activations by (offset, group)
-        m = n_out - rows_start
-        if m > 1:
-            keys = np.empty(m, dtype=np.int64)
-            for q in range(m):
-                keys[q] = (out[rows_start + q, 1] + shift) * (n_groups + 1) + out[
-                    rows_start + q, 2]
-            order = np.argsort(keys, kind="mergesort")
-            block = out[rows_start:n_out].copy()
-            for q in range(m):
-                out[rows_start + q] = block[order[q]]
-        for k in range(s0, s1):
-            fired[spikes[k, 1], spikes[k, 2]] = False
+                    o = offs[q]
+                    count = 0
+                    error = 0
+                    for j in range(a, b):
+                        i = g_n[j]
+                        centre = o + g_t[j]
+                        for dist in range(jitter + 1):  # the nearest spike within the jitter
+                            if (centre - dist >= 0 and centre - dist < dur
+                                    and fired[centre - dist, i]) or (
+                                    dist > 0 and centre + dist >= 0 and centre + dist < dur
+                                    and fired[centre + dist, i]):
+                                count += 1
+                                error += dist
+                                break
+                    # most firings matched, then the smallest total timing error
+                    score = count * (jitter * (b - a) + 1) - error
+                    if score > best_score:
+                        best_score = score
+                        best_o = o
+                    last = o
+            # order this response's activations by (offset, group)
+            m = n_out - rows_start
+            if m > 1:
+                keys = np.empty(m, dtype=np.int64)
+                for q in range(m):
+                    keys[q] = (out[rows_start + q, 1] + shift) * (n_groups + 1) + out[
+                        rows_start + q, 2]
+                order = np.argsort(keys, kind="mergesort")
+                block = out[rows_start:n_out].copy()
+                for q in range(m):
+                    out[rows_start + q] = block[order[q]]
+            for k in range(s0, s1):
+                fired[spikes[k, 1], spikes[k, 2]] = False
+        run_start = run_end
     return out[:n_out]
 
 
@@ -291,7 +381,10 @@ def activated_groups(batch: RasterBatch, groups: PolychronousGroups, *, jitter_m
     sizes = groups.sizes
     need = np.array([max(1, math.ceil(min_activation * s - 1e-9)) for s in sizes],
                     dtype=np.int64)
-    args = (spikes, bounds, durations, int(batch.n_neurons), groups.firing_ptr,
+    # responses of one event (its τ-prefixes) are screened together when adjacent
+    events = (np.arange(n_resp, dtype=np.int64) if batch.event_index is None
+              else np.asarray(batch.event_index, dtype=np.int64))
+    args = (spikes, bounds, durations, events, int(batch.n_neurons), groups.firing_ptr,
             groups.firing_time_ms, groups.firing_neuron, need, int(jitter_ms))
     chunks = chunk_bounds(n_resp, n_jobs)
     parts = thread_map(_activate, [(*args, s, e) for s, e in chunks], n_jobs)
