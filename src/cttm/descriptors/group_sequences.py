@@ -22,7 +22,6 @@ open and what was chosen.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -372,15 +371,14 @@ def activated_groups(batch: RasterBatch, groups: PolychronousGroups, *, jitter_m
                         f"the responses have {batch.n_neurons}.")
     n_jobs = resolve_n_jobs(n_jobs)
     n_resp = len(batch)
-    spikes = np.asarray(batch.spikes, dtype=np.int64)
-    order = np.lexsort((spikes[:, 2], spikes[:, 1], spikes[:, 0])) if spikes.size else None
-    if order is not None:
-        spikes = np.ascontiguousarray(spikes[order])
+    # A RasterBatch is sorted by response, which is all the kernel needs: the order of a
+    # response's own spikes changes no vote, and its activations are sorted at the end.
+    spikes = np.ascontiguousarray(batch.spikes, dtype=np.int64)
     bounds = np.searchsorted(spikes[:, 0], np.arange(n_resp + 1)).astype(np.int64)
     durations = np.asarray(batch.durations_ms, dtype=np.int64)
     sizes = groups.sizes
-    need = np.array([max(1, math.ceil(min_activation * s - 1e-9)) for s in sizes],
-                    dtype=np.int64)
+    need = np.maximum(1, np.ceil(min_activation * np.asarray(sizes, dtype=np.float64)
+                                 - 1e-9)).astype(np.int64)
     # responses of one event (its τ-prefixes) are screened together when adjacent
     events = (np.arange(n_resp, dtype=np.int64) if batch.event_index is None
               else np.asarray(batch.event_index, dtype=np.int64))
