@@ -34,6 +34,7 @@ _LAZY = {
     "PercentileQuantizer": "cttm.encoding.quantize",
     "CTTMClassifier": "cttm.models.cttm",
     "CTTMPlusClassifier": "cttm.models.cttm_plus",
+    "CTTMJointClassifier": "cttm.models.cttm_joint",
     "make_method": "cttm.models.registry",
     "method_names": "cttm.models.registry",
     "DTWClassifier": "cttm.models.dtw",

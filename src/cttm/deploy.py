@@ -58,8 +58,12 @@ def card_path_for(model_path: str | Path) -> Path:
 
 
 def _selected(model: Any) -> list[dict[str, Any]]:
-    """The selected encodings with their χ²; CTTM+ with one front end per τ gives each
-    front end's, with its τ."""
+    """The selected encodings with their χ²; CTTM+ with one front end per τ, and
+    CTTM-joint (an early and a whole-event front end), give the front end of each τ, with
+    its τ."""
+    if getattr(model, "early_front_", None) is not None:
+        return [{**row, "tau": float(tau)} for tau in model.taus_
+                for row in _encodings(model.front_end(float(tau)).extractor)]
     fronts = getattr(model, "fronts_", None)
     if fronts is not None:
         if len(fronts) == 1:

@@ -271,7 +271,8 @@ def plot_trial(
 
 _METHOD_STYLE = {"cttm": ("tab:red", "o"), "dtw": ("tab:blue", "s"), "ishii": ("tab:green", "^"),
                  "snn-png": ("tab:purple", "D"), "prefix-lr": ("tab:gray", "v"),
-                 "cttm-plus": ("tab:orange", "P"), "snn-strings": ("tab:pink", "X")}
+                 "cttm-plus": ("tab:orange", "P"), "snn-strings": ("tab:pink", "X"),
+                 "cttm-joint": ("gold", "d")}
 _METHOD_STYLE["human"] = ("tab:brown", "h")  # an observer study's row (cttm.study)
 # The field's anchors (cttm.anchors) in dark shades, so they read as references.
 _METHOD_STYLE.update({"minirocket": ("tab:olive", "*"), "teaser": ("tab:cyan", "<"),

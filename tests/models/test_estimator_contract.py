@@ -16,6 +16,7 @@ from sklearn.utils.estimator_checks import (
 
 from cttm.models import (
     CTTMClassifier,
+    CTTMJointClassifier,
     CTTMPlusClassifier,
     DTWClassifier,
     IshiiClassifier,
@@ -23,8 +24,8 @@ from cttm.models import (
     SNNPNGClassifier,
 )
 
-ESTIMATORS = [CTTMClassifier(), CTTMPlusClassifier(), DTWClassifier(), IshiiClassifier(),
-              SNNPNGClassifier(), PrefixLogisticClassifier()]
+ESTIMATORS = [CTTMClassifier(), CTTMPlusClassifier(), CTTMJointClassifier(), DTWClassifier(),
+              IshiiClassifier(), SNNPNGClassifier(), PrefixLogisticClassifier()]
 CHECKS = [check_no_attributes_set_in_init, check_parameters_default_constructible,
           check_get_params_invariance, check_set_params]
 

@@ -15,6 +15,7 @@ from cttm._lazy import lazy_attributes
 _LAZY = {
     "CTTMClassifier": "cttm.models.cttm",
     "CTTMPlusClassifier": "cttm.models.cttm_plus",
+    "CTTMJointClassifier": "cttm.models.cttm_joint",
     "DTWClassifier": "cttm.models.dtw",
     "EarlyPredictionMixin": "cttm.models._contract",
     "FitPiece": "cttm.models._contract",

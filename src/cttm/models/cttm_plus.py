@@ -74,6 +74,7 @@ __all__ = [
     "front_config",
     "fit_readout",
     "labels_proba_from_decision",
+    "logistic_readout",
     "pick_readout",
     "readout_labels_proba",
 ]
@@ -232,9 +233,30 @@ def _fit_logistic(Z: np.ndarray, y: np.ndarray, C: float) -> LogisticRegression:
     return LogisticRegression(C=C, class_weight="balanced", max_iter=2000).fit(Z, y)
 
 
-def _logistic_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None,
-                      inner_folds: int, random_state: int) -> tuple[LogisticState,
-                                                                    dict[str, Any]]:
+def logistic_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None,
+                     inner_folds: int, random_state: int,
+                     c_values: Sequence[float] = LR_C_VALUES) -> tuple[LogisticState,
+                                                                       dict[str, Any]]:
+    """A balanced L2 logistic regression on the z-scored columns of H, its C chosen by
+    grouped inner CV.
+
+    Every column is z-scored with the given events' mean and standard deviation (a
+    constant column keeps scale 1); each C of `c_values` is scored by the mean macro-F1
+    over the inner folds (`cttm.models.svm.inner_splits`: GroupKFold over `groups`) that
+    hold both classes in training; the best (ties: the first, i.e. the strongest
+    regularisation when `c_values` rises) is refitted on all given events.
+
+    Returns
+    -------
+    state : LogisticState
+    record : dict
+        ``C``, ``macro_f1_cv`` (the chosen C's score), ``scores_cv`` (one per C),
+        ``oof_decision`` and ``oof_tested`` (the chosen C's out-of-fold decisions on the
+        given events and which were tested; arrays, not JSON).
+    """
+    c_values = tuple(float(C) for C in c_values)
+    if not c_values:
+        raise ConfigError("The logistic readout needs at least one C to try.")
     mean = H.mean(axis=0)
     scale = H.std(axis=0)
     scale[scale == 0] = 1.0
@@ -242,9 +264,9 @@ def _logistic_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None,
     splits = [(tr, te) for tr, te in inner_splits(y, groups, inner_folds, random_state)[0]
               if np.unique(y[tr]).size == 2]
     scores = []
-    oof = np.zeros((len(LR_C_VALUES), y.size))
+    oof = np.zeros((len(c_values), y.size))
     tested = np.zeros(y.size, dtype=bool)
-    for c, C in enumerate(LR_C_VALUES):
+    for c, C in enumerate(c_values):
         fold = []
         for tr, te in splits:
             oof[c, te] = _fit_logistic(Z[tr], y[tr], C).decision_function(Z[te])
@@ -253,12 +275,12 @@ def _logistic_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None,
                                  labels=[0, 1], zero_division=0))
         scores.append(float(np.mean(fold)) if fold else 0.0)
     best = int(np.argmax(scores))  # ties: the first, i.e. the strongest regularisation
-    model = _fit_logistic(Z, y, LR_C_VALUES[best])
+    model = _fit_logistic(Z, y, c_values[best])
     # The same arrays prefix-lr stores (and its arithmetic, bit for bit), so a model file
     # holds this readout as it holds prefix-lr's.
     state = LogisticState(mean=mean, scale=scale, coef=model.coef_[0].reshape(1, -1).copy(),
                           intercept=float(model.intercept_[0]))
-    return state, {"C": LR_C_VALUES[best], "macro_f1_cv": scores[best],
+    return state, {"C": c_values[best], "macro_f1_cv": scores[best], "scores_cv": scores,
                    "oof_decision": oof[best], "oof_tested": tested}
 
 
@@ -286,7 +308,8 @@ def fit_readout(H: np.ndarray, y: np.ndarray, groups: np.ndarray | None, readout
                                        "oof_tested") if k in record}
         return state, {**keep, "score_cv": record[f"{scoring}_cv"]}
     if readout == "lr":
-        state, record = _logistic_readout(H, y, groups, inner_folds, random_state)
+        state, record = logistic_readout(H, y, groups, inner_folds, random_state)
+        record.pop("scores_cv")  # a choice's record keeps the chosen C's score only
         return state, {**record, "score_cv": record["macro_f1_cv"]}
     raise ConfigError(f"Unknown readout {readout!r}; known: {', '.join(READOUTS)}.")
 

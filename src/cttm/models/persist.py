@@ -2,17 +2,17 @@
 
 A model file (conventionally ``*.cttm.npz``) holds a fitted estimator of any method
 (`METHOD_OF`: CTTMClassifier, DTWClassifier, IshiiClassifier, SNNPNGClassifier,
-SNNStringsClassifier, PrefixLogisticClassifier, CTTMPlusClassifier) as named numeric and
-string arrays plus a JSON header: the format and cttm versions, the estimator's class and
-method name, its parameters (configs as plain values), small fitted values (τ grid, search
-records, channel names, sample rate), an optional user section ``extra`` (e.g. a model card
-or streaming settings) and a SHA-256 digest over the header and every array
-(`cttm.models._modelfile`). Each fitted component turns itself into arrays (`to_arrays`) and
-back (`from_arrays`), so loading runs no code from the file, unpickles nothing and sets no
-component's attributes from outside. Every value read from the header is checked (types and
-bounds) before anything runs, and every failure is a ModelFileError that names the file and
-the reason. The digest detects corruption and edits; it is not a signature
-(docs/architecture.md, "Model files").
+SNNStringsClassifier, PrefixLogisticClassifier, CTTMPlusClassifier, CTTMJointClassifier) as
+named numeric and string arrays plus a JSON header: the format and cttm versions, the
+estimator's class and method name, its parameters (configs as plain values), small fitted
+values (τ grid, search records, channel names, sample rate), an optional user section
+``extra`` (e.g. a model card or streaming settings) and a SHA-256 digest over the header and
+every array (`cttm.models._modelfile`). Each fitted component turns itself into arrays
+(`to_arrays`) and back (`from_arrays`), so loading runs no code from the file, unpickles
+nothing and sets no component's attributes from outside. Every value read from the header is
+checked (types and bounds) before anything runs, and every failure is a ModelFileError that
+names the file and the reason. The digest detects corruption and edits; it is not a
+signature (docs/architecture.md, "Model files").
 """
 
 from __future__ import annotations

@@ -25,11 +25,13 @@ from cttm._types import FloatArray
 from cttm._validation import check_choice, check_fitted, check_labels
 from cttm.config import PAPER_TAUS, FeatureConfig, PreprocessConfig
 from cttm.exceptions import ConfigError, DataError
+from cttm.features.extractor import FeatureExtractor
 from cttm.models._common import check_raw_events, fitted_taus, make_feature_extractor
 from cttm.models._constraints import Constraint, choice, constraints, int_in, number_in
 from cttm.models._contract import EarlyPredictionMixin, EncodedPrefixMixin
 
-__all__ = ["LogisticState", "PrefixLogisticClassifier", "prefix_statistics"]
+__all__ = ["LogisticState", "PrefixLogisticClassifier", "prefix_statistics",
+           "raw_channel_extractor", "statistics_rows"]
 
 _FITTED = ("feature_extractor_", "models_", "taus_", "n_channels_in_")
 STATISTICS = ("mean", "sd", "last", "last_minus_first")
@@ -54,6 +56,53 @@ def prefix_statistics(Z: Any) -> FloatArray:
     """
     arr = np.asarray(Z, dtype=np.float64)
     return np.concatenate([arr.mean(axis=0), arr.std(axis=0), arr[-1], arr[-1] - arr[0]])
+
+
+def statistics_rows(encoded: Sequence[FloatArray]) -> FloatArray:
+    """`prefix_statistics` of every prefix, one row each: shape (n_prefixes, 4·C).
+
+    C-contiguous float prefixes of one shape are stacked and reduced together: numpy
+    reduces axis 1 of the (B, L, C) stack in the very order it reduces axis 0 of each
+    (L, C) prefix, so the rows are the same to the bit (tested); any other prefix
+    goes through `prefix_statistics` on its own.
+    """
+    if not encoded:
+        return np.vstack([prefix_statistics(z) for z in encoded])
+    groups: dict[tuple[int, ...], list[int]] = {}
+    single: list[int] = []
+    for k, z in enumerate(encoded):
+        if (isinstance(z, np.ndarray) and z.dtype == np.float64 and z.ndim == 2
+                and z.shape[0] > 0 and z.flags.c_contiguous):
+            groups.setdefault(z.shape, []).append(k)
+        else:
+            single.append(k)
+    rows: list[tuple[list[int], FloatArray]] = []
+    for idx in groups.values():
+        A = np.stack([encoded[k] for k in idx])
+        rows.append((idx, np.concatenate([A.mean(axis=1), A.std(axis=1), A[:, -1],
+                                          A[:, -1] - A[:, 0]], axis=1)))
+    if single:
+        rows.append((single, np.vstack([prefix_statistics(encoded[k]) for k in single])))
+    width = rows[0][1].shape[1]
+    if any(r.shape[1] != width for _, r in rows):
+        raise DataError("The encoded prefixes do not all have the same columns.")
+    out = np.empty((len(encoded), width))
+    for idx, r in rows:
+        out[idx] = r
+    return out
+
+
+def raw_channel_extractor(preprocess: PreprocessConfig | None, n_channels: int,
+                          channel_names: Sequence[str] | None) -> FeatureExtractor:
+    """An unfitted FeatureExtractor of every raw channel: the identity encoding of each
+    channel, i.e. EWMA + z-score with training statistics, no filter, no selection (the
+    input of prefix-lr's statistics with ``channels="all"``)."""
+    names = (channel_names if channel_names is not None
+             else [f"ch{i}" for i in range(n_channels)])
+    # One preprocessing path shared with the other methods.
+    identity = FeatureConfig(filters=("identity",),
+                             fixed_features=tuple(f"{n}_identity" for n in names))
+    return make_feature_extractor(preprocess, identity, None, channel_names)
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,46 +261,11 @@ class PrefixLogisticClassifier(EncodedPrefixMixin, EarlyPredictionMixin, Classif
         if check_choice(self.channels, "channels", ("all", "selected")) == "selected":
             return make_feature_extractor(self.preprocess, self.features, self.n_features,
                                           self.channel_names)
-        names = (self.channel_names if self.channel_names is not None
-                 else [f"ch{i}" for i in range(n_channels)])
-        # The identity encoding of every channel: EWMA + z-score with training statistics,
-        # no filter, no selection — one preprocessing path shared with the other methods.
-        identity = FeatureConfig(filters=("identity",),
-                                 fixed_features=tuple(f"{n}_identity" for n in names))
-        return make_feature_extractor(self.preprocess, identity, None, self.channel_names)
+        return raw_channel_extractor(self.preprocess, n_channels, self.channel_names)
 
     def _statistics(self, encoded: Sequence[FloatArray]) -> FloatArray:
-        """`prefix_statistics` of every prefix, one row each.
-
-        C-contiguous float prefixes of one shape are stacked and reduced together: numpy
-        reduces axis 1 of the (B, L, C) stack in the very order it reduces axis 0 of each
-        (L, C) prefix, so the rows are the same to the bit (tested); any other prefix
-        goes through `prefix_statistics` on its own.
-        """
-        if not encoded:
-            return np.vstack([prefix_statistics(z) for z in encoded])
-        groups: dict[tuple[int, ...], list[int]] = {}
-        single: list[int] = []
-        for k, z in enumerate(encoded):
-            if (isinstance(z, np.ndarray) and z.dtype == np.float64 and z.ndim == 2
-                    and z.shape[0] > 0 and z.flags.c_contiguous):
-                groups.setdefault(z.shape, []).append(k)
-            else:
-                single.append(k)
-        rows: list[tuple[list[int], FloatArray]] = []
-        for idx in groups.values():
-            A = np.stack([encoded[k] for k in idx])
-            rows.append((idx, np.concatenate([A.mean(axis=1), A.std(axis=1), A[:, -1],
-                                              A[:, -1] - A[:, 0]], axis=1)))
-        if single:
-            rows.append((single, np.vstack([prefix_statistics(encoded[k]) for k in single])))
-        width = rows[0][1].shape[1]
-        if any(r.shape[1] != width for _, r in rows):
-            raise DataError("The encoded prefixes do not all have the same columns.")
-        out = np.empty((len(encoded), width))
-        for idx, r in rows:
-            out[idx] = r
-        return out
+        """`statistics_rows` of the encoded prefixes."""
+        return statistics_rows(encoded)
 
     def fit(self, X: Sequence[Any], y: Any, groups: Any = None) -> PrefixLogisticClassifier:
         """Fit the preprocessing and one logistic regression per τ.
@@ -346,7 +360,6 @@ class PrefixLogisticClassifier(EncodedPrefixMixin, EarlyPredictionMixin, Classif
         """A fitted model from `model_state` output and its parameters (DataError if the
         pieces disagree)."""
         from cttm._validation import stored_array
-        from cttm.features.extractor import FeatureExtractor
         from cttm.models._state import restore_inputs, stored_taus, sub_arrays
 
         model = cls(**params)
