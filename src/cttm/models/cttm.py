@@ -40,6 +40,8 @@ from cttm.models._contract import (
 )
 from cttm.models.snn_bank import (
     SNNBank,
+    SpikingPrefix,
+    checked_sample,
     fit_snn_front_end,
     prefix_levels,
     resolve_config,
@@ -52,12 +54,6 @@ from cttm.models.svm import (
     check_neighbourhood,
     fit_rbf_svm,
     search_order,
-)
-from cttm.snn.simulate import (
-    ResponseState,
-    advance_responses,
-    response_durations_ms,
-    start_response,
 )
 
 __all__ = ["CTTMClassifier", "CTTMPrefixState"]
@@ -494,34 +490,26 @@ class CTTMPrefixState:
         check_fitted(model, _FITTED)
         self.model = model
         feat = model._config().features
-        self.lookahead = max(filter_reach(f, alignment=feat.filter_alignment)[1]
-                             for f in feat.filters)
-        self.n_restarts = 0
+        lookahead = max(filter_reach(f, alignment=feat.filter_alignment)[1]
+                        for f in feat.filters)
+        self._spiking = SpikingPrefix(model.feature_extractor_, model.quantizer_, model.bank_,
+                                      lookahead)
         self._samples: list[np.ndarray] = []
         self._descriptor: np.ndarray | None = None
-        self._restart()
 
-    def _restart(self) -> None:
-        """The networks back at rest, in the memory they had (a state holds about 1 MB)."""
-        bank = self.model.bank_
-        old = getattr(self, "_trunks", None)
-        self._trunks: list[ResponseState] = [
-            start_response(net, bank.level_neurons[i], stimulus_current=bank.stimulus_current,
-                           sample_period_ms=bank.sample_period_ms,
-                           into=None if old is None else old[i])
-            for i, net in enumerate(bank.networks)]
-        if old is None:  # where each prediction's tail runs, reused from then on
-            self._branches = [start_response(t.network, t.level_neurons,
-                                             stimulus_current=t.stimulus_current,
-                                             sample_period_ms=t.sample_period_ms)
-                              for t in self._trunks]
-        self._final = np.zeros((0, bank.n_features), dtype=np.int64)  # levels they took
+    @property
+    def lookahead(self) -> int:
+        return self._spiking.lookahead
+
+    @property
+    def n_restarts(self) -> int:
+        return self._spiking.n_restarts
 
     def clear(self) -> None:
         """Forget every sample: an empty prefix again (the memory is kept)."""
         self._samples = []
         self._descriptor = None
-        self._restart()
+        self._spiking.clear()
 
     @property
     def n_samples(self) -> int:
@@ -529,38 +517,14 @@ class CTTMPrefixState:
 
     def extend(self, sample: Any) -> None:
         """Append one sample of shape (M,), in the model's channel order."""
-        x = np.array(sample, dtype=np.float64).reshape(1, -1)
-        M = self.model.n_channels_in_
-        if x.shape[1] != M:
-            raise DataError(f"A sample has {x.shape[1]} channels but the model was fitted on "
-                            f"{M}.")
-        self._samples.append(x)
-        model = self.model
-        prefix = np.vstack(self._samples)
-        levels = model.quantizer_.transform(model.feature_extractor_.transform([prefix]))[0]
-        n = levels.shape[0]
-        done = self._final.shape[0]
-        if not np.array_equal(levels[:done], self._final):
-            self.n_restarts += 1
-            self._restart()
-            done = 0
-        final = max(done, n - self.lookahead)
-        if final > done:
-            self._trunks = advance_responses(self._trunks, levels[done:final],
-                                             into=self._trunks)
-            self._final = levels[:final].copy()
-        bank = model.bank_
-        desc = bank.descriptor
-        duration = int(response_durations_ms(
-            np.array([n]), tail_ms=desc.tail_ms, duration_ms=desc.fixed_duration_ms,
-            sample_period_ms=bank.sample_period_ms)[0])
-        silent = duration - n * bank.sample_period_ms
-        self._branches = advance_responses(self._trunks, levels[final:], silent_ms=silent,
-                                           into=self._branches)
-        counts = np.stack([b.counts for b in self._branches])
+        self._samples.append(checked_sample(sample, self.model.n_channels_in_))
+        spiking = self._spiking
+        spiking.update(np.vstack(self._samples))
+        counts = spiking.counts()
         # one row per network, laid side by side as the bank's descriptors are
         self._descriptor = nhnf_from_counts(
-            counts, np.full(counts.shape[0], duration), desc.n_bins).reshape(1, -1)
+            counts, np.full(counts.shape[0], spiking.duration_ms),
+            self.model.bank_.descriptor.n_bins).reshape(1, -1)
 
     def predict_proba(self, tau: float | None = None) -> np.ndarray:
         """P(keep), P(give) of the prefix held at τ's readout, shape (2,)."""

@@ -37,6 +37,7 @@ from cttm.descriptors.nhnf import nhnf_from_counts
 from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import ConfigError, DataError
 from cttm.features.extractor import FeatureExtractor
+from cttm.features.filterbank import filter_reach
 from cttm.models._constraints import Constraint, constraints, int_in, one_or_more
 from cttm.models._contract import (
     EarlyPredictionMixin,
@@ -46,7 +47,10 @@ from cttm.models._contract import (
 )
 from cttm.models.prefix_lr import LogisticState
 from cttm.models.snn_bank import (
+    SNNBank,
     SpikingFrontEnd,
+    SpikingPrefix,
+    checked_sample,
     resolve_config,
     train_snn_bank,
 )
@@ -66,10 +70,12 @@ __all__ = [
     "READOUTS",
     "SELECTIONS",
     "CTTMPlusClassifier",
+    "CTTMPlusPrefixState",
     "SpikingFrontEnd",
     "choose_readout",
     "descriptor_views",
     "descriptor_width",
+    "input_view",
     "fit_front_end",
     "front_config",
     "fit_readout",
@@ -77,6 +83,7 @@ __all__ = [
     "logistic_readout",
     "pick_readout",
     "readout_labels_proba",
+    "response_views",
 ]
 
 DESCRIPTORS = ("nhnf", "nhnf-no-tail", "windowed", "input")
@@ -200,32 +207,53 @@ def descriptor_views(
     for i in range(bank.n_features):
         if needs_network:
             batch = bank.responses(levels, i, n_jobs=n_jobs)
-            n_neurons = batch.n_neurons
-            dur = batch.durations_ms
             ev, pre = batch.event_index, batch.prefix_index
-            for k in kinds:
-                sl = slice(i * width[k], (i + 1) * width[k])
-                if k == "nhnf":
-                    out[k][pre, ev, sl] = nhnf_from_counts(batch.counts(), dur, B)
-                elif k == "nhnf-no-tail":
-                    keep = batch.spikes[:, 1] < (dur - tail)[batch.spikes[:, 0]]
-                    s = batch.spikes[keep]
-                    counts = np.bincount(s[:, 0] * n_neurons + s[:, 2],
-                                         minlength=len(batch) * n_neurons)
-                    counts = counts.reshape(len(batch), n_neurons)
-                    out[k][pre, ev, sl] = nhnf_from_counts(counts, np.maximum(dur - tail, 1), B)
-                elif k == "windowed":
-                    out[k][pre, ev, sl] = _windowed(batch.spikes, dur, n_neurons, B, n_windows)
+            views = response_views(kinds, batch.spikes, batch.counts(), batch.durations_ms,
+                                   batch.n_neurons, B, tail, n_windows)
+            for k, h in views.items():
+                out[k][pre, ev, i * width[k]:(i + 1) * width[k]] = h
         if "input" in kinds:
-            n_neurons = bank.networks[i].n_neurons
             flat = [np.asarray(levels[e][t])[:, i] for e in range(n_ev) for t in range(n_tau)]
-            counts = _input_counts(flat, bank.level_neurons[i], n_neurons)
-            dur = np.array([q.shape[0] * bank.sample_period_ms + tail for q in flat])
-            h = nhnf_from_counts(counts, dur, B).reshape(n_ev, n_tau, B)
+            h = input_view(flat, bank, i).reshape(n_ev, n_tau, B)
             out["input"][:, :, i * B:(i + 1) * B] = h.transpose(1, 0, 2)
         if progress is not None:
             progress(i + 1, bank.n_features)
     return out
+
+
+def response_views(kinds: Sequence[str], spikes: np.ndarray, counts: np.ndarray,
+                   durations: np.ndarray, n_neurons: int, n_bins: int, tail_ms: int,
+                   n_windows: int) -> dict[str, np.ndarray]:
+    """The network descriptors of R responses of one network, kind → (R, D_kind).
+
+    `spikes` (K, 3) = (response, t_ms, neuron), `counts` (R, N) their per-neuron counts,
+    `durations` (R,) each response's T. The one definition of each kind, for a batch of
+    simulated responses and for a streamed prefix's (`CTTMPlusPrefixState`).
+    """
+    out = {}
+    R = durations.shape[0]
+    for k in kinds:
+        if k == "nhnf":
+            out[k] = nhnf_from_counts(counts, durations, n_bins)
+        elif k == "nhnf-no-tail":
+            keep = spikes[:, 1] < (durations - tail_ms)[spikes[:, 0]]
+            s = spikes[keep]
+            c = np.bincount(s[:, 0] * n_neurons + s[:, 2], minlength=R * n_neurons)
+            out[k] = nhnf_from_counts(c.reshape(R, n_neurons),
+                                      np.maximum(durations - tail_ms, 1), n_bins)
+        elif k == "windowed":
+            out[k] = _windowed(spikes, durations, n_neurons, n_bins, n_windows)
+    return out
+
+
+def input_view(levels: Sequence[np.ndarray], bank: SNNBank, feature: int) -> np.ndarray:
+    """The 'input' descriptor of network `feature` for each level sequence, (R, B): the
+    NHNF of the stimulated input neurons over the input and the tail."""
+    n_neurons = bank.networks[feature].n_neurons
+    counts = _input_counts(levels, bank.level_neurons[feature], n_neurons)
+    dur = np.array([q.shape[0] * bank.sample_period_ms + bank.descriptor.tail_ms
+                    for q in levels])
+    return nhnf_from_counts(counts, dur, bank.descriptor.n_bins)
 
 
 # -- readouts ----------------------------------------------------------------------------
@@ -758,6 +786,12 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
             X, np.array([tau]), self._positions(np.array([tau])), False)
         return labels[0], proba[0]
 
+    def start_prefix(self) -> CTTMPlusPrefixState:
+        """An empty event prefix to extend sample by sample (`CTTMPlusPrefixState`): the
+        streaming predictor's exact incremental path."""
+        check_fitted(self, _FITTED)
+        return CTTMPlusPrefixState(self)
+
     def fold_info(self) -> dict[str, Any]:
         """Per τ: the selected encodings and the inner-CV choice (descriptor, m, readout)."""
         check_fitted(self, _FITTED)
@@ -856,3 +890,96 @@ class CTTMPlusClassifier(EarlyPredictionMixin, ClassifierMixin, BaseEstimator):
         model.taus_ = taus
         model.n_windows_ = n_windows
         return model
+
+
+class CTTMPlusPrefixState:
+    """A growing event prefix of a fitted CTTM+, extended one sample at a time.
+
+    `extend` appends a sample; `predict_proba(τ)` gives P(keep), P(give) of the prefix held
+    with τ's readout, equal bit for bit to ``model.predict_proba([prefix], tau=τ)[0]`` (the
+    tests check it). Each front end keeps its networks' responses in a `SpikingPrefix`
+    (the state after the final samples, a copy run through the rest and the silent tail),
+    brought up to the samples held when a τ that reads it is predicted; the descriptor of
+    τ's choice (NHNF, windowed, without the tail, or of the input) is computed from those
+    responses by the same `response_views` / `input_view` as offline. Spike times are kept
+    only by front ends whose readouts need them (windowed, no-tail).
+
+    Parameters
+    ----------
+    model : CTTMPlusClassifier
+        Fitted.
+
+    Attributes
+    ----------
+    n_samples : int
+    lookahead : int
+        Samples after a sample before its levels are final.
+    n_restarts : int
+        Times a level the networks took changed, over the front ends (0 with this
+        package's front end).
+    """
+
+    def __init__(self, model: CTTMPlusClassifier) -> None:
+        check_fitted(model, _FITTED)
+        self.model = model
+        feat = model._config().features
+        self.lookahead = max(filter_reach(f, alignment=feat.filter_alignment)[1]
+                             for f in feat.filters)
+        timed = ("windowed", "nhnf-no-tail")
+        needs_spikes = [False] * len(model.fronts_)
+        for p, choice in enumerate(model.choices_):
+            if choice["descriptor"] in timed:
+                needs_spikes[self._front_of(p)] = True
+        self._fronts = [SpikingPrefix(f.extractor, f.quantizer, f.bank, self.lookahead,
+                                      record_spikes=needs_spikes[k])
+                        for k, f in enumerate(model.fronts_)]
+        self._samples: list[np.ndarray] = []
+
+    def _front_of(self, position: int) -> int:
+        return position if len(self.model.fronts_) > 1 else 0
+
+    @property
+    def n_samples(self) -> int:
+        return len(self._samples)
+
+    @property
+    def n_restarts(self) -> int:
+        return sum(f.n_restarts for f in self._fronts)
+
+    def clear(self) -> None:
+        """Forget every sample: an empty prefix again (the memory is kept)."""
+        self._samples = []
+        for f in self._fronts:
+            f.clear()
+
+    def extend(self, sample: Any) -> None:
+        """Append one sample of shape (M,), in the model's channel order."""
+        self._samples.append(checked_sample(sample, self.model.n_channels_in_))
+
+    def predict_proba(self, tau: float | None = None) -> np.ndarray:
+        """P(keep), P(give) of the prefix held at τ's readout, shape (2,)."""
+        if not self._samples:
+            raise DataError("The prefix is empty: extend it by a sample first.")
+        model = self.model
+        t = model._resolve_tau(tau)
+        p = model._positions(np.array([t]))[0]
+        spiking = self._fronts[self._front_of(p)]
+        if spiking.n_samples != len(self._samples):
+            spiking.update(np.vstack(self._samples))
+        choice = model.choices_[p]
+        kind = choice["descriptor"]
+        bank = spiking.bank
+        parts = []
+        for i, branch in enumerate(spiking.branches[:choice["m"]]):
+            if kind == "input":
+                parts.append(input_view([spiking.levels[:, i]], bank, i))
+                continue
+            spikes = branch.spikes if branch.spikes is not None else np.zeros(
+                (0, 2), dtype=np.int64)
+            rows = np.column_stack([np.zeros(spikes.shape[0], dtype=np.int64), spikes])
+            parts.append(response_views(
+                (kind,), rows, branch.counts[None, :], np.array([spiking.duration_ms]),
+                branch.network.n_neurons, bank.descriptor.n_bins, bank.descriptor.tail_ms,
+                model.n_windows_)[kind])
+        _, proba = readout_labels_proba(model.readouts_[p], np.hstack(parts))
+        return finite_probabilities(proba, model)[0]

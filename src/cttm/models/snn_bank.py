@@ -29,14 +29,19 @@ from cttm.exceptions import ConfigError, DataError
 from cttm.features.extractor import FeatureExtractor
 from cttm.snn.raster import RasterBatch
 from cttm.snn.simulate import (
+    ResponseState,
+    advance_responses,
+    response_durations_ms,
     simulate_prefix_counts,
     simulate_prefix_responses,
+    start_response,
     train_networks,
 )
 from cttm.snn.topology import Network, build_network
 
-__all__ = ["SNNBank", "SpikingFrontEnd", "fit_snn_front_end", "prefix_levels", "presentation_order",
-           "resolve_config", "restore_snn_front_end", "train_snn_bank"]
+__all__ = ["SNNBank", "SpikingFrontEnd", "SpikingPrefix", "checked_sample", "fit_snn_front_end",
+           "prefix_levels",
+           "presentation_order", "resolve_config", "restore_snn_front_end", "train_snn_bank"]
 
 
 def presentation_order(n_patterns: int, n_presentations: int,
@@ -335,3 +340,116 @@ class SpikingFrontEnd:
         `config` is the one it was fitted with (``features.n_selected`` = the bank's m)."""
         extractor, quantizer, bank = restore_snn_front_end(arrays, config, channel_names)
         return cls(extractor=extractor, quantizer=quantizer, bank=bank)
+
+
+def checked_sample(sample: Any, n_channels: int) -> np.ndarray:
+    """One streamed sample as a (1, M) float row (DataError unless it has M values)."""
+    x = np.array(sample, dtype=np.float64).reshape(1, -1)
+    if x.shape[1] != n_channels:
+        raise DataError(f"A sample has {x.shape[1]} channels but the model was fitted on "
+                        f"{n_channels}.")
+    return x
+
+
+class SpikingPrefix:
+    """The networks' responses to a growing event prefix, extended without re-simulating.
+
+    What the streaming states of the spiking models share (`cttm.models.cttm.
+    CTTMPrefixState`, `cttm.models.cttm_plus.CTTMPlusPrefixState`). `update(prefix)`
+    encodes the samples held with the fitted extractor and quantiser (n ≤ the streaming
+    model's cap), as a cut prefix is encoded offline. The front end is causal
+    (docs/methods.md §2): a sample's levels are final once `lookahead` later samples have
+    arrived; each network keeps its state after the final samples
+    (`cttm.snn.simulate.advance_response`), and `branches` are copies of it run through the
+    samples not yet final and the silent tail (docs/methods.md §6), so each is the response
+    to the prefix, spike for spike, and its cost does not grow with the prefix in the
+    simulator. The levels the networks took are checked against the new encoding at every
+    update: a front end that changed one restarts the networks from rest (`n_restarts`).
+
+    Parameters
+    ----------
+    extractor, quantizer, bank
+        A fitted front end (`SpikingFrontEnd`'s parts).
+    lookahead : int
+        Samples after a sample before its levels are final.
+    record_spikes : bool
+        Keep the branches' spikes (`ResponseState.spikes`) for time-binned descriptors.
+
+    Attributes
+    ----------
+    branches : list of ResponseState
+        Network i's response to the prefix of the last `update` (empty before one).
+    levels : ndarray of shape (n, m), int
+        The prefix's levels at the last `update`.
+    duration_ms : int
+        The responses' T (the prefix's input and its tail, `response_durations_ms`).
+    n_samples, n_restarts : int
+    """
+
+    def __init__(self, extractor: FeatureExtractor, quantizer: PercentileQuantizer,
+                 bank: SNNBank, lookahead: int, *, record_spikes: bool = False) -> None:
+        self.extractor, self.quantizer, self.bank = extractor, quantizer, bank
+        self.lookahead = int(lookahead)
+        self.record_spikes = bool(record_spikes)
+        self.n_restarts = 0
+        self._trunks: list[ResponseState] | None = None
+        self.branches: list[ResponseState] = []
+        self.clear()
+
+    def _restart(self) -> None:
+        """The networks back at rest, in the memory they had (a state holds about 1 MB)."""
+        bank = self.bank
+        old = self._trunks
+        self._trunks = [
+            start_response(net, bank.level_neurons[i], stimulus_current=bank.stimulus_current,
+                           sample_period_ms=bank.sample_period_ms,
+                           into=None if old is None else old[i],
+                           record_spikes=self.record_spikes)
+            for i, net in enumerate(bank.networks)]
+        if old is None:  # where each prediction's tail runs, reused from then on
+            self._scratch = [start_response(t.network, t.level_neurons,
+                                            stimulus_current=t.stimulus_current,
+                                            sample_period_ms=t.sample_period_ms)
+                             for t in self._trunks]
+        self._final = np.zeros((0, bank.n_features), dtype=np.int64)  # levels they took
+
+    def clear(self) -> None:
+        """An empty prefix again (the networks at rest; the memory is kept)."""
+        self._restart()
+        self.levels = np.zeros((0, self.bank.n_features), dtype=np.int64)
+        self.duration_ms = 0
+        self.n_samples = 0
+        self.branches = []
+
+    def update(self, prefix: np.ndarray) -> None:
+        """The responses to `prefix` (n, M): the samples held, in the model's channels;
+        each update's prefix continues the previous one (or `clear` comes first)."""
+        levels = self.quantizer.transform(self.extractor.transform([prefix]))[0]
+        n = levels.shape[0]
+        done = self._final.shape[0]
+        if not np.array_equal(levels[:done], self._final):
+            self.n_restarts += 1
+            self._restart()
+            done = 0
+        final = max(done, n - self.lookahead)
+        if final > done:
+            assert self._trunks is not None
+            self._trunks = advance_responses(self._trunks, levels[done:final],
+                                             into=self._trunks)
+            self._final = levels[:final].copy()
+        desc = self.bank.descriptor
+        duration = int(response_durations_ms(
+            np.array([n]), tail_ms=desc.tail_ms, duration_ms=desc.fixed_duration_ms,
+            sample_period_ms=self.bank.sample_period_ms)[0])
+        silent = duration - n * self.bank.sample_period_ms
+        assert self._trunks is not None
+        self._scratch = advance_responses(self._trunks, levels[final:], silent_ms=silent,
+                                          into=self._scratch)
+        self.branches = self._scratch
+        self.levels = levels
+        self.duration_ms = duration
+        self.n_samples = n
+
+    def counts(self) -> np.ndarray:
+        """Spikes of each neuron of each network in the prefix's response, (m, N)."""
+        return np.stack([b.counts for b in self.branches])

@@ -992,6 +992,10 @@ class ResponseState:
         Spikes of each neuron in steps [0, time_ms); never written.
     neurons : NeuronState
         The kernels' membrane state and synaptic events in flight.
+    spikes : ndarray of shape (K, 2), int64, or None
+        The (t_ms, neuron) spikes of steps [0, time_ms) in the simulator's order, kept
+        when the response was started with ``record_spikes=True`` (None otherwise);
+        never written.
     """
 
     network: Network
@@ -1002,6 +1006,7 @@ class ResponseState:
     n_samples: int
     counts: IntArray
     neurons: NeuronState
+    spikes: IntArray | None = None
 
 
 def start_response(
@@ -1011,6 +1016,7 @@ def start_response(
     stimulus_current: float = _STIMULUS_CURRENT,
     sample_period_ms: int = _SAMPLE_PERIOD_MS,
     into: ResponseState | None = None,
+    record_spikes: bool = False,
 ) -> ResponseState:
     """A response of `network` at rest at ms 0, before any input (as every response starts).
 
@@ -1023,6 +1029,9 @@ def start_response(
         A response of the same network that gives its memory to the new one (it must not
         be used afterwards); without it a new state is allocated (its arrival lists hold
         every synapse: about 1 MB for the paper's network).
+    record_spikes : bool
+        Keep the spikes themselves (`ResponseState.spikes`), not only their counts, for
+        descriptors that need their times.
     """
     network = _check_network(network)
     lv = _check_level_neurons(level_neurons, network, sample_period_ms)
@@ -1042,7 +1051,8 @@ def start_response(
     return ResponseState(network=network, level_neurons=lv,
                          stimulus_current=float(stimulus_current),
                          sample_period_ms=int(sample_period_ms), time_ms=0, n_samples=0,
-                         counts=np.zeros(network.n_neurons, dtype=np.int64), neurons=neurons)
+                         counts=np.zeros(network.n_neurons, dtype=np.int64), neurons=neurons,
+                         spikes=np.zeros((0, 2), dtype=np.int64) if record_spikes else None)
 
 
 def advance_response(response: ResponseState, levels: Any, *, silent_ms: int = 0,
@@ -1140,9 +1150,13 @@ def _advance_one(response: ResponseState, column: IntArray, silent_ms: int,
     t1 = t0 + k * period + silent_ms
     spikes = resume_kernel(net, neurons, ext, t0, t1, response.stimulus_current)
     counts = response.counts
+    record = response.spikes
     if spikes.shape[0]:
         counts = counts + np.bincount(spikes[:, 1], minlength=counts.shape[0])
+        if record is not None:
+            record = np.concatenate([record, spikes])
     return ResponseState(network=response.network, level_neurons=lv,
                          stimulus_current=response.stimulus_current,
                          sample_period_ms=period, time_ms=t1,
-                         n_samples=response.n_samples + k, counts=counts, neurons=neurons)
+                         n_samples=response.n_samples + k, counts=counts, neurons=neurons,
+                         spikes=record)
