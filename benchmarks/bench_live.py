@@ -15,11 +15,11 @@ subjects × 2 trials, run on a held-out simulated trial at 20 Hz.
   wait (`marker_delay_s`, the time a marker sent with its first sample gets to arrive).
   CPU share = this process's CPU time / wall time while running (polling included).
 
-In event mode CTTM extends the previous prefix's state by each sample
-(`CTTMClassifier.start_prefix`); ``--whole-prefix`` also times the same model predicting
-the whole prefix at every sample, as before that path existed. The 1-minute load average
-is printed before and after: on a shared machine it says how far the numbers can be
-trusted.
+In event mode CTTM and CTTM+ extend the previous prefix's state by each sample
+(`CTTMClassifier.start_prefix`, `CTTMPlusClassifier.start_prefix`); ``--whole-prefix``
+also times the same model predicting the whole prefix at every sample, as before that
+path existed. The 1-minute load average is printed before and after: on a shared machine
+it says how far the numbers can be trusted.
 
 Targets: p99 ≤ 5 ms per sample, CPU ≤ 10 % of one core at 20 Hz.
 
@@ -74,6 +74,14 @@ def _data(seconds: float) -> tuple[list, tuple[Recording, Annotations]]:
     ann = Annotations(onset_s=ann.onset_s[keep], duration_s=ann.duration_s[keep],
                       label=ann.label[keep], source=ann.source)
     return train, (short, ann)
+
+
+def _n_encodings(model: Any) -> int:
+    """Encodings the model reads (CTTM+: those of its first front end)."""
+    extractor = getattr(model, "feature_extractor_", None)
+    if extractor is None and getattr(model, "fronts_", None):
+        extractor = model.fronts_[0].extractor
+    return len(getattr(extractor, "selected_names_", []) or [])
 
 
 def _model(method: str, train: list, mode: str) -> tuple[Any, Any]:
@@ -204,8 +212,7 @@ def main() -> None:
         bench_without_lsl(model, spec, rec, ann)  # warm-up (numba compilation, caches)
         block = {"fit_s": fit_s,
                  "mode": spec.mode,
-                 "n_encodings": len(getattr(getattr(model, "feature_extractor_", None),
-                                            "selected_names_", []) or []),
+                 "n_encodings": _n_encodings(model),
                  "without_lsl": bench_without_lsl(model, spec, rec, ann)}
         if args.whole_prefix and hasattr(model, "start_prefix") and spec.mode == "event":
             block["without_lsl_whole_prefix"] = bench_without_lsl(model, spec, rec, ann,
