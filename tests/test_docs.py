@@ -256,6 +256,15 @@ def test_the_readme_shows_the_demo_headline_table():
         "README.md lacks the headline table rendered from docs/results/demo.json:\n" + table)
 
 
+def test_the_readme_shows_the_overview_across_datasets():
+    from cttm.evaluation.results import read_results
+    from cttm.results_doc import render_overview
+
+    table = render_overview([read_results(f) for f in sorted(RESULTS.glob("*.json"))])
+    assert table in _text(ROOT / "README.md"), (
+        "README.md lacks the overview rendered from docs/results/*.json:\n" + table)
+
+
 def test_the_index_lists_every_page():
     listed = {Path(target.partition("#")[0]).name
               for target in relative_links(_text(DOCS / "index.md"))}

@@ -29,11 +29,16 @@ from cttm.models.svm import (
 )
 from cttm.report import PAPER_NOTE, markdown_table
 
-__all__ = ["HEADLINE_TAUS", "reproduce_command", "render_headline", "render_results",
-           "render_results_doc"]
+__all__ = ["HEADLINE_TAUS", "OVERVIEW_METHODS", "OVERVIEW_TAUS", "reproduce_command",
+           "render_headline", "render_overview", "render_results", "render_results_doc"]
 
 # The τ of the README's short table: the paper's early, middle and full observations.
 HEADLINE_TAUS = (0.1, 0.3, 0.5, 1.0)
+
+# The README's table across datasets: the paper's method, the spiking variants, the floor
+# and the field's anchors, at an early and a middle observation.
+OVERVIEW_METHODS = ("cttm", "cttm-plus", "cttm-joint", "prefix-lr", "minirocket", "teaser")
+OVERVIEW_TAUS = (0.3, 0.5)
 
 # The bootstrap replicates `cttm evaluate` draws unless told otherwise (--n-boot).
 DEFAULT_N_BOOT = 2000
@@ -152,6 +157,59 @@ def render_headline(results: Mapping[str, Any], taus: Sequence[float] = HEADLINE
     if floor is not None:
         rows.append(["*all-give floor*"] + [_value(floor)] * len(index))
     return markdown_table(_tau_header(taus), rows)
+
+
+def _dataset_label(results: Mapping[str, Any]) -> str:
+    name = str(results["dataset"]["name"])
+    return "simulator" if name.startswith("synthetic") else name
+
+
+def render_overview(results: Sequence[Mapping[str, Any]],
+                    methods: Sequence[str] = OVERVIEW_METHODS,
+                    taus: Sequence[float] = OVERVIEW_TAUS) -> str:
+    """The README's table across datasets: macro-F1 of `methods`, one column per dataset
+    (the simulator, hri, watch, blink, then any other) and τ, "—" where a method was not
+    run on a dataset.
+
+    A method's value on a dataset comes from the first of `results` (in the order given)
+    that holds it. Files of one dataset must come from one protocol (the same folds and
+    seeds): where two of them hold prefix-lr, its macro-F1 must agree, or a DataError
+    says which files differ.
+
+    Returns
+    -------
+    str
+        A Markdown table, without a trailing newline.
+    """
+    grouped: dict[str, list[Mapping[str, Any]]] = {}
+    for res in results:
+        grouped.setdefault(_dataset_label(res), []).append(res)
+    first = ("simulator", "hri", "watch", "blink")
+    by_dataset = {d: grouped[d] for d in sorted(
+        grouped, key=lambda d: (first.index(d) if d in first else len(first), d))}
+    header = ["method"] + [f"{d} τ={float(t):g}" for d in by_dataset for t in taus]
+    for label, files in by_dataset.items():
+        reference = [f for f in files if "prefix-lr" in f["methods"]]
+        for other in reference[1:]:
+            if other["methods"]["prefix-lr"]["macro_f1"] != \
+                    reference[0]["methods"]["prefix-lr"]["macro_f1"]:
+                raise DataError(f"Two results files of {label} disagree on prefix-lr: they "
+                                "come from different folds or seeds and cannot share a "
+                                "table.")
+    rows: list[list[Any]] = []
+    for method in methods:
+        row: list[Any] = [method]
+        for files in by_dataset.values():
+            holder = next((f for f in files if method in f["methods"]), None)
+            for t in taus:
+                if holder is None:
+                    row.append("—")
+                    continue
+                i = _tau_index(holder, [t])[0]
+                block = holder["methods"][method]
+                row.append(_value(block["macro_f1"][i]))
+        rows.append(row)
+    return markdown_table(header, rows)
 
 
 def _dataset_spec(dataset: Mapping[str, Any]) -> str:

@@ -152,3 +152,22 @@ def test_a_committed_results_file_renders_its_own_numbers():
 def test_no_files_is_an_error():
     with pytest.raises(DataError, match="No results.json"):
         render_results_doc([])
+
+
+def test_the_overview_takes_each_method_from_the_first_file_that_holds_it():
+    from cttm.results_doc import render_overview
+
+    a, b = small_results(), small_results()
+    b["methods"] = {"prefix-lr": a["methods"]["prefix-lr"], "minirocket": copy.deepcopy(
+        a["methods"]["prefix-lr"])}
+    b["methods"]["minirocket"]["macro_f1"] = [0.123] * len(b["taus"])
+    table = render_overview([a, b], methods=("prefix-lr", "minirocket", "teaser"),
+                            taus=(1.0,))
+    lines = table.splitlines()
+    assert lines[0].startswith("| method |") and lines[2].startswith("| prefix-lr |")
+    assert lines[3] == "| minirocket | 0.12 |" and lines[4] == "| teaser | — |"
+    # two files of one dataset with different prefix-lr cells are two protocols
+    b["methods"]["prefix-lr"] = copy.deepcopy(a["methods"]["prefix-lr"])
+    b["methods"]["prefix-lr"]["macro_f1"] = [0.5] * len(b["taus"])
+    with pytest.raises(DataError, match="disagree on prefix-lr"):
+        render_overview([a, b], methods=("prefix-lr",), taus=(1.0,))
