@@ -163,3 +163,32 @@ def test_a_pause_inside_one_push_is_not_filled():
     assert not np.any((rows > 2.0 + g.max_gap_s) & (rows < 602.0))
     restarted = [c for c in _rows(*chunks) if c.restarted]
     assert len(restarted) == 1 and restarted[0].times_s[0] >= 602.0
+
+
+@pytest.mark.parametrize("jump_s", [10.0, 600.0])
+def test_the_last_row_before_a_common_jump_does_not_depend_on_how_samples_are_chunked(
+        jump_s):
+    """Two aligned streams jump ahead together. Before: when the samples after the jump
+    came in the same pull as the last ones before it, the last row before the jump was
+    skipped (the restart was checked first), so the live loop lost a row and its
+    prediction that the offline run of the same data has (seen in the soak run)."""
+    t = np.concatenate([np.arange(40) * 0.05, 2.0 + jump_s + np.arange(40) * 0.05])
+    v2, v1 = np.arange(160.0).reshape(80, 2), np.arange(80.0)[:, None]
+
+    fresh = (False, False)  # as the live loop pulls them: both delivered just now
+
+    def rows(split):
+        g = _grid()
+        chunks = []
+        for part in ((slice(0, split), slice(split, 80)) if split else (slice(0, 80),)):
+            chunks += [g.push(1, t[part], v1[part], stale_ok=fresh),
+                       g.push(0, t[part], v2[part], stale_ok=fresh)]
+        chunks.append(g.flush(fresh))
+        assert g.n_restarts == 1
+        return (np.concatenate([c.times_s for c in chunks]),
+                np.vstack([c.values for c in chunks]))
+
+    apart, together = rows(40), rows(0)
+    np.testing.assert_array_equal(together[0], apart[0])
+    np.testing.assert_array_equal(together[1], apart[1])
+    assert together[0].size == 80 and together[0][39] == pytest.approx(1.95)

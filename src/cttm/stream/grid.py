@@ -197,13 +197,15 @@ class SampleGrid:
         return [t[-1] if t.size else -math.inf for t in self._times]
 
     def _resume_after_gap(self, g: float) -> float | None:
-        """Where the grid restarts when every stream's next sample after instant `g` lies
-        more than `max_gap_s` ahead (a common clock jump, or all streams back after a
+        """Where the grid restarts when every stream's next sample at or after instant `g`
+        lies more than `max_gap_s` ahead (a common clock jump, or all streams back after a
         pause), whatever their phases: the latest of those samples. None while a stream
-        has a sample within the gap or has not sent its next one yet."""
+        has a sample within the gap or has not sent its next one yet. A stream's sample
+        at `g` itself makes `g` the last row before the gap, not part of it: it is
+        emitted however the samples after the gap were chunked."""
         nexts = []
         for t in self._times:
-            i = int(np.searchsorted(t, g + _TOLERANCE_S, side="right"))
+            i = int(np.searchsorted(t, g - _TOLERANCE_S, side="left"))
             if i >= t.size or t[i] - g <= self.max_gap_s:
                 return None
             nexts.append(float(t[i]))
