@@ -391,3 +391,33 @@ def test_an_event_without_a_give_gets_a_keep_marker_at_its_end(pylsl_loopback, u
     assert stamp == pytest.approx(t0 + 0.3, abs=1e-6)
     row = (tmp_path / "d.tsv").read_text().splitlines()[1].split("\t")
     assert row[1:4] == ["keep", "0.200000", "6"] and float(row[4]) == pytest.approx(t0)
+
+
+def test_a_long_run_keeps_a_bounded_latency_history(pylsl_loopback, unique_name):
+    """Before: the loop kept two latencies per predicted row for ever (≈ 4 MiB per hour at
+    20 Hz in window mode, measured by the soak run), so an unattended node grew without
+    bound."""
+    from cttm.stream.live import LATENCY_HISTORY
+
+    a = unique_name("A")
+    out_a = lsl.make_outlet(lsl.OutletSpec(a, "T", ("x",), 20.0, "double64"))
+    loop = LiveLoop(_Constant(), _spec(a), "0" * 64, [a], timeout_s=5.0,
+                    prefix=unique_name("node"), status=False, warm=False)
+    try:
+        t0, chunk = lsl.local_clock(), 40  # 2 s of data per push: within the 3 s buffer
+        n = LATENCY_HISTORY + 2 * chunk
+        for k0 in range(0, n, chunk):
+            out_a.push_chunk(np.ones((chunk, 1)), [t0 + k / 20.0 for k in range(k0, k0 + chunk)])
+            deadline = time.monotonic() + 3.0
+            while loop.n_rows < k0 + chunk - 1 and time.monotonic() < deadline:
+                loop.poll()
+                time.sleep(0.002)
+        predicted = loop.n_rows - 3  # the first 3 rows fill the 4-sample window
+        assert predicted > LATENCY_HISTORY
+        assert len(loop.latencies_s) == len(loop.end_to_end_s) == LATENCY_HISTORY
+        assert loop.first_latency_s > 0
+        report = loop.status_report()
+        assert report["latency_ms"]["p99"] > 0
+    finally:
+        loop.close()
+        del out_a

@@ -441,9 +441,9 @@ def live_command(
         loop.close()
     if stopped_by:
         console.print(f"stopped by {stopped_by[0]}")
-    lat = sorted(loop.latencies_s)
+    lat = sorted(loop.latencies_s)  # the last LATENCY_HISTORY predicted rows
     p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1e3 if lat else math.nan
-    first = (f"; first prediction {loop.latencies_s[0] * 1e3:.1f} ms" if lat else "")
+    first = (f"; first prediction {loop.first_latency_s * 1e3:.1f} ms" if lat else "")
     console.print(f"ended: {loop.n_rows} rows, {loop.n_invalid_rows} invalid, "
                   f"{loop.n_decisions} decisions; p99 row-to-push {p99:.1f} ms{first}")
 

@@ -17,6 +17,7 @@ first; an onset that still comes late takes the samples already held
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import re
@@ -36,9 +37,9 @@ from cttm.stream.lsl import DecisionOutlets, MarkerInlet, SensorInlet, configure
 from cttm.stream.modelfile import model_description
 from cttm.stream.predictor import Decision, StreamingPredictor, StreamingSpec
 
-__all__ = ["BUFFER_SLACK_S", "DECISION_LOG_COLUMNS", "LIVE_OPTIONS", "RATE_TOLERANCE",
-           "RATE_WINDOW", "LiveLoop", "inlet_buffer_s", "parse_marker", "read_live_config",
-           "warm_up"]
+__all__ = ["BUFFER_SLACK_S", "DECISION_LOG_COLUMNS", "LATENCY_HISTORY", "LIVE_OPTIONS",
+           "RATE_TOLERANCE", "RATE_WINDOW", "LiveLoop", "inlet_buffer_s", "parse_marker",
+           "read_live_config", "warm_up"]
 
 DECISION_LOG_COLUMNS = ("time_s", "label", "p_give", "n_samples", "onset_s")
 STATUS_PERIOD_S = 1.0  # the status stream's period
@@ -48,6 +49,10 @@ STATUS_PERIOD_S = 1.0  # the status stream's period
 RATE_WINDOW = 10
 RATE_TOLERANCE = 0.2
 BUFFER_SLACK_S = 2  # inlet buffer beyond what the model can use: a stall this long loses nothing
+# Latencies kept (the last rows'): a node that runs for days must not keep one per row.
+# One minute of rows at 20 Hz (the latency benchmark's longest run); the status stream
+# reports the last 1000.
+LATENCY_HISTORY = 1200
 
 _START = re.compile(r"^\s*(?:(?P<label>.+?)\s*[_\- ]\s*)?start\s*$|^\s*onset\s*$", re.I)
 _END = re.compile(r"^\s*(?:(?P<label>.+?)\s*[_\- ]\s*)?end\s*$", re.I)
@@ -249,8 +254,11 @@ class LiveLoop:
         self.n_rows = 0
         self.n_invalid_rows = 0
         self.n_decisions = 0
-        self.latencies_s: list[float] = []  # row taken → P(give)/decision pushed
-        self.end_to_end_s: list[float] = []  # row's sample timestamp → pushed (LSL clock)
+        # the last LATENCY_HISTORY predicted rows': row taken → P(give)/decision pushed, and
+        # row's sample timestamp → pushed (LSL clock)
+        self.latencies_s: deque[float] = deque(maxlen=LATENCY_HISTORY)
+        self.end_to_end_s: deque[float] = deque(maxlen=LATENCY_HISTORY)
+        self.first_latency_s = math.nan  # the first predicted row's
         self.last_row_time = math.nan
         self.first_row_time = math.nan
         self._stop = threading.Event()
@@ -309,6 +317,8 @@ class LiveLoop:
             pushed, clock = time.monotonic(), local_clock()
             for p, t, started in rows:
                 if math.isfinite(p):
+                    if math.isnan(self.first_latency_s):
+                        self.first_latency_s = pushed - started
                     self.latencies_s.append(pushed - started)
                     self.end_to_end_s.append(clock - t)
         if self.outlets is not None and self.outlets.status is not None and \
@@ -384,7 +394,8 @@ class LiveLoop:
             self._rate_count[s] = 0
             self._nonfinite_channels[s] = set()
         self._status_at = now_wall
-        lat = np.asarray(self.latencies_s[-1000:]) * 1e3
+        recent = itertools.islice(self.latencies_s, max(0, len(self.latencies_s) - 1000), None)
+        lat = np.fromiter(recent, dtype=np.float64) * 1e3
         last = self.decisions[-1] if self.decisions else None
         return {
             "time_s": round(now, 4), "model_sha256": self.sha256,
