@@ -23,8 +23,18 @@ trusted.
 
 Targets: p99 ≤ 5 ms per sample, CPU ≤ 10 % of one core at 20 Hz.
 
+``--soak`` is the endurance run instead (`live_soak`, whose docstring states every rule):
+``--soak-minutes`` (60) of simulated streams with faults injected in every
+``--soak-cycle-minutes`` (10), replayed ``--speed`` (20) times faster than real time
+through the live loop in window mode (W = 20, hop 1; prefix-lr by default); it prints the
+checks (decisions against the offline streaming evaluation, stale decisions, the grid),
+the resident memory's slope, latency and CPU share, and exits with status 1 when a check
+fails. ``--soak-figure FILE`` also draws resident memory against stream time.
+
     python benchmarks/bench_live.py [--seconds 30] [--methods cttm,prefix-lr] [--no-lsl]
                                     [--whole-prefix] [--cache DIR] [--json]
+    python benchmarks/bench_live.py --soak [--soak-minutes 60] [--speed 20]
+                                    [--methods prefix-lr] [--soak-figure FILE] [--json]
 """
 
 from __future__ import annotations
@@ -35,6 +45,7 @@ import multiprocessing as mp
 import os
 import platform
 import resource
+import sys
 import time
 import uuid
 from typing import Any
@@ -176,10 +187,133 @@ def bench_with_lsl(model: Any, spec: Any, seconds: float, session: str) -> dict:
             "decisions": loop.n_decisions, "marker_delay_ms": loop.marker_delay_s * 1e3}
 
 
+def _soak_table(result: dict) -> None:
+    """The soak's figures and checks as a table."""
+    from rich.console import Console
+    from rich.table import Table
+
+    r, d, rss, lat = (result["rows"], result["decisions"], result["rss_mib"],
+                      result["latency_row_to_push"])
+    table = Table(title=f"soak: {result['method']} window {result['window_samples']}, "
+                        f"{result['duration_s'] / 60:g} min of streams at "
+                        f"{result['speed']:g}× ({result['wall_s']:.0f} s wall)")
+    table.add_column("what")
+    table.add_column("figure", justify="right")
+    rows = [
+        ("grid rows seen / expected", f"{r['seen']} / {r['expected']}"),
+        ("rows missing, unexpected, repeated", f"{r['missing']}, {r['unexpected']}, "
+                                               f"{r['repeated']}"),
+        ("invalid rows emitted into a common gap (allowed)", str(r["emitted_into_a_gap"])),
+        ("rows with other values", str(r["values_differ"])),
+        ("rows flagged otherwise than the rule", str(r["validity_differs"])),
+        ("rows invalid (of them in rate margins)", f"{r['invalid']} "
+                                                   f"({r['invalid_in_rate_margins']})"),
+        ("predictor resets misplaced", str(r["resets_misplaced"])),
+        ("decisions live / offline", f"{d['live']} / {d['offline']}"),
+        ("decisions only live, only offline, differing",
+         f"{d['only_live']}, {d['only_offline']}, {d['differ']}"),
+        ("max |ΔP(give)| of matched decisions", f"{d['max_abs_dp']:.3g}"),
+        ("decision markers read back (differing)", f"{d['received_on_lsl']} "
+                                                   f"({d['lsl_markers_differ']})"),
+        ("decisions from stale data", str(result["stale_decisions"])),
+        ("decisions overlapping a rate change", str(
+            result["decisions_overlapping_rate_change"])),
+        ("RSS start / end / max (MiB)", f"{rss['start']:.1f} / {rss['end']:.1f} / "
+                                        f"{rss['max']:.1f}"),
+        (f"RSS slope, MiB per stream hour (from {rss['slope_from_stream_s'] / 60:.1f} min)",
+         f"{rss['slope_per_stream_hour']:+.3f} (bound {rss['bound_per_stream_hour']:g})"),
+        ("RSS slope, MiB per stream hour (whole run)",
+         f"{rss['slope_per_stream_hour_whole_run']:+.3f}"),
+        ("row-to-push latency p50 / p99 / max (ms)",
+         f"{lat['p50_ms']:.2f} / {lat['p99_ms']:.2f} / {lat['max_ms']:.1f}"),
+        ("longest pause of the loop / inlet buffer (ms of wall time)",
+         f"{result['longest_stall_ms']:.0f} / {result['inlet_buffer_wall_ms']:.0f}"),
+        ("CPU share: loop / replay (of one core)",
+         f"{100 * result['cpu_share_loop']:.1f} % / {100 * result['cpu_share_replay']:.1f} %"),
+        ("speed asked / achieved", f"{result['speed']:g}× / {result['achieved_speed']:.1f}×"),
+        ("load average (1 min) before / after",
+         f"{result['load_average_1min']['before']:.2f} / "
+         f"{result['load_average_1min']['after']:.2f}"),
+    ]
+    rep, want = result["notes"]["reported"], result["notes"]["expected_at_least"]
+    rows += [(f"notes: {kind}", f"{rep[kind]} (≥ {want[kind]})" if kind != "clock back"
+              else f"{rep[kind]} (0)") for kind in want]
+    for what, figure in rows:
+        table.add_row(what, figure)
+    console = Console()
+    console.print(table)
+    console.print(f"{len(result['faults'])} faults injected:")
+    for line in result["faults"]:
+        console.print("  " + line)
+    console.print("PASS" if not result["failures"] else
+                  "FAIL: " + "; ".join(result["failures"]))
+
+
+def _soak_figure(results: dict, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for method, result in results.items():
+        trace = np.asarray(result["rss_trace"])
+        if trace.size:
+            ax.plot(trace[:, 0] * 60.0, trace[:, 1],
+                    label=f"{method}: slope {result['rss_mib']['slope_per_stream_hour']:+.2f}"
+                          " MiB/h")
+    ax.set_xlabel("stream time (min)")
+    ax.set_ylabel("resident memory (MiB)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def soak_main(args: argparse.Namespace) -> int:
+    """The endurance run (`live_soak`); 1 when a check failed."""
+    import live_soak
+    from rich.progress import Progress
+
+    live_soak.session_id()  # loopback liblsl, before any LSL call
+    train, _ = _data(args.seconds)
+    results = {}
+    speeds = [float(v) for v in str(args.speed).split(",") if v.strip()]
+    for method in [m.strip() for m in args.methods.split(",") if m.strip()]:
+        model, spec = _cached_model(method, train, "window", args.cache)
+        for speed in speeds:
+            with Progress(transient=True, disable=args.json) as bar:
+                task = bar.add_task(f"soak {method} at {speed:g}×",
+                                    total=args.soak_minutes * 60.0)
+                result = live_soak.run_soak(
+                    model, spec, duration_s=args.soak_minutes * 60.0,
+                    cycle_s=args.soak_cycle_minutes * 60.0, speed=speed,
+                    progress=lambda done, total, t=task: bar.update(t, completed=done))
+            results[method if len(speeds) == 1 else f"{method}@{speed:g}"] = result
+            if not args.json:
+                _soak_table(result)
+    if args.soak_figure:
+        _soak_figure(results, args.soak_figure)
+    if args.json:
+        print(json.dumps({"machine": f"{platform.machine()}, {os.cpu_count()} cores",
+                          "soak": results}, indent=2))
+    return 1 if any(r["failures"] for r in results.values()) else 0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=30.0)
-    parser.add_argument("--methods", default="cttm,prefix-lr")
+    parser.add_argument("--methods", default=None,
+                        help="default: cttm,prefix-lr (prefix-lr with --soak)")
+    parser.add_argument("--soak", action="store_true",
+                        help="the endurance run instead of the latency benchmark")
+    parser.add_argument("--soak-minutes", type=float, default=60.0)
+    parser.add_argument("--soak-cycle-minutes", type=float, default=10.0,
+                        help="every fault is injected once per cycle (at least 3 min)")
+    parser.add_argument("--speed", default="20",
+                        help="replay speed of the soak (× real time); several, comma-separated, "
+                             "run one soak each")
+    parser.add_argument("--soak-figure", default=None,
+                        help="draw resident memory against stream time into this file")
     parser.add_argument("--mode", choices=("event", "window"), default="event")
     parser.add_argument("--no-lsl", action="store_true")
     parser.add_argument("--cache", default=None,
@@ -189,6 +323,10 @@ def main() -> None:
                         help="also time predicting the whole prefix at every sample")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
+    if args.soak:
+        args.methods = args.methods or "prefix-lr"
+        sys.exit(soak_main(args))
+    args.methods = args.methods or "cttm,prefix-lr"
     session = f"bench-{uuid.uuid4().hex[:8]}"
     from cttm.stream.lsl import configure_lsl
 
