@@ -192,3 +192,24 @@ def test_the_last_row_before_a_common_jump_does_not_depend_on_how_samples_are_ch
     np.testing.assert_array_equal(together[0], apart[0])
     np.testing.assert_array_equal(together[1], apart[1])
     assert together[0].size == 80 and together[0][39] == pytest.approx(1.95)
+
+
+def test_streams_back_one_by_one_after_a_common_pause_get_no_rows_in_the_pause():
+    """Both streams pause for 60 s and have been silent long enough to be stale; 'a'
+    comes back a moment before 'b'. Before: the grid held the last samples into the pause
+    (2 valid rows, whose samples were at most max_wait_s old, then invalid ones up to
+    max_gap_s) before it restarted, and the live loop could predict on them; whether it
+    did depended on whether a pull fell between the two streams' returns (seen in the
+    soak run after the dropout of all streams)."""
+    t = np.concatenate([np.arange(40) * 0.05, 62.0 + np.arange(40) * 0.05])
+    v2, v1 = np.arange(160.0).reshape(80, 2), np.arange(80.0)[:, None]
+    g = _grid()
+    chunks = [g.push(0, t[:40], v2[:40], stale_ok=(False, False)),
+              g.push(1, t[:40], v1[:40], stale_ok=(False, False)),
+              # 'a' is back; both have been silent for long (stale_ok), 'b' not yet back
+              g.push(0, t[40:], v2[40:], stale_ok=(True, True)),
+              g.push(1, t[40:], v1[40:], stale_ok=(False, False)), g.flush((False, False))]
+    rows = np.concatenate([c.times_s for c in chunks])
+    assert not np.any((rows > 1.95 + 1e-9) & (rows < 62.0 - 1e-9)), rows[38:45]
+    np.testing.assert_allclose(rows, t)
+    assert np.concatenate([c.valid for c in chunks]).all() and g.n_restarts == 1

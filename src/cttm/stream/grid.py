@@ -211,6 +211,19 @@ class SampleGrid:
             nexts.append(float(t[i]))
         return max(nexts)
 
+    def _fed_near(self, g: float, behind: Sequence[int]) -> bool:
+        """Whether a stream that is not behind instant `g` has a sample within `max_gap_s`
+        at or after it. When the only streams ahead are ahead across a gap (the first to
+        come back after a common pause, or a common jump), `g` lies in the gap: the grid
+        waits for the others (and restarts) instead of holding the last samples into it."""
+        for s, t in enumerate(self._times):
+            if s in behind:
+                continue
+            i = int(np.searchsorted(t, g - _TOLERANCE_S, side="left"))
+            if i < t.size and t[i] - g <= self.max_gap_s:
+                return True
+        return False
+
     def _restart(self, at_s: float, g: float, notes: list[str]) -> None:
         notes.append(f"grid restarted at {at_s:.3f} (gap or clock jump of {at_s - g:+.3f} s)")
         self._origin, self._k = at_s, 0
@@ -243,7 +256,7 @@ class SampleGrid:
             behind = [s for s, t in enumerate(latest) if t < g - _TOLERANCE_S]
             may = stale_ok is None or all(stale_ok[s] for s in behind)
             if behind and (lead - g <= self.max_wait_s or g - laggard > self.max_gap_s
-                           or not may):
+                           or not may or not self._fed_near(g, behind)):
                 # Wait for the silent stream; past max_gap_s the grid pauses until a
                 # restart (nothing is filled over a long gap).
                 break
