@@ -25,7 +25,7 @@ Targets: p99 ≤ 5 ms per sample, CPU ≤ 10 % of one core at 20 Hz.
 
 ``--soak`` is the endurance run instead (`live_soak`, whose docstring states every rule):
 ``--soak-minutes`` (60) of simulated streams with faults injected in every
-``--soak-cycle-minutes`` (10), replayed ``--speed`` (20) times faster than real time
+``--soak-cycle-minutes`` (10), replayed ``--speed`` (10) times faster than real time
 through the live loop in window mode (W = 20, hop 1; prefix-lr by default); it prints the
 checks (decisions against the offline streaming evaluation, stale decisions, the grid),
 the resident memory's slope, latency and CPU share, and exits with status 1 when a check
@@ -33,7 +33,7 @@ fails. ``--soak-figure FILE`` also draws resident memory against stream time.
 
     python benchmarks/bench_live.py [--seconds 30] [--methods cttm,prefix-lr] [--no-lsl]
                                     [--whole-prefix] [--cache DIR] [--json]
-    python benchmarks/bench_live.py --soak [--soak-minutes 60] [--speed 20]
+    python benchmarks/bench_live.py --soak [--soak-minutes 60] [--speed 10]
                                     [--methods prefix-lr] [--soak-figure FILE] [--json]
 """
 
@@ -194,6 +194,7 @@ def _soak_table(result: dict) -> None:
 
     r, d, rss, lat = (result["rows"], result["decisions"], result["rss_mib"],
                       result["latency_row_to_push"])
+    e = result["decisions_on_received_rows"]
     table = Table(title=f"soak: {result['method']} window {result['window_samples']}, "
                         f"{result['duration_s'] / 60:g} min of streams at "
                         f"{result['speed']:g}× ({result['wall_s']:.0f} s wall)")
@@ -203,16 +204,18 @@ def _soak_table(result: dict) -> None:
         ("grid rows seen / expected", f"{r['seen']} / {r['expected']}"),
         ("rows missing, unexpected, repeated", f"{r['missing']}, {r['unexpected']}, "
                                                f"{r['repeated']}"),
-        ("invalid rows emitted into a common gap (allowed)", str(r["emitted_into_a_gap"])),
         ("rows with other values", str(r["values_differ"])),
         ("rows flagged otherwise than the rule", str(r["validity_differs"])),
         ("rows invalid (of them in rate margins)", f"{r['invalid']} "
                                                    f"({r['invalid_in_rate_margins']})"),
         ("predictor resets misplaced", str(r["resets_misplaced"])),
-        ("decisions live / offline", f"{d['live']} / {d['offline']}"),
-        ("decisions only live, only offline, differing",
+        ("decisions live / offline (the recording)", f"{d['live']} / {d['offline']}"),
+        ("  only live, only offline, differing",
          f"{d['only_live']}, {d['only_offline']}, {d['differ']}"),
-        ("max |ΔP(give)| of matched decisions", f"{d['max_abs_dp']:.3g}"),
+        ("  max |ΔP(give)| of matched decisions", f"{d['max_abs_dp']:.3g}"),
+        ("decisions offline on the rows as received", str(e["offline"])),
+        ("  only live, only offline, differing",
+         f"{e['only_live']}, {e['only_offline']}, {e['differ']}"),
         ("decision markers read back (differing)", f"{d['received_on_lsl']} "
                                                    f"({d['lsl_markers_differ']})"),
         ("decisions from stale data", str(result["stale_decisions"])),
@@ -309,7 +312,7 @@ def main() -> None:
     parser.add_argument("--soak-minutes", type=float, default=60.0)
     parser.add_argument("--soak-cycle-minutes", type=float, default=10.0,
                         help="every fault is injected once per cycle (at least 3 min)")
-    parser.add_argument("--speed", default="20",
+    parser.add_argument("--speed", default="10",
                         help="replay speed of the soak (× real time); several, comma-separated, "
                              "run one soak each")
     parser.add_argument("--soak-figure", default=None,

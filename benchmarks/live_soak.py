@@ -32,19 +32,19 @@ What it does (`run_soak`; `benchmarks/bench_live.py --soak` prints it):
      (it needs `RATE_WINDOW` intervals to see the change, and flags every row of the poll
      in which it does, so which rows fall on each side depends on how samples were
      chunked); `margin` is the inlet buffer's span, the most data one poll can hold.
-     One exception to "every row once": when the streams come back after a common pause,
-     all of them have been silent longer than the loop's `silent_s`, so a poll that sees
-     the first stream's samples before the others' may emit rows into the gap (at most
-     `max_gap_s` of them) before the grid restarts; they are allowed when flagged
-     invalid, and counted.
    - *decisions*: the loop's decisions equal, in time, label, samples used and P(give)
      (bit for bit), those of the offline streaming evaluation
      (`cttm.stream.online.stream_recording`) of the expected grid, one segment per grid
      restart (a fresh predictor, as the loop's reset), with the invalid rows as NaN (the
      predictor treats both alike) and the loop's flags inside the rate-change margins;
-     and the decisions read back from ``<prefix>-decisions`` are the same markers.
+     the same for the offline evaluation of the rows as the loop received them (values
+     and flags from the tap, a fresh predictor at each of its resets), which separates
+     the loop's logic from delivery (rows lost when the loop did not run for longer than
+     its inlet buffer lasts); and the decisions read back from ``<prefix>-decisions`` are
+     the same markers.
    - *stale*: no decision's window holds a row whose held sample is older than
-     `max_wait_s`, a NaN, or rows of two segments (a decision across a stop or a jump);
+     `max_wait_s`, a NaN, or rows of two segments (a decision across a stop or a jump),
+     nor, as received, a row missing, flagged invalid or after a reset of the predictor;
      decisions whose window overlaps a rate change are counted (not stale: their samples
      are at most one 10 Hz period old).
    - *memory*: the least-squares slope of RSS against stream time after the first 10 % of
@@ -272,8 +272,7 @@ class ExpectedGrid:
     stream's held sample is at most `max_wait_s` old; finite[k]; segment[k]: which run of
     rows between grid restarts (-1: none); starts: the first row of each segment;
     rate_core[k], rate_margin[k]: inside a rate change (its margins excluded) / within
-    `margin_s` of its start or end; gap_fill[k]: within `max_gap_s` after the last row
-    before a common gap (where the loop may emit invalid rows: see `soak_report`).
+    `margin_s` of its start or end.
     """
 
     present: np.ndarray
@@ -285,7 +284,6 @@ class ExpectedGrid:
     rate_core: np.ndarray
     rate_margin: np.ndarray
     rate_span: np.ndarray
-    gap_fill: np.ndarray
     margin_s: float
 
     @property
@@ -305,7 +303,6 @@ def expected_grid(data: SoakData, channel_names: Sequence[str], *, max_wait_s: f
                  strict=True)
     n = round(float(every[-1]) * RATE_HZ) + 1
     present = np.zeros(n, dtype=bool)
-    gap_fill = np.zeros(n, dtype=bool)
     segment = np.full(n, -1, dtype=np.int64)
     starts = []
     for i, (lo, hi) in enumerate(bounds):
@@ -315,7 +312,6 @@ def expected_grid(data: SoakData, channel_names: Sequence[str], *, max_wait_s: f
         present[k0:k1 + 1] = True
         segment[k0:k1 + 1] = i
         starts.append(k0)
-        gap_fill[k1 + 1:k1 + 1 + round(max_gap_s * RATE_HZ)] = True
     grid = np.arange(n) / RATE_HZ
     index = {name: m for m, name in enumerate(channel_names)}
     values = np.full((n, len(channel_names)), np.nan)
@@ -341,8 +337,7 @@ def expected_grid(data: SoakData, channel_names: Sequence[str], *, max_wait_s: f
         rate_margin[k_lo:k_lo + k_m] = True
         rate_margin[k_hi:k_hi + k_m] = True
     return ExpectedGrid(present, values, fresh, finite, segment, np.asarray(starts),
-                        rate_core, rate_margin & present, rate_span, gap_fill & ~present,
-                        margin_s)
+                        rate_core, rate_margin & present, rate_span, margin_s)
 
 
 # -- the tap on the loop's predictor ---------------------------------------------------
@@ -357,6 +352,7 @@ class _Tap:
         self.seen = np.zeros(n, dtype=np.int32)
         self.valid = np.zeros(n, dtype=bool)
         self.values_ok = np.zeros(n, dtype=bool)
+        self.values = np.full(grid.values.shape, np.nan)  # the rows as received
         self.reset_at = np.zeros(n, dtype=bool)
         self.p = np.full(n, np.nan)
         self.dec_k = np.full(n, -1, dtype=np.int64)
@@ -389,8 +385,10 @@ class _Tap:
         inside = 0 <= k < self.seen.size
         if inside:
             on_time = abs(time_s - self.offset - k / RATE_HZ) < 1e-6
-            self.values_ok[k] = on_time and np.array_equal(
-                np.asarray(sample, dtype=np.float64), self.grid.values[k], equal_nan=True)
+            row = np.asarray(sample, dtype=np.float64)
+            self.values[k] = row
+            self.values_ok[k] = on_time and np.array_equal(row, self.grid.values[k],
+                                                           equal_nan=True)
         p, decision = self._step(sample, time_s, valid)
         self.n_rows += 1
         if inside:
@@ -498,7 +496,7 @@ class SoakRun:
 
 
 def run_soak(model: Any, spec: Any, *, duration_s: float = 3600.0, cycle_s: float = 600.0,
-             speed: float = 20.0, seed: int = 0, rss_every_s: float = 1.0,
+             speed: float = 10.0, seed: int = 0, rss_every_s: float = 1.0,
              progress: Callable[[float, float], None] | None = None,
              slope_bound_mib_per_h: float = SLOPE_BOUND_MIB_PER_H) -> dict[str, Any]:
     """`replay_through_loop`, then `soak_report`: every figure and ``failures``, the
@@ -639,6 +637,41 @@ def offline_decisions(model: Any, spec: Any, grid: ExpectedGrid,
     return out
 
 
+def received_decisions(model: Any, spec: Any, tap: _Tap) -> list[tuple[int, int, float, int]]:
+    """The offline streaming evaluation of the rows as the loop received them (values and
+    validity flags from the tap), one fresh predictor from each of the loop's resets."""
+    k = np.flatnonzero(tap.seen == 1)
+    if k.size == 0:
+        return []
+    cut = np.flatnonzero(tap.reset_at[k][1:] | (np.diff(k) != 1)) + 1
+    out = []
+    for part in np.split(k, cut):
+        signals = tap.values[part].copy()
+        signals[~tap.valid[part]] = np.nan
+        rec = Recording(signals=signals, channel_names=tuple(spec.channel_names),
+                        sample_rate_hz=RATE_HZ, subject=SUBJECT, trial="soak",
+                        start_time_s=float(part[0]) / RATE_HZ)
+        _, decisions = stream_recording(model, spec, rec)
+        out += [(round(d.time_s * RATE_HZ), d.label, d.p_give, d.n_samples)
+                for d in decisions]
+    return out
+
+
+def _compare(live: list, offline: list) -> dict[str, Any]:
+    live_at = {d[0]: d for d in live}
+    off_at = {d[0]: d for d in offline}
+    only_live = sorted(set(live_at) - set(off_at))
+    only_off = sorted(set(off_at) - set(live_at))
+    differ = [k for k in set(live_at) & set(off_at) if live_at[k] != off_at[k]]
+    both = sorted(set(live_at) & set(off_at))
+    return {"live": len(live), "offline": len(offline), "only_live": len(only_live),
+            "only_offline": len(only_off), "differ": len(differ),
+            "max_abs_dp": max((abs(live_at[k][2] - off_at[k][2]) for k in both),
+                              default=0.0),
+            "first_mismatches_s": [k / RATE_HZ for k in
+                                   sorted(only_live + only_off + differ)[:10]]}
+
+
 def soak_report(soak: SoakRun, model: Any, *,
                 slope_bound_mib_per_h: float = SLOPE_BOUND_MIB_PER_H) -> dict[str, Any]:
     """Check a soak (module docstring) against the offline streaming evaluation of
@@ -654,13 +687,7 @@ def soak_report(soak: SoakRun, model: Any, *,
         "expected": int(grid.present.sum()),
         "seen": int(seen.sum()),
         "missing": int((grid.present & ~seen).sum()),
-        # After a common pause every stream has been silent for longer than the loop's
-        # `silent_s`; when the first one is back, a poll that comes before the others'
-        # samples may emit rows into the gap (at most `max_gap_s` of them, all invalid)
-        # before the grid restarts. Counted, allowed.
-        "emitted_into_a_gap": int((seen & grid.gap_fill & ~tap.valid).sum()),
-        "unexpected": int((seen & ~grid.present & ~(grid.gap_fill & ~tap.valid)).sum())
-        + tap.n_outside,
+        "unexpected": int((seen & ~grid.present).sum()) + tap.n_outside,
         "repeated": int((tap.seen > 1).sum()),
         "values_differ": int((check & ~tap.values_ok).sum()),
         "validity_differs": int((outside & (tap.valid != grid.valid)).sum()),
@@ -670,7 +697,7 @@ def soak_report(soak: SoakRun, model: Any, *,
                                                            grid.starts[1:])).sum()),
     }
     where = {"missing": grid.present & ~seen,
-             "unexpected": seen & ~grid.present & ~(grid.gap_fill & ~tap.valid),
+             "unexpected": seen & ~grid.present,
              "values_differ": check & ~tap.values_ok,
              "validity_differs": outside & (tap.valid != grid.valid)}
     rows["first_at_s"] = {key: [round(float(k) / RATE_HZ, 2) for k in np.flatnonzero(m)[:5]]
@@ -680,14 +707,11 @@ def soak_report(soak: SoakRun, model: Any, *,
     n_live = tap.n_decisions
     live = [(int(tap.dec_k[i]), int(tap.dec_label[i]), float(tap.dec_p[i]),
              int(tap.dec_n[i])) for i in range(n_live)]
-    live_at = {d[0]: d for d in live}
-    off_at = {d[0]: d for d in offline}
-    only_live = sorted(set(live_at) - set(off_at))
-    only_off = sorted(set(off_at) - set(live_at))
-    differ = [k for k in set(live_at) & set(off_at) if live_at[k] != off_at[k]]
-    both = sorted(set(live_at) & set(off_at))
-    max_dp = max((abs(live_at[k][2] - off_at[k][2]) for k in both), default=0.0)
-    # stale: a decision's window holds a stale or non-finite row, or two segments
+    against_recording = _compare(live, offline)
+    against_received = _compare(live, received_decisions(model, spec, tap))
+    # stale: a decision's window holds a row that is stale or non-finite by the
+    # recording, rows of two segments, or, as the loop received them, a row it did not
+    # get once, one it flagged invalid, or a reset after the window's first row
     W = int(spec.window_samples)
     stale, off_rate = [], 0
     for k, *_ in live:
@@ -695,7 +719,9 @@ def soak_report(soak: SoakRun, model: Any, *,
         inside = window.min() >= 0 and window.max() < grid.present.size
         ok = inside and bool(grid.present[window].all() and grid.fresh[window].all()
                              and grid.finite[window].all()
-                             and np.unique(grid.segment[window]).size == 1)
+                             and np.unique(grid.segment[window]).size == 1
+                             and (tap.seen[window] == 1).all() and tap.valid[window].all()
+                             and not tap.reset_at[window[1:]].any())
         if not ok:
             stale.append(k)
         elif grid.rate_span[window].any():
@@ -722,12 +748,9 @@ def soak_report(soak: SoakRun, model: Any, *,
         "achieved_speed": (data.duration_s / wall) if wall > 0 else math.nan,
         "load_average_1min": {"before": run["load"][0], "after": run["load"][1]},
         "rows": rows,
-        "decisions": {"live": n_live, "offline": len(offline), "only_live": len(only_live),
-                      "only_offline": len(only_off), "differ": len(differ),
-                      "max_abs_dp": max_dp, "received_on_lsl": soak.markers,
-                      "lsl_markers_differ": soak.markers_differ + abs(soak.markers
-                                                                      - n_live),
-                      "first_mismatches": sorted(only_live + only_off + differ)[:10]},
+        "decisions": dict(against_recording, received_on_lsl=soak.markers,
+                          lsl_markers_differ=soak.markers_differ + abs(soak.markers - n_live)),
+        "decisions_on_received_rows": against_received,
         "stale_decisions": len(stale), "stale_at": stale[:10],
         "decisions_overlapping_rate_change": off_rate,
         "notes": {"reported": reported, "expected_at_least": wanted,
@@ -755,10 +778,13 @@ def soak_report(soak: SoakRun, model: Any, *,
                 "resets_misplaced"):
         if rows[key]:
             failures.append(f"grid: {rows[key]} rows {key.replace('_', ' ')}")
+    for key, what in (("decisions", "the recording"),
+                      ("decisions_on_received_rows", "the rows as received")):
+        d = out[key]
+        if d["only_live"] or d["only_offline"] or d["differ"]:
+            failures.append(f"decisions against {what}: {d['only_live']} only live, "
+                            f"{d['only_offline']} only offline, {d['differ']} differ")
     d = out["decisions"]
-    if d["only_live"] or d["only_offline"] or d["differ"]:
-        failures.append(f"decisions: {d['only_live']} only live, {d['only_offline']} only "
-                        f"offline, {d['differ']} differ")
     if d["lsl_markers_differ"]:
         failures.append(f"decisions stream: {d['lsl_markers_differ']} markers differ")
     if stale:

@@ -76,6 +76,7 @@ def test_a_short_soak_with_every_fault_decides_as_offline_without_stale_data(
     assert rows["invalid"] > 0  # the dropout, NaN bursts and rate change were flagged
     assert decisions["live"] == decisions["offline"] > 5 and decisions["max_abs_dp"] == 0.0
     assert decisions["received_on_lsl"] == decisions["live"]
+    assert report["decisions_on_received_rows"]["offline"] == decisions["live"]
     assert report["stale_decisions"] == 0
     reported, wanted = report["notes"]["reported"], report["notes"]["expected_at_least"]
     assert wanted["grid restarted"] == 2 and reported["grid restarted"] == 2
@@ -94,7 +95,8 @@ def test_the_soak_fails_when_decisions_rows_staleness_or_memory_do_not_hold(
     bound = SHORT_RUN_BOUND_MIB_PER_H
     # A model whose P(give) differs by 1e-6: every decision differs from the offline one.
     nudged = soak.soak_report(short_soak, _Nudged(model), slope_bound_mib_per_h=bound)
-    assert any(f.startswith("decisions:") for f in nudged["failures"]), nudged["failures"]
+    for what in ("the recording", "the rows as received"):
+        assert any(f.startswith(f"decisions against {what}:") for f in nudged["failures"])
     assert nudged["decisions"]["differ"] + nudged["decisions"]["only_live"] > 0
 
     tap, grid = short_soak.tap, short_soak.grid
