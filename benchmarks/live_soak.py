@@ -15,7 +15,7 @@ What it does (`run_soak`; `benchmarks/bench_live.py --soak` prints it):
    pushed.
 3. **Loop.** This process runs the `cttm.stream.live.LiveLoop` a user runs (status stream
    on, default waits), with a tap on its predictor that records, for every grid row, its
-   time, whether its values equal the expected ones, its validity flag and its P(give),
+   values, whether they equal the expected ones, its validity flag and its P(give),
    into arrays allocated (and touched) before the run, so that the run's own bookkeeping
    does not grow the resident memory it measures. Its decisions stream is read back over
    LSL. Resident memory (``VmRSS``) is sampled every `rss_every_s`.
@@ -27,11 +27,12 @@ What it does (`run_soak`; `benchmarks/bench_live.py --soak` prints it):
      all streams and after the clock jump), the predictor was reset exactly at those
      restarts, and every row's validity flag is the rule's: a row is invalid when a
      stream's held sample is older than the grid's `max_wait_s` (the single-stream
-     dropout) or a value is NaN, and, for a rate change, in ``[start + margin, end)``.
-     Within `margin` of a rate change's start and end the flag is the loop's rate watch's
-     (it needs `RATE_WINDOW` intervals to see the change, and flags every row of the poll
-     in which it does, so which rows fall on each side depends on how samples were
-     chunked); `margin` is the inlet buffer's span, the most data one poll can hold.
+     dropout) or a value is NaN, and, for a rate change, in
+     ``[start + margin, end - margin)``. Within `margin` on either side of a rate change's
+     start and end the flag is the loop's rate watch's (it needs `RATE_WINDOW` intervals
+     to see the change, and flags every row of the poll in which it does, rows from
+     before the change included, so which rows fall on each side depends on how samples
+     were chunked); `margin` is the inlet buffer's span, the most data one poll can hold.
    - *decisions*: the loop's decisions equal, in time, label, samples used and P(give)
      (bit for bit), those of the offline streaming evaluation
      (`cttm.stream.online.stream_recording`) of the expected grid, one segment per grid
@@ -47,9 +48,10 @@ What it does (`run_soak`; `benchmarks/bench_live.py --soak` prints it):
      nor, as received, a row missing, flagged invalid or after a reset of the predictor;
      decisions whose window overlaps a rate change are counted (not stale: their samples
      are at most one 10 Hz period old).
-   - *memory*: the least-squares slope of RSS against stream time after the first 10 % of
-     the run (allocator and caches settling), in MiB per hour of streaming, must stay
-     under `SLOPE_BOUND_MIB_PER_H`.
+   - *memory*: the least-squares slope of RSS against stream time, in MiB per hour of
+     streaming, after the first 10 % of the run (allocator and caches settling) and once
+     the loop's latency history (`LATENCY_HISTORY` rows, bounded by design) is full, must
+     stay under `SLOPE_BOUND_MIB_PER_H`.
    - *faults reported*: the loop's notes hold at least the stale, NaN, restart, reset,
      all-streams-stopped and rate notes the schedule implies.
 
@@ -272,7 +274,7 @@ class ExpectedGrid:
     stream's held sample is at most `max_wait_s` old; finite[k]; segment[k]: which run of
     rows between grid restarts (-1: none); starts: the first row of each segment;
     rate_core[k], rate_margin[k]: inside a rate change (its margins excluded) / within
-    `margin_s` of its start or end.
+    `margin_s` on either side of its start or end.
     """
 
     present: np.ndarray
@@ -333,9 +335,9 @@ def expected_grid(data: SoakData, channel_names: Sequence[str], *, max_wait_s: f
         lo, hi = data.stamp_times(np.array([f.start_s, f.start_s + f.duration_s]))
         k_lo, k_hi, k_m = round(lo * RATE_HZ), round(hi * RATE_HZ), round(margin_s * RATE_HZ)
         rate_span[k_lo:k_hi] = True
-        rate_core[k_lo + k_m:k_hi] = True
-        rate_margin[k_lo:k_lo + k_m] = True
-        rate_margin[k_hi:k_hi + k_m] = True
+        rate_core[k_lo + k_m:k_hi - k_m] = True
+        rate_margin[max(0, k_lo - k_m):k_lo + k_m] = True
+        rate_margin[k_hi - k_m:k_hi + k_m] = True
     return ExpectedGrid(present, values, fresh, finite, segment, np.asarray(starts),
                         rate_core, rate_margin & present, rate_span, margin_s)
 
