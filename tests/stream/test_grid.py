@@ -163,3 +163,53 @@ def test_a_pause_inside_one_push_is_not_filled():
     assert not np.any((rows > 2.0 + g.max_gap_s) & (rows < 602.0))
     restarted = [c for c in _rows(*chunks) if c.restarted]
     assert len(restarted) == 1 and restarted[0].times_s[0] >= 602.0
+
+
+@pytest.mark.parametrize("jump_s", [10.0, 600.0])
+def test_the_last_row_before_a_common_jump_does_not_depend_on_how_samples_are_chunked(
+        jump_s):
+    """Two aligned streams jump ahead together. Before: when the samples after the jump
+    came in the same pull as the last ones before it, the last row before the jump was
+    skipped (the restart was checked first), so the live loop lost a row and its
+    prediction that the offline run of the same data has (seen in the soak run)."""
+    t = np.concatenate([np.arange(40) * 0.05, 2.0 + jump_s + np.arange(40) * 0.05])
+    v2, v1 = np.arange(160.0).reshape(80, 2), np.arange(80.0)[:, None]
+
+    fresh = (False, False)  # as the live loop pulls them: both delivered just now
+
+    def rows(split):
+        g = _grid()
+        chunks = []
+        for part in ((slice(0, split), slice(split, 80)) if split else (slice(0, 80),)):
+            chunks += [g.push(1, t[part], v1[part], stale_ok=fresh),
+                       g.push(0, t[part], v2[part], stale_ok=fresh)]
+        chunks.append(g.flush(fresh))
+        assert g.n_restarts == 1
+        return (np.concatenate([c.times_s for c in chunks]),
+                np.vstack([c.values for c in chunks]))
+
+    apart, together = rows(40), rows(0)
+    np.testing.assert_array_equal(together[0], apart[0])
+    np.testing.assert_array_equal(together[1], apart[1])
+    assert together[0].size == 80 and together[0][39] == pytest.approx(1.95)
+
+
+def test_streams_back_one_by_one_after_a_common_pause_get_no_rows_in_the_pause():
+    """Both streams pause for 60 s and have been silent long enough to be stale; 'a'
+    comes back a moment before 'b'. Before: the grid held the last samples into the pause
+    (2 valid rows, whose samples were at most max_wait_s old, then invalid ones up to
+    max_gap_s) before it restarted, and the live loop could predict on them; whether it
+    did depended on whether a pull fell between the two streams' returns (seen in the
+    soak run after the dropout of all streams)."""
+    t = np.concatenate([np.arange(40) * 0.05, 62.0 + np.arange(40) * 0.05])
+    v2, v1 = np.arange(160.0).reshape(80, 2), np.arange(80.0)[:, None]
+    g = _grid()
+    chunks = [g.push(0, t[:40], v2[:40], stale_ok=(False, False)),
+              g.push(1, t[:40], v1[:40], stale_ok=(False, False)),
+              # 'a' is back; both have been silent for long (stale_ok), 'b' not yet back
+              g.push(0, t[40:], v2[40:], stale_ok=(True, True)),
+              g.push(1, t[40:], v1[40:], stale_ok=(False, False)), g.flush((False, False))]
+    rows = np.concatenate([c.times_s for c in chunks])
+    assert not np.any((rows > 1.95 + 1e-9) & (rows < 62.0 - 1e-9)), rows[38:45]
+    np.testing.assert_allclose(rows, t)
+    assert np.concatenate([c.valid for c in chunks]).all() and g.n_restarts == 1
