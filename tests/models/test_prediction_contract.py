@@ -23,6 +23,7 @@ from cttm.exceptions import ConfigError, DataError
 from cttm.experiment import ANCHOR_METHODS, METHODS
 from cttm.models import (
     CTTMClassifier,
+    CTTMJointClassifier,
     CTTMPlusClassifier,
     DTWClassifier,
     IshiiClassifier,
@@ -71,6 +72,7 @@ def _estimators():
         "prefix-lr": PrefixLogisticClassifier(taus=TAUS, **kw),
         "cttm-plus": CTTMPlusClassifier(SMALL, taus=TAUS, n_features=2,
                                         readout=("svm-macro", "lr"), grid=GRID, **kw),
+        "cttm-joint": CTTMJointClassifier(SMALL, taus=TAUS, early_taus=(0.3,), **kw),
         "nonmyopic": NonMyopicClassifier(taus=TAUS, **kw),
         **({"minirocket": MiniRocketRidgeClassifier(taus=TAUS, n_kernels=84, **kw),
             "teaser": TEASERClassifier(taus=TAUS, n_kernels=84, **kw)} if AEON_HERE else {}),

@@ -9,10 +9,11 @@ from typer.testing import CliRunner
 import cttm.experiment
 from cttm.cli import app
 from cttm.config import PAPER_TAUS, CTTMConfig, FeatureConfig, TrainingConfig
-from cttm.experiment import ANCHOR_METHODS, METHODS, resolve_dataset, run_experiment
+from cttm.experiment import resolve_dataset, run_experiment
+from cttm.models.registry import method_names
 
 # The demo runs every method but the anchors, which run only when named.
-DEMO_METHODS = [m for m in METHODS if m not in ANCHOR_METHODS]
+DEMO_METHODS = list(method_names(in_demo=True))  # what `cttm demo` runs
 
 runner = CliRunner()
 FAST = CTTMConfig(features=FeatureConfig(n_selected=2),
