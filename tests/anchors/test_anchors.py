@@ -96,6 +96,9 @@ request = json.loads((root / "request.json").read_text())
 task = request["task"]
 if task == "crash":
     sys.exit(3)
+if task == "killed":
+    import os, signal
+    os.kill(os.getpid(), signal.SIGTERM)
 with np.load(root / "input.npz", allow_pickle=False) as data:
     arrays = {k: data[k] for k in data.files}
 if task == "fail":
@@ -133,6 +136,9 @@ def test_a_worker_failure_or_crash_is_one_clear_error(fake_worker):
     with pytest.raises(DataError, match=r"exited with status 3 without a response.*make "
                                         r"anchors"):
         bridge.run_task("crash", {}, {"x": np.zeros(1)}, python=fake_worker)
+    # a worker stopped by a signal is said to be, not to lack aeon
+    with pytest.raises(DataError, match=r"\(task 'killed'\) was stopped by signal 15"):
+        bridge.run_task("killed", {}, {"x": np.zeros(1)}, python=fake_worker)
 
 
 def test_an_environment_without_aeon_says_to_rebuild_it():
@@ -379,3 +385,42 @@ def test_teaser_on_a_grid_short_of_the_whole_event_also_decides_at_its_end():
     assert set(label.tolist()) <= {0, 1} and set(when.tolist()) <= {0.3, 0.6, 1.0}
     labels, proba = model.predict_with_proba_taus(X_test, [0.3, 0.6])
     assert labels.shape == (2, len(X_test)) and np.allclose(proba.sum(axis=2), 1.0)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_a_worker_whose_caller_is_killed_stops_too(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import time
+
+    # a request whose input is a FIFO nobody writes: the worker blocks reading it
+    (tmp_path / "request.json").write_text(json.dumps({"protocol": 1, "task": "versions",
+                                                       "params": {}}))
+    os.mkfifo(tmp_path / "input.npz")
+    caller = subprocess.Popen(
+        [sys.executable, "-c", "import subprocess, sys, time; p = subprocess.Popen([sys."
+         f"executable, '-I', {str(bridge.WORKER)!r}, {str(tmp_path)!r}]); print(p.pid, "
+         "flush=True); time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    worker = int(caller.stdout.readline())
+
+    def alive() -> bool:
+        try:
+            with open(f"/proc/{worker}/stat") as f:
+                return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+        except FileNotFoundError:
+            return False
+
+    try:
+        time.sleep(0.5)
+        assert alive()  # blocked on its input
+        caller.kill()
+        caller.wait(timeout=5)
+        deadline = time.monotonic() + 10
+        while alive() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not alive(), "the worker outlived the process that started it"
+    finally:
+        if alive():
+            os.kill(worker, signal.SIGKILL)
+        caller.stdout.close()

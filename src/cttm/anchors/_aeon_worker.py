@@ -256,5 +256,25 @@ def main(folder: str) -> int:
     return status
 
 
+def _die_with_parent() -> None:
+    """On Linux, have this worker stopped (SIGTERM) when the process that started it dies,
+    so that a killed evaluation leaves no aeon fit running on (a fit may take hours)."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import os
+    import signal
+
+    parent = os.getppid()
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent died before the request could be made
+        sys.exit(1)
+
+
 if __name__ == "__main__":
+    _die_with_parent()
     sys.exit(main(sys.argv[1]))

@@ -146,6 +146,9 @@ def run_task(task: str, params: Mapping[str, Any], arrays: Mapping[str, Any], *,
                 f"The aeon environment's Python {exe} cannot be run ({exc}). Rebuild it "
                 "with `make anchors`.") from None
         response_path = root / "response.json"
+        if not response_path.is_file() and proc.returncode < 0:
+            raise DataError(f"The aeon worker (task {task!r}) was stopped by signal "
+                            f"{-proc.returncode} before it answered.")
         if not response_path.is_file():
             tail = (proc.stderr or "").strip().splitlines()[-3:]
             raise DataError(f"The aeon worker (task {task!r}) exited with status "
