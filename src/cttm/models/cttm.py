@@ -30,7 +30,6 @@ from cttm._validation import (
 from cttm.config import PAPER_TAUS, CTTMConfig
 from cttm.descriptors.nhnf import nhnf_from_counts
 from cttm.exceptions import ConfigError, DataError
-from cttm.features.filterbank import filter_reach
 from cttm.models._constraints import Constraint, choice, constraints
 from cttm.models._contract import (
     EarlyPredictionMixin,
@@ -44,6 +43,7 @@ from cttm.models.snn_bank import (
     checked_sample,
     fit_snn_front_end,
     prefix_levels,
+    prefix_lookahead,
     resolve_config,
     restore_snn_front_end,
 )
@@ -489,11 +489,8 @@ class CTTMPrefixState:
     def __init__(self, model: CTTMClassifier) -> None:
         check_fitted(model, _FITTED)
         self.model = model
-        feat = model._config().features
-        lookahead = max(filter_reach(f, alignment=feat.filter_alignment)[1]
-                        for f in feat.filters)
         self._spiking = SpikingPrefix(model.feature_extractor_, model.quantizer_, model.bank_,
-                                      lookahead)
+                                      prefix_lookahead(model._config()))
         self._samples: list[np.ndarray] = []
         self._descriptor: np.ndarray | None = None
 

@@ -37,7 +37,6 @@ from cttm.descriptors.nhnf import nhnf_from_counts
 from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import ConfigError, DataError
 from cttm.features.extractor import FeatureExtractor
-from cttm.features.filterbank import filter_reach
 from cttm.models._constraints import Constraint, constraints, int_in, one_or_more
 from cttm.models._contract import (
     EarlyPredictionMixin,
@@ -51,6 +50,7 @@ from cttm.models.snn_bank import (
     SpikingFrontEnd,
     SpikingPrefix,
     checked_sample,
+    prefix_lookahead,
     resolve_config,
     train_snn_bank,
 )
@@ -922,9 +922,7 @@ class CTTMPlusPrefixState:
     def __init__(self, model: CTTMPlusClassifier) -> None:
         check_fitted(model, _FITTED)
         self.model = model
-        feat = model._config().features
-        self.lookahead = max(filter_reach(f, alignment=feat.filter_alignment)[1]
-                             for f in feat.filters)
+        self.lookahead = prefix_lookahead(model._config())
         timed = ("windowed", "nhnf-no-tail")
         needs_spikes = [False] * len(model.fronts_)
         for p, choice in enumerate(model.choices_):

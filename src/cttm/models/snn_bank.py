@@ -27,6 +27,7 @@ from cttm.encoding.mapping import level_neuron_map
 from cttm.encoding.quantize import PercentileQuantizer
 from cttm.exceptions import ConfigError, DataError
 from cttm.features.extractor import FeatureExtractor
+from cttm.features.filterbank import filter_reach
 from cttm.snn.raster import RasterBatch
 from cttm.snn.simulate import (
     ResponseState,
@@ -40,8 +41,8 @@ from cttm.snn.simulate import (
 from cttm.snn.topology import Network, build_network
 
 __all__ = ["SNNBank", "SpikingFrontEnd", "SpikingPrefix", "checked_sample", "fit_snn_front_end",
-           "prefix_levels",
-           "presentation_order", "resolve_config", "restore_snn_front_end", "train_snn_bank"]
+           "prefix_levels", "prefix_lookahead", "presentation_order", "resolve_config",
+           "restore_snn_front_end", "train_snn_bank"]
 
 
 def presentation_order(n_patterns: int, n_presentations: int,
@@ -340,6 +341,13 @@ class SpikingFrontEnd:
         `config` is the one it was fitted with (``features.n_selected`` = the bank's m)."""
         extractor, quantizer, bank = restore_snn_front_end(arrays, config, channel_names)
         return cls(extractor=extractor, quantizer=quantizer, bank=bank)
+
+
+def prefix_lookahead(config: CTTMConfig) -> int:
+    """Samples after a sample before its levels are final: the filters' reach after it
+    (2 with centred filters, 0 with ``filter_alignment="causal"``)."""
+    feat = config.features
+    return max(filter_reach(f, alignment=feat.filter_alignment)[1] for f in feat.filters)
 
 
 def checked_sample(sample: Any, n_channels: int) -> np.ndarray:
