@@ -24,6 +24,7 @@ __all__ = [
     "plot_firing_map",
     "plot_firing_maps_grid",
     "plot_nhnf_over_raster",
+    "plot_paired_differences",
     "plot_polychronous_groups",
     "plot_trial",
     "strongest_groups",
@@ -48,6 +49,14 @@ def _matplotlib() -> Any:
             "Plotting needs matplotlib: pip install matplotlib"
         ) from None
     return matplotlib, Figure
+
+
+def _finish(fig: Any, out: str | Path | None) -> Any:
+    """Lay the figure out, save it to `out` when given, and return it."""
+    fig.tight_layout()
+    if out is not None:
+        fig.savefig(out, dpi=90)
+    return fig
 
 
 def _as_raster(
@@ -336,10 +345,35 @@ def plot_f1_curves(
     protocol = results["dataset"].get("protocol", "leave-one-group-out")
     protocol = "leave-one-subject-out" if protocol == "leave-one-group-out" else protocol
     fig.suptitle(f"{results['dataset'].get('name', 'dataset')}: {protocol}", fontsize=10)
-    fig.tight_layout()
-    if out is not None:
-        fig.savefig(out, dpi=90)
-    return fig
+    return _finish(fig, out)
+
+
+def plot_paired_differences(pairs: dict, *, metric: str = "macro_f1",
+                            title: str | None = None, out: str | Path | None = None):
+    """Paired differences (method − reference) of `metric` per τ with their 95 % intervals.
+
+    `pairs` is what `cttm.evaluation.results.pair_many` returns (``cttm compare --out``);
+    a line at 0 is "no difference", each method's band its paired interval.
+    """
+    _, Figure = _matplotlib()
+    taus = np.asarray(pairs["taus"], dtype=float)
+    fig = Figure(figsize=(6.4, 4))
+    ax = fig.subplots()
+    for method, block in pairs["differences"].items():
+        color, marker = _METHOD_STYLE.get(method, ("tab:orange", "x"))
+        diff = np.asarray(block[metric]["diff"], dtype=float)
+        ci = np.asarray(block[metric]["ci"], dtype=float)
+        ax.plot(taus, diff, marker=marker, color=color, lw=1.6, ms=5, label=method)
+        ax.fill_between(taus, ci[:, 0], ci[:, 1], color=color, alpha=0.15, lw=0)
+    ax.axhline(0.0, color="k", lw=1)
+    ax.set_xlabel("observed fraction τ")
+    ax.set_ylabel(f"{metric}: method − {pairs['reference']} (paired 95 % CI)")
+    ax.set_xlim(0.05, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    if title:
+        ax.set_title(title, fontsize=10)
+    return _finish(fig, out)
 
 
 def plot_nhnf_over_raster(
@@ -379,10 +413,7 @@ def plot_nhnf_over_raster(
              color="tab:green")
     axh.set_xlabel("NHNF h_b (firings / ms)")
     axh.set_title(f"NHNF, B = {n_bins}", fontsize=9)
-    fig.tight_layout()
-    if out is not None:
-        fig.savefig(out, dpi=90)
-    return fig
+    return _finish(fig, out)
 
 
 def strongest_groups(groups: Any, n: int) -> np.ndarray:
@@ -475,7 +506,4 @@ def plot_polychronous_groups(
         ax.tick_params(labelsize=7)
     if title:
         fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    if out is not None:
-        fig.savefig(out, dpi=90)
-    return fig
+    return _finish(fig, out)

@@ -9,7 +9,7 @@ from cttm.cli._common import PANELS
 
 PANEL_OF = {
     "Data": ["simulate", "info", "plot-trial", "import", "agreement", "features"],
-    "Evaluate": ["evaluate", "demo", "ablation", "evaluate-online", "tables"],
+    "Evaluate": ["evaluate", "demo", "ablation", "evaluate-online", "tables", "compare"],
     "Deploy": ["train", "inspect", "predict", "raster", "groups"],
     "Live": ["train-live", "replay", "live"],
     "Study": ["study"],

@@ -1,4 +1,4 @@
-"""The Evaluate panel of `cttm`: evaluate, demo, tables.
+"""The Evaluate panel of `cttm`: evaluate, demo, tables, compare.
 
 Each command parses its arguments and calls `cttm.experiment` / `cttm.report`; no logic
 lives here.
@@ -195,3 +195,65 @@ def tables_command(
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text, encoding="utf-8")
     console.print(f"wrote {out} ({len(results)} results files)")
+
+
+@app.command("compare", rich_help_panel="Evaluate")
+@clean_errors
+def compare_command(
+    results: Annotated[list[Path], typer.Argument(
+        help="results.json files of the same dataset and folds (`cttm evaluate` runs).")],
+    reference: Annotated[str, typer.Option("--reference", help="The method every other "
+                                                               "one is paired with.")],
+    methods: Annotated[str | None, typer.Option(
+        "--methods", help="Comma-separated methods to pair (default: all but the "
+                          "reference).")] = None,
+    metric: Annotated[str, typer.Option(help="Metric of the table and figure.")]
+    = "macro_f1",
+    n_boot: Annotated[int | None, typer.Option(
+        help="Subject-bootstrap replicates (default: the reference file's).")] = None,
+    seed: Annotated[int | None, typer.Option(
+        help="Seed of the replicates (default: the reference file's).")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Also write the differences (JSON) and, beside it, a figure (.png).")]
+    = None,
+    force: ForceOption = False,
+) -> None:
+    """Paired subject-bootstrap differences between methods of different results files.
+
+    Runs of the same dataset, folds and seed test the same events, so their per-subject
+    counts pair exactly as if the methods had been evaluated together: the replicates are
+    those one `cttm evaluate` of all of them would draw.
+    """
+    from cttm.evaluation.bootstrap import CI_METRICS
+    from cttm.evaluation.results import pair_many, read_results, write_results
+    from cttm.exceptions import ConfigError
+
+    if metric not in CI_METRICS:
+        raise ConfigError(f"--metric must be one of {', '.join(CI_METRICS)}. Got {metric!r}.")
+    if out is not None:
+        output_path(out, force=force, kind="file")
+    files = [(str(p), read_results(p)) for p in results]
+    wanted = None if methods is None else [m.strip() for m in methods.split(",") if m.strip()]
+    pairs = pair_many(files, reference, methods=wanted, n_boot=n_boot, seed=seed)
+    first = next(iter(pairs["differences"].values()), None)
+    boot = f"B = {first['n_boot']}, seed {first['seed']}" if first else "nothing to pair"
+    table = Table(title=f"{metric}: method − {reference}, paired subject bootstrap ({boot})")
+    table.add_column("method")
+    for t in pairs["taus"]:
+        table.add_column(f"τ={t:g}", justify="right")
+    for name, block in pairs["differences"].items():
+        cells = [f"{d:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+                 for d, (lo, hi) in zip(block[metric]["diff"], block[metric]["ci"],
+                                        strict=True)]
+        table.add_row(name, *cells)
+    console.print(table)
+    for name, path in pairs["files"].items():
+        console.print(f"[dim]{name}: {path}[/]")
+    if out is not None:
+        from cttm.plots import plot_paired_differences
+
+        write_results(out, pairs)
+        figure = out.with_suffix(".png")
+        plot_paired_differences(pairs, metric=metric, out=figure,
+                                title=f"paired differences to {reference}")
+        console.print(f"wrote {out} and {figure}")

@@ -28,8 +28,10 @@ __all__ = [
     "BootstrapPlan",
     "confusion_counts",
     "metrics_from_counts",
+    "paired_differences_from_counts",
     "percentile_interval",
     "plan_bootstrap",
+    "unit_counts",
 ]
 
 # Metrics derived from the pooled confusion matrix, in the order results.json lists them.
@@ -170,11 +172,19 @@ def unit_index(plan: BootstrapPlan, groups: np.ndarray) -> np.ndarray:
     return idx
 
 
+def unit_counts(plan: BootstrapPlan, y_true: np.ndarray, y_pred: np.ndarray,
+                groups: np.ndarray) -> np.ndarray:
+    """Confusion counts (tn, fp, fn, tp) per unit of `plan` and τ: (G, n_τ, 4)."""
+    return confusion_counts(y_true, y_pred, unit_index(plan, groups), plan.units.size)
+
+
 def replicate_metrics(plan: BootstrapPlan, y_true: np.ndarray, y_pred: np.ndarray,
                       groups: np.ndarray) -> dict[str, np.ndarray]:
     """Every CI metric in every replicate: dict of (B, n_τ) arrays."""
-    idx = unit_index(plan, groups)
-    per_unit = confusion_counts(y_true, y_pred, idx, plan.units.size)
+    return _replicates(plan, unit_counts(plan, y_true, y_pred, groups))
+
+
+def _replicates(plan: BootstrapPlan, per_unit: np.ndarray) -> dict[str, np.ndarray]:
     pooled = np.einsum("bg,gtc->btc", plan.weights, per_unit, optimize=True)
     return metrics_from_counts(pooled)
 
@@ -198,12 +208,30 @@ def paired_differences(plan: BootstrapPlan, y_true: np.ndarray, y_pred: np.ndarr
         {metric: {"diff": [point difference per τ], "ci": [[low, high] per τ],
         "p_greater": [share of replicates with difference > 0, per τ]}}
     """
+    return paired_differences_from_counts(plan, unit_counts(plan, y_true, y_pred, groups),
+                                          unit_counts(plan, y_true, y_ref, groups), level,
+                                          metrics)
+
+
+def paired_differences_from_counts(plan: BootstrapPlan, counts: np.ndarray,
+                                   counts_ref: np.ndarray, level: float = 0.95,
+                                   metrics: Sequence[str] = CI_METRICS) -> dict[
+                                       str, dict[str, list]]:
+    """`paired_differences` from per-unit confusion counts (G, n_τ, 4) of both methods.
+
+    Every metric is a function of the pooled counts, so the per-unit counts of two methods
+    on the same events are all a paired difference needs: this is how two results files
+    of the same folds are paired after the fact (`cttm.evaluation.results.pair_results`).
+    """
+    counts, counts_ref = (np.asarray(c, dtype=np.float64) for c in (counts, counts_ref))
+    if counts.ndim != 3 or counts.shape != counts_ref.shape \
+            or counts.shape[0] != plan.units.size or counts.shape[2] != 4:
+        raise DataError(f"Per-unit counts must both have shape (n_units={plan.units.size}, "
+                        f"n_taus, 4). Got {counts.shape} and {counts_ref.shape}.")
     ones = BootstrapPlan(units=plan.units, weights=np.ones((1, plan.units.size)),
                          seed=plan.seed, unit=plan.unit)
-    point_a = replicate_metrics(ones, y_true, y_pred, groups)
-    point_b = replicate_metrics(ones, y_true, y_ref, groups)
-    reps_a = replicate_metrics(plan, y_true, y_pred, groups)
-    reps_b = replicate_metrics(plan, y_true, y_ref, groups)
+    point_a, point_b = _replicates(ones, counts), _replicates(ones, counts_ref)
+    reps_a, reps_b = _replicates(plan, counts), _replicates(plan, counts_ref)
     out: dict[str, dict[str, list]] = {}
     for m in metrics:
         diff = reps_a[m] - reps_b[m]

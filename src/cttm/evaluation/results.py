@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import platform
+from collections.abc import Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -12,9 +13,11 @@ import numpy as np
 
 from cttm._version import __version__
 from cttm.evaluation.bootstrap import (
+    confusion_counts,
     early_decision_intervals,
     metric_intervals,
     paired_differences,
+    paired_differences_from_counts,
     plan_bootstrap,
 )
 from cttm.evaluation.loso import EarlyEvaluation
@@ -22,7 +25,9 @@ from cttm.evaluation.metrics import early_decisions
 from cttm.exceptions import ConfigError, DataError
 
 __all__ = ["DEFAULT_REFERENCE", "TIMING_KEYS", "add_intervals", "build_results",
-           "environment_versions", "read_results", "strip_timing", "write_results"]
+           "environment_versions", "group_confusions", "pair_many", "pair_results",
+           "read_results",
+           "strip_timing", "write_results"]
 
 # The method every other method's paired difference is taken against, by default.
 DEFAULT_REFERENCE = "prefix-lr"
@@ -76,7 +81,8 @@ def build_results(
     results = {
         "dataset": dataset,
         "taus": [float(t) for t in taus],
-        "methods": {name: ev.to_dict() for name, ev in evaluations.items()},
+        "methods": {name: {**ev.to_dict(), "confusion_by_group": group_confusions(ev)}
+                    for name, ev in evaluations.items()},
         # The nested result: each fold's threshold chosen on its training subjects.
         "early_decision_nested": {name: ev.nested_early_decision()
                                   for name, ev in evaluations.items()},
@@ -98,6 +104,159 @@ def build_results(
                       seed=seed if bootstrap_seed is None else bootstrap_seed,
                       reference=reference, level=level)
     return results
+
+
+def group_confusions(evaluation: EarlyEvaluation) -> dict[str, list[list[int]]]:
+    """Confusion counts of each tested subject (group) at each τ: {group: [[tn, fp, fn,
+    tp] per τ]}, groups sorted.
+
+    Every per-τ metric and its subject-bootstrap interval is a function of these counts,
+    so two results files of the same events can be paired afterwards (`pair_results`).
+    """
+    tested = evaluation.tested_index()
+    pred, _ = evaluation.pooled_predictions()
+    groups = np.asarray(evaluation.groups)[tested].astype(str)
+    units, index = np.unique(groups, return_inverse=True)
+    counts = confusion_counts(evaluation.y[tested], pred[:, tested], index, units.size)
+    return {str(u): counts[g].astype(np.int64).tolist() for g, u in enumerate(units)}
+
+
+def _group_counts(results: dict[str, Any], method: str, source: str) -> tuple[
+        np.ndarray, np.ndarray]:
+    """The sorted groups and (G, n_τ, 4) counts of `method` in a results object."""
+    methods = results.get("methods", {})
+    if method not in methods:
+        raise DataError(f"{source}: no method '{method}' (it holds: "
+                        f"{', '.join(methods) or 'none'}).")
+    by_group = methods[method].get("confusion_by_group")
+    if not isinstance(by_group, dict) or not by_group:
+        raise DataError(f"{source}: method '{method}' has no per-subject confusion counts "
+                        "('confusion_by_group'; files of an older cttm lack them): "
+                        "rerun its `cttm evaluate` to pair it with another file.")
+    units = np.array(sorted(by_group), dtype=str)
+    n_tau = len(results["taus"])
+    try:
+        counts = np.array([by_group[u] for u in units], dtype=np.float64)
+    except (TypeError, ValueError):
+        counts = np.empty(0)
+    if counts.shape != (units.size, n_tau, 4) or not np.all(np.isfinite(counts)) \
+            or np.any(counts < 0):
+        raise DataError(f"{source}: method '{method}': 'confusion_by_group' must hold "
+                        f"{n_tau} non-negative [tn, fp, fn, tp] rows per group.")
+    return units, counts
+
+
+def pair_results(results: dict[str, Any], method: str, reference_results: dict[str, Any],
+                 reference: str, *, sources: tuple[str, str] = ("results", "reference"),
+                 n_boot: int | None = None, seed: int | None = None,
+                 level: float = 0.95) -> dict[str, Any]:
+    """Paired subject-bootstrap differences (method − reference) across two results files.
+
+    The two runs must have tested the same events (same dataset, τ, subjects and each
+    subject's class counts at every τ). The replicates are those an evaluation of both
+    methods in one run would draw (same subjects, `n_boot` and `seed`; by default the
+    first file's), so the block equals that run's ``differences[method]``.
+
+    Parameters
+    ----------
+    sources : (str, str)
+        Names of the two files, for the errors.
+    """
+    for res, src in zip((results, reference_results), sources, strict=True):
+        for key in ("dataset", "taus", "methods"):
+            if key not in res:
+                raise DataError(f"{src}: missing key '{key}'; not a cttm results file.")
+    name_a, name_b = (_dataset_name(r) for r in (results, reference_results))
+    if name_a != name_b:
+        raise DataError(f"{sources[0]} is of dataset '{name_a}' and {sources[1]} of "
+                        f"'{name_b}': paired differences need the same events.")
+    taus_a, taus_b = results["taus"], reference_results["taus"]
+    if len(taus_a) != len(taus_b) or not np.allclose(taus_a, taus_b, rtol=0, atol=1e-9):
+        raise DataError(f"{sources[0]} and {sources[1]} were evaluated at different taus.")
+    units_a, counts_a = _group_counts(results, method, sources[0])
+    units_b, counts_b = _group_counts(reference_results, reference, sources[1])
+    if not np.array_equal(units_a, units_b):
+        raise DataError(f"{sources[0]} ('{method}') and {sources[1]} ('{reference}') tested "
+                        "different subjects: paired differences need the same events.")
+    for i, (a, b) in enumerate(zip(counts_a, counts_b, strict=True)):
+        # tn + fp: the subject's keep events; fn + tp: its give events, at every τ.
+        if not (np.array_equal(a[:, 0] + a[:, 1], b[:, 0] + b[:, 1])
+                and np.array_equal(a[:, 2] + a[:, 3], b[:, 2] + b[:, 3])):
+            raise DataError(f"Subject '{units_a[i]}' has other events in {sources[0]} "
+                            f"('{method}') than in {sources[1]} ('{reference}'): paired "
+                            "differences need the same events.")
+    if units_a.size < 2:
+        raise DataError("Pairing two results files resamples subjects: it needs at least 2 "
+                        f"tested subjects ({sources[0]} has {units_a.size}).")
+    boot = results.get("bootstrap", {})
+    n_boot = int(boot.get("n_boot", 2000)) if n_boot is None else n_boot
+    seed = int(boot.get("seed", results.get("seed", 0))) if seed is None else seed
+    plan = plan_bootstrap(units_a, n_boot=n_boot, seed=seed)
+    return {"reference": reference, "sources": list(sources), "n_boot": plan.n_boot,
+            "seed": plan.seed, "n_units": int(units_a.size),
+            **paired_differences_from_counts(plan, counts_a, counts_b, level)}
+
+
+def pair_many(files: Sequence[tuple[str, dict[str, Any]]], reference: str, *,
+              methods: Sequence[str] | None = None, n_boot: int | None = None,
+              seed: int | None = None, level: float = 0.95) -> dict[str, Any]:
+    """Every method of several results files paired with `reference` (`pair_results`).
+
+    Parameters
+    ----------
+    files : sequence of (name, results object)
+        Runs of the same dataset and folds. A method found in several files must have the
+        same per-subject counts in each (the same run settings); the first file holding a
+        method is the one cited.
+    methods : sequence of str, optional
+        The methods to pair (default: every method of the files but `reference`).
+
+    Returns
+    -------
+    dict
+        ``reference``, ``taus``, ``files`` (method → the file it was read from) and
+        ``differences`` (method → its `pair_results` block), in the order asked for.
+    """
+    if not files:
+        raise DataError("No results files to pair.")
+    where: dict[str, tuple[str, dict[str, Any]]] = {}
+    for name, res in files:
+        for method in res.get("methods", {}):
+            if method not in where:
+                where[method] = (name, res)
+                continue
+            first, first_res = where[method]
+            if first_res["methods"][method].get("confusion_by_group") != \
+                    res["methods"][method].get("confusion_by_group"):
+                raise DataError(f"Method '{method}' has other predictions in {name} than in "
+                                f"{first}: the two runs differ (settings, seed or version), "
+                                "so they cannot be paired as one.")
+    if reference not in where:
+        raise DataError(f"No file holds the reference method '{reference}' (they hold: "
+                        f"{', '.join(where)}).")
+    wanted = [m for m in where if m != reference] if methods is None else list(methods)
+    for m in wanted:
+        if m not in where:
+            raise DataError(f"No file holds method '{m}' (they hold: {', '.join(where)}).")
+    ref_name, ref_res = where[reference]
+    if n_boot is None or seed is None:
+        boot = ref_res.get("bootstrap", {})
+        n_boot = int(boot.get("n_boot", 2000)) if n_boot is None else n_boot
+        seed = int(boot.get("seed", ref_res.get("seed", 0))) if seed is None else seed
+    out: dict[str, Any] = {"reference": reference, "taus": [float(t) for t in ref_res["taus"]],
+                           "files": {m: where[m][0] for m in [*wanted, reference]},
+                           "differences": {}}
+    for m in wanted:
+        name, res = where[m]
+        out["differences"][m] = pair_results(res, m, ref_res, reference,
+                                             sources=(name, ref_name), n_boot=n_boot,
+                                             seed=seed, level=level)
+    return out
+
+
+def _dataset_name(results: dict[str, Any]) -> str:
+    d = results["dataset"]
+    return str(d.get("name")) if isinstance(d, dict) else str(d)
 
 
 def add_intervals(results: dict[str, Any], evaluations: dict[str, EarlyEvaluation], *,
