@@ -161,14 +161,14 @@ def _small_data(seed=0):
     return list(ds.recordings), list(ds.annotations)
 
 
-def _run(recs, anns, seed=0):
+def _run(recs, anns, seed=0, n_jobs=1):
     from cttm.models.prefix_lr import PrefixLogisticClassifier
     from cttm.stream.evaluate import evaluate_online
 
     return evaluate_online(recs, anns, lambda: PrefixLogisticClassifier(random_state=seed),
                            mode="window", method="prefix-lr", policy=mode_policy("window"),
                            goal=OperatingGoal(max_false_per_min=1.0), train_hop_samples=10,
-                           n_boot=200, seed=seed)
+                           n_boot=200, seed=seed, n_jobs=n_jobs)
 
 
 @pytest.fixture(scope="module")
@@ -195,9 +195,10 @@ def test_the_chosen_threshold_does_not_depend_on_the_held_out_subject(small_run)
     assert fold["P03"]["selection"]["inner_subjects"] == ["P01", "P02"]
 
 
-def test_online_evaluation_is_deterministic_given_the_seed(small_run):
+def test_online_evaluation_is_deterministic_given_the_seed_and_folds_in_parallel(small_run):
     recs, anns, first = small_run
-    again = _run(recs, anns)
+    again = _run(recs, anns, n_jobs=2)  # outer folds in two worker processes
+    assert [f["held_out"] for f in again["folds"]] == ["P01", "P02", "P03"]
     for key in ("at_default", "folds", "sweep", "requests"):
         assert again[key] == first[key] or _nan_equal(again[key], first[key])
 

@@ -34,7 +34,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from joblib import Parallel, delayed
 
+from cttm._parallel import resolve_n_jobs, single_thread_blas
 from cttm.config import MAX_EVENT_SAMPLES
 from cttm.data.segment import Annotations, Recording, segment_many
 from cttm.data.specs import load_recordings
@@ -129,6 +131,7 @@ def evaluate_online(
     max_samples: int = MAX_EVENT_SAMPLES,
     n_boot: int = 2000,
     seed: int = 0,
+    n_jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Leave-one-subject-out online evaluation of one method (module docstring).
@@ -145,6 +148,9 @@ def evaluate_online(
         (`select_policy`); None: use `policy`'s threshold in every fold.
     n_boot, seed
         Subject bootstrap of the intervals (`cttm.stream.trigger.bootstrap_online`).
+    n_jobs : int
+        Outer folds in parallel (worker processes; −1: every core). The results do not
+        depend on it.
 
     Returns
     -------
@@ -165,29 +171,27 @@ def evaluate_online(
     fit = fold_fitter(make_estimator, mode=mode, method=method, policy=policy,
                       window_samples=window_samples, hop_samples=hop_samples,
                       train_hop_samples=train_hop_samples, max_samples=max_samples)
+    n_jobs = min(resolve_n_jobs(n_jobs), len(subjects))
     t0 = time.perf_counter()
+    jobs = [delayed(_online_fold)(recordings, annotations, held_out, fit, policy, goal,
+                                  thresholds) for held_out in subjects]
     runs: list[Run] = []
     fold_policy: dict[str, TriggerPolicy] = {}
     folds = []
     specs = []
-    for f, held_out in enumerate(subjects):
-        train = [(r, a) for r, a in zip(recordings, annotations, strict=True)
-                 if r.subject != held_out]
-        test = [(r, a) for r, a in zip(recordings, annotations, strict=True)
-                if r.subject == held_out]
-        model, spec = fit([r for r, _ in train], [a for _, a in train])
-        specs.append(spec)
-        rule = policy
-        if goal is not None:
-            rule, _ = select_policy([r for r, _ in train], [a for _, a in train], fit,
-                                    policy, goal, thresholds=thresholds)
-        fold_policy[str(held_out)] = rule
-        folds.append({"held_out": str(held_out), "threshold": rule.threshold,
-                      "selection": None if rule.selection is None else dict(rule.selection)})
-        for rec, ann in test:
-            runs.append(Run(probability_trace(model, spec, rec, ann), spec, rec, ann))
-        if progress is not None:
-            progress(f + 1, len(subjects))
+    # Folds in parallel (joblib, processes); results come back in fold order, so the runs,
+    # folds and everything after are the same for every n_jobs.
+    with single_thread_blas():
+        out = Parallel(n_jobs=n_jobs, return_as="generator")(jobs)
+        for f, (held_out, spec, rule, fold_runs) in enumerate(out):
+            specs.append(spec)
+            fold_policy[held_out] = rule
+            folds.append({"held_out": held_out, "threshold": rule.threshold,
+                          "selection": None if rule.selection is None
+                          else dict(rule.selection)})
+            runs += fold_runs
+            if progress is not None:
+                progress(f + 1, len(subjects))
     sweep = sweep_runs(runs, policy, sweep_t)
     scores = []
     for run in runs:
@@ -221,6 +225,27 @@ def evaluate_online(
         "at_default": at_default, "folds": folds, "sweep": sweep, "requests": requests,
         "scores": scores, "seconds": time.perf_counter() - t0,
     }
+
+
+def _online_fold(recordings: Sequence[Recording], annotations: Sequence[Annotations],
+                 held_out: Any, fit: Callable[[list[Recording], list[Annotations]],
+                                              tuple[Any, StreamingSpec]],
+                 policy: TriggerPolicy, goal: OperatingGoal | None,
+                 thresholds: Sequence[float]) -> tuple[str, StreamingSpec, TriggerPolicy,
+                                                       list[Run]]:
+    """One outer fold: fit on the other subjects, choose the threshold on them (when a goal
+    is given), run the model over the held-out subject's recordings."""
+    train = [(r, a) for r, a in zip(recordings, annotations, strict=True)
+             if r.subject != held_out]
+    test = [(r, a) for r, a in zip(recordings, annotations, strict=True)
+            if r.subject == held_out]
+    model, spec = fit([r for r, _ in train], [a for _, a in train])
+    rule = policy
+    if goal is not None:
+        rule, _ = select_policy([r for r, _ in train], [a for _, a in train], fit,
+                                policy, goal, thresholds=thresholds)
+    runs = [Run(probability_trace(model, spec, rec, ann), spec, rec, ann) for rec, ann in test]
+    return str(held_out), spec, rule, runs
 
 
 def _json_safe(value: Any) -> Any:
