@@ -171,6 +171,31 @@ def test_prefix_reuse_in_any_order_and_against_reference(helpers, trained_net):
     np.testing.assert_array_equal(reused.spikes, reference_responses(net, schedules))
 
 
+@pytest.mark.parametrize("duration_ms", [None, 250])
+def test_one_prefix_per_event_plans_and_simulates_as_the_general_rule(helpers, trained_net,
+                                                                       duration_ms):
+    """The single-response plan (a live window) is the general plan, to the array."""
+    from cttm.snn.simulate import _general_prefix_plan, _level_batch, _prefix_plan
+
+    net, level_neurons = trained_net
+    rng = np.random.default_rng(23)
+    events = helpers.random_levels(rng, 9, low=1, high=30)
+    events[4] = np.full(6, -1, dtype=np.int64)  # an all-padding input: an empty response
+    batch = _level_batch(events, level_neurons.shape[0], "levels")
+    event_ptr = np.arange(len(events) + 1, dtype=np.int64)
+    fast = _prefix_plan(batch, event_ptr, None, 50, duration_ms, 5)
+    durations = fast[0]
+    general = _general_prefix_plan(batch, event_ptr, None, durations.copy(), 5)
+    for a, b in zip(fast, general, strict=True):
+        np.testing.assert_array_equal(a, b)
+        assert a.dtype == b.dtype
+    reused = simulate_prefix_responses(net, [[e] for e in events], level_neurons,
+                                       duration_ms=duration_ms)
+    separate = simulate_responses(net, events, level_neurons, duration_ms=duration_ms)
+    np.testing.assert_array_equal(reused.spikes, separate.spikes)
+    assert separate.spikes.shape[0] > 50
+
+
 def test_prefix_reuse_rejects_an_overclaimed_branch_point(trained_net):
     net, level_neurons = trained_net
     full = np.arange(20) % 40

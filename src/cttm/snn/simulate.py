@@ -677,11 +677,30 @@ def _prefix_plan(
 ) -> tuple[IntArray, IntArray, IntArray]:
     """Durations, each event's trunk and each response's branch time (docs/methods.md §6)."""
     n_events = event_ptr.shape[0] - 1
-    counts = np.diff(event_ptr)
-    event_index = np.repeat(np.arange(n_events), counts)
     durations = response_durations_ms(
         batch.lengths, tail_ms=tail_ms, duration_ms=duration_ms, sample_period_ms=sample_period_ms
     )
+    if shared_samples is None and batch.lengths.shape[0] == n_events:
+        # One response per event (a live window, a single prefix): each is its own trunk
+        # and shares its whole run with itself — what the general rule below gives, without
+        # its per-call array work (a window-mode prediction plans 10 networks per sample).
+        if np.all(np.diff(event_ptr) == 1):
+            return durations, event_ptr[:-1].copy(), durations.copy()
+    return _general_prefix_plan(batch, event_ptr, shared_samples, durations,
+                                sample_period_ms)
+
+
+def _general_prefix_plan(
+    batch: _LevelBatch,
+    event_ptr: IntArray,
+    shared_samples: Sequence[Sequence[int]] | None,
+    durations: IntArray,
+    sample_period_ms: int,
+) -> tuple[IntArray, IntArray, IntArray]:
+    """`_prefix_plan` for any number of responses per event."""
+    n_events = event_ptr.shape[0] - 1
+    counts = np.diff(event_ptr)
+    event_index = np.repeat(np.arange(n_events), counts)
     # the trunk of an event: its longest run (then its longest input); ties → first
     key = durations * (1 << 20) + batch.lengths
     trunk = np.array(
