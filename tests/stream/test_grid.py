@@ -213,3 +213,58 @@ def test_streams_back_one_by_one_after_a_common_pause_get_no_rows_in_the_pause()
     assert not np.any((rows > 1.95 + 1e-9) & (rows < 62.0 - 1e-9)), rows[38:45]
     np.testing.assert_allclose(rows, t)
     assert np.concatenate([c.valid for c in chunks]).all() and g.n_restarts == 1
+
+
+def test_a_stream_that_stops_for_good_keeps_the_grid_moving_with_bounded_memory():
+    """'b' stops at 1 s and 'a' goes on for 10 minutes: every push of 'a' brings rows
+    (invalid: 'b' is stale), the grid keeps max_gap_s of 'a' samples, not the whole
+    outage; when 'b' is back (its first samples after 'a's of the same time) the rows are
+    valid again, and every row equals what the grid makes of the same samples pushed at
+    once."""
+    ta = np.arange(0, 600, 0.05)
+    tb = np.concatenate([np.arange(0, 1, 0.05), np.arange(600, 601, 0.05)])
+    ta = np.concatenate([ta, np.arange(600, 601, 0.05)])
+    va = np.column_stack([np.sin(ta), np.cos(ta)])
+    vb = np.arange(tb.size, dtype=float)[:, None]
+    g = _grid()
+    chunks = [g.push(0, ta[:20], va[:20]), g.push(1, tb[:20], vb[:20])]
+    kept = []
+    for i in range(20, 12000, 10):  # then 'a' alone, in 0.5 s chunks
+        chunks.append(g.push(0, ta[i:i + 10], va[i:i + 10]))
+        kept.append(g._times[0].size)
+        if i >= 100:  # past the first seconds the outage's rows come as it goes
+            assert 9 <= len(chunks[-1]) <= 11, (i, len(chunks[-1]))
+    assert max(kept) <= 2.0 * 20 + 11  # max_gap_s of 'a' and one chunk
+    chunks += [g.push(0, ta[12000:], va[12000:]), g.push(1, tb[20:], vb[20:])]
+    live = _joined(chunks)
+    ref = _grid()
+    once = _joined([ref.push(1, tb, vb), ref.push(0, ta, va)])
+    np.testing.assert_array_equal(live[0], once[0])
+    np.testing.assert_array_equal(live[1], once[1])
+    np.testing.assert_array_equal(live[2], once[2])
+    outage = (live[0] > 1.3) & (live[0] < 599.9)
+    assert outage.sum() > 11900 and not live[2][outage].any()
+    assert live[2][-5:].all() and g.n_restarts == 0
+
+
+def test_a_dead_stream_does_not_hold_back_a_restart_of_the_others():
+    """'b' stops for good at 1 s; 'a' pauses from 30 s to 90 s: the grid restarts at 90 s
+    (with 'b' still dead, its rows are invalid) instead of waiting for 'b' forever."""
+    ta = np.concatenate([np.arange(0, 30, 0.05), np.arange(90, 100, 0.05)])
+    va = np.ones((ta.size, 2))
+    g = _grid()
+    g.push(1, np.arange(0, 1, 0.05), np.ones((20, 1)))
+    first = g.push(0, ta[ta < 30], va[ta < 30])
+    tail = g.push(0, ta[ta >= 90], va[ta >= 90])  # the rows up to the pause come first
+    after = g.flush()
+    # rows trail the live stream by max_gap_s while the other is dead
+    assert first.times_s[-1] == pytest.approx(27.95) and tail.times_s[-1] == pytest.approx(29.95)
+    assert after.restarted and g.n_restarts == 1
+    assert after.times_s[0] == pytest.approx(90.0) and len(after) == pytest.approx(160, abs=2)
+    assert not after.valid.any()
+
+
+def _joined(chunks):
+    return (np.concatenate([c.times_s for c in chunks]),
+            np.concatenate([c.values for c in chunks]),
+            np.concatenate([c.valid for c in chunks]))

@@ -10,7 +10,10 @@ can change it). Faults never stop the grid and never pass silently; everything w
 timestamps (data time), not on the wall clock, so it behaves the same at any replay speed:
 
 - a stream that stops: once another stream is `max_wait_s` ahead of the next instant,
-  that instant is emitted with the stale stream's held values and marked invalid;
+  that instant is emitted with the stale stream's held values and marked invalid, for as
+  long as the stream stays away (once it is silent for more than `max_gap_s`, these rows
+  trail the others by `max_gap_s`: the grid keeps moving, the other streams' samples do
+  not pile up, and the rows do not depend on when the stream's return arrives);
 - NaN or ±inf in a sample: the grid rows holding it are marked invalid;
 - a clock that jumps back: samples not later than the stream's last one are dropped and
   counted; a jump ahead (or a pause) of more than `max_gap_s` for every stream restarts
@@ -200,16 +203,19 @@ class SampleGrid:
         """Where the grid restarts when every stream's next sample at or after instant `g`
         lies more than `max_gap_s` ahead (a common clock jump, or all streams back after a
         pause), whatever their phases: the latest of those samples. None while a stream
-        has a sample within the gap or has not sent its next one yet. A stream's sample
-        at `g` itself makes `g` the last row before the gap, not part of it: it is
-        emitted however the samples after the gap were chunked."""
+        has a sample within the gap or has not sent its next one yet; a stream already
+        silent for more than `max_gap_s` before `g` (stopped for good) is not waited for.
+        A stream's sample at `g` itself makes `g` the last row before the gap, not part of
+        it: it is emitted however the samples after the gap were chunked."""
         nexts = []
         for t in self._times:
+            if t.size and t[-1] < g - self.max_gap_s:
+                continue  # silent for longer than a gap: it makes invalid rows, wherever
             i = int(np.searchsorted(t, g - _TOLERANCE_S, side="left"))
             if i >= t.size or t[i] - g <= self.max_gap_s:
                 return None
             nexts.append(float(t[i]))
-        return max(nexts)
+        return max(nexts) if nexts else None
 
     def _fed_near(self, g: float, behind: Sequence[int]) -> bool:
         """Whether a stream that is not behind instant `g` has a sample within `max_gap_s`
@@ -243,7 +249,6 @@ class SampleGrid:
         if all(t.size for t in self._times) and g - max(latest) > self.max_gap_s:
             self._restart(max(float(t[0]) for t in self._times), g, notes)
         lead = max(latest)
-        laggard = min(latest)
         out_t = []
         while True:
             g = self.next_time_s
@@ -255,10 +260,14 @@ class SampleGrid:
                 continue
             behind = [s for s, t in enumerate(latest) if t < g - _TOLERANCE_S]
             may = stale_ok is None or all(stale_ok[s] for s in behind)
-            if behind and (lead - g <= self.max_wait_s or g - laggard > self.max_gap_s
+            # A stream silent for more than max_gap_s is dead until it sends again: its
+            # held values make invalid rows however long it stays away, so the grid keeps
+            # moving and the others' samples do not pile up; those rows stay max_gap_s
+            # behind the others, so that a returning stream's first samples are known
+            # before the rows they belong to are emitted (as when all come at once).
+            dead = any(g - latest[s] > self.max_gap_s for s in behind)
+            if behind and (lead - g <= (self.max_gap_s if dead else self.max_wait_s)
                            or not may or not self._fed_near(g, behind)):
-                # Wait for the silent stream; past max_gap_s the grid pauses until a
-                # restart (nothing is filled over a long gap).
                 break
             out_t.append(g)
             self._k += 1
