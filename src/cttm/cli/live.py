@@ -492,9 +492,12 @@ def evaluate_online_command(
     holdoff_s: HoldoffOption = None,
     rearm_fraction: RearmOption = None,
     n_boot: Annotated[int, typer.Option(help="Subject-bootstrap replicates.")] = 2000,
-    n_jobs: Annotated[int, typer.Option("--n-jobs", help="Outer folds in parallel (-1: all "
-                                                         "cores); each fit runs on one.")]
-    = -1,
+    n_jobs: Annotated[int, typer.Option("--n-jobs", help="Threads of each fit and trace (-1: "
+                                                         "all cores).")] = -1,
+    fold_jobs: Annotated[int, typer.Option(
+        "--fold-jobs", help="Outer folds in parallel (worker processes, each holding its "
+                            "fold's data and model: mind the memory); 1: one after another.")]
+    = 1,
     jobs: Annotated[int | None, typer.Option("--jobs", hidden=True,
                                              help="Old spelling of --n-jobs.")] = None,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
@@ -525,10 +528,10 @@ def evaluate_online_command(
                 task = bar.add_task(f"{m} ({md}): folds", total=len({r.subject for r in recs}))
                 results.setdefault(m, {})[md] = evaluate_online(
                     recs, anns, _estimator_factory(m, recs[0].channel_names, seed,
-                                                   tau_values, n_jobs=1),
+                                                   tau_values, n_jobs=jobs),
                     mode=md, method=m, policy=policy, goal=goal, window_samples=window,
                     hop_samples=hop, train_hop_samples=train_hop, n_boot=n_boot, seed=seed,
-                    n_jobs=jobs,
+                    n_jobs=fold_jobs,
                     progress=lambda d, t, task=task: bar.update(task, completed=d, total=t))
     floors = floor_points(recs, anns)
     paths = write_online(results, out, dataset=name, seed=seed, floors=floors)
