@@ -26,8 +26,7 @@ from cttm.exceptions import ConfigError, DataError
 
 __all__ = ["DEFAULT_REFERENCE", "TIMING_KEYS", "add_intervals", "build_results",
            "environment_versions", "group_confusions", "pair_many", "pair_results",
-           "read_results",
-           "strip_timing", "write_results"]
+           "read_results", "strip_timing", "write_results"]
 
 # The method every other method's paired difference is taken against, by default.
 DEFAULT_REFERENCE = "prefix-lr"
@@ -155,7 +154,7 @@ def pair_results(results: dict[str, Any], method: str, reference_results: dict[s
     The two runs must have tested the same events (same dataset, τ, subjects and each
     subject's class counts at every τ). The replicates are those an evaluation of both
     methods in one run would draw (same subjects, `n_boot` and `seed`; by default the
-    first file's), so the block equals that run's ``differences[method]``.
+    reference file's), so the block equals that run's ``differences[method]``.
 
     Parameters
     ----------
@@ -163,9 +162,7 @@ def pair_results(results: dict[str, Any], method: str, reference_results: dict[s
         Names of the two files, for the errors.
     """
     for res, src in zip((results, reference_results), sources, strict=True):
-        for key in ("dataset", "taus", "methods"):
-            if key not in res:
-                raise DataError(f"{src}: missing key '{key}'; not a cttm results file.")
+        _require_keys(res, src)
     name_a, name_b = (_dataset_name(r) for r in (results, reference_results))
     if name_a != name_b:
         raise DataError(f"{sources[0]} is of dataset '{name_a}' and {sources[1]} of "
@@ -188,9 +185,9 @@ def pair_results(results: dict[str, Any], method: str, reference_results: dict[s
     if units_a.size < 2:
         raise DataError("Pairing two results files resamples subjects: it needs at least 2 "
                         f"tested subjects ({sources[0]} has {units_a.size}).")
-    boot = results.get("bootstrap", {})
+    boot = reference_results.get("bootstrap", {})
     n_boot = int(boot.get("n_boot", 2000)) if n_boot is None else n_boot
-    seed = int(boot.get("seed", results.get("seed", 0))) if seed is None else seed
+    seed = int(boot.get("seed", reference_results.get("seed", 0))) if seed is None else seed
     plan = plan_bootstrap(units_a, n_boot=n_boot, seed=seed)
     return {"reference": reference, "sources": list(sources), "n_boot": plan.n_boot,
             "seed": plan.seed, "n_units": int(units_a.size),
@@ -239,10 +236,6 @@ def pair_many(files: Sequence[tuple[str, dict[str, Any]]], reference: str, *,
         if m not in where:
             raise DataError(f"No file holds method '{m}' (they hold: {', '.join(where)}).")
     ref_name, ref_res = where[reference]
-    if n_boot is None or seed is None:
-        boot = ref_res.get("bootstrap", {})
-        n_boot = int(boot.get("n_boot", 2000)) if n_boot is None else n_boot
-        seed = int(boot.get("seed", ref_res.get("seed", 0))) if seed is None else seed
     out: dict[str, Any] = {"reference": reference, "taus": [float(t) for t in ref_res["taus"]],
                            "files": {m: where[m][0] for m in [*wanted, reference]},
                            "differences": {}}
@@ -350,10 +343,14 @@ def read_results(path: str | Path) -> dict[str, Any]:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise DataError(f"{path}: not a readable results.json ({exc}).") from None
+    _require_keys(data, str(path))
+    return data
+
+
+def _require_keys(data: dict[str, Any], source: str) -> None:
     for key in ("dataset", "taus", "methods"):
         if key not in data:
-            raise DataError(f"{path}: missing key '{key}'; not a cttm results file.")
-    return data
+            raise DataError(f"{source}: missing key '{key}'; not a cttm results file.")
 
 
 def strip_timing(value: Any) -> Any:

@@ -676,16 +676,14 @@ def _prefix_plan(
     sample_period_ms: int,
 ) -> tuple[IntArray, IntArray, IntArray]:
     """Durations, each event's trunk and each response's branch time (docs/methods.md §6)."""
-    n_events = event_ptr.shape[0] - 1
     durations = response_durations_ms(
         batch.lengths, tail_ms=tail_ms, duration_ms=duration_ms, sample_period_ms=sample_period_ms
     )
-    if shared_samples is None and batch.lengths.shape[0] == n_events:
+    if shared_samples is None and np.all(np.diff(event_ptr) == 1):
         # One response per event (a live window, a single prefix): each is its own trunk
         # and shares its whole run with itself — what the general rule below gives, without
         # its per-call array work (a window-mode prediction plans 10 networks per sample).
-        if np.all(np.diff(event_ptr) == 1):
-            return durations, event_ptr[:-1].copy(), durations.copy()
+        return durations, event_ptr[:-1].copy(), durations.copy()
     return _general_prefix_plan(batch, event_ptr, shared_samples, durations,
                                 sample_period_ms)
 
