@@ -504,16 +504,23 @@ def evaluate_online_command(
     force: Annotated[bool, typer.Option("--force", help="Write even if the output exists "
                                                         "(files of the same name are "
                                                         "replaced).")] = False,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Go on with a stopped run of the same --out: folds already in "
+                         "its folds/ folder (same data and settings) are reused, the rest "
+                         "are run.")] = False,
 ) -> None:
     """Leave-one-subject-out streaming evaluation: detection, lead time, false decisions,
-    start-up, with subject-bootstrap intervals, beside the floors that need no model."""
+    start-up, with subject-bootstrap intervals, beside the floors that need no model.
+
+    Each outer fold's result is kept in OUT/folds/ as it ends, so a long run that is
+    stopped goes on with --resume."""
     from cttm.stream.evaluate import evaluate_online, load_recordings, write_online
     from cttm.stream.trigger import OperatingGoal, floor_points, mode_policy
 
     modes = [_check_mode(m.strip()) for m in mode.split(",") if m.strip()]
     jobs = renamed_option(n_jobs, jobs, new="--n-jobs", old="--jobs", default=-1)
     tau_values = parse_taus(taus, None)
-    output_path(out, force=force)
+    output_path(out, force=force or resume)
     name, recs, anns = load_recordings(dataset, seed=seed,
                                        n_subjects=_first_subjects(subjects))
     goal = None if threshold is not None else OperatingGoal(
@@ -531,7 +538,7 @@ def evaluate_online_command(
                                                    tau_values, n_jobs=jobs),
                     mode=md, method=m, policy=policy, goal=goal, window_samples=window,
                     hop_samples=hop, train_hop_samples=train_hop, n_boot=n_boot, seed=seed,
-                    n_jobs=fold_jobs,
+                    n_jobs=fold_jobs, fold_dir=out / "folds", resume=resume,
                     progress=lambda d, t, task=task: bar.update(task, completed=d, total=t))
     floors = floor_points(recs, anns)
     paths = write_online(results, out, dataset=name, seed=seed, floors=floors)

@@ -21,13 +21,23 @@ threshold sweep of the held-out runs make the operating curve. Results go into
 ``cttm evaluate``), ``online_summary.tsv``, ``online_sweep.tsv``, ``online_requests.tsv``
 (each request at the chosen threshold) and the plot ``online_tradeoff.png``, with the
 floors of `cttm.stream.trigger.floor_points`.
+
+With a fold folder (``fold_dir``), each outer fold's result (its chosen policy and the
+held-out recordings' P(give) traces) is written there as soon as the fold ends, one
+``.npz`` file per fold (no pickle), keyed by a fingerprint of everything the fold's
+result depends on (the recordings and annotations, the method's parameters, mode, policy,
+goal, threshold grid, window settings, cttm's version); ``resume=True`` reuses the files
+whose fingerprint matches instead of refitting, so a run of hours that is stopped goes on
+where it was. A resumed run's results equal those of a run made at once.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -37,11 +47,12 @@ import numpy as np
 from joblib import Parallel, delayed
 
 from cttm._parallel import resolve_n_jobs, single_thread_blas
+from cttm._version import __version__
 from cttm.config import MAX_EVENT_SAMPLES
 from cttm.data.segment import Annotations, Recording, segment_many
 from cttm.data.specs import load_recordings
 from cttm.exceptions import ConfigError, DataError
-from cttm.stream.online import event_windows, probability_trace
+from cttm.stream.online import Trace, event_windows, probability_trace
 from cttm.stream.predictor import StreamingSpec, TriggerPolicy
 from cttm.stream.training import fit_event_model, fit_window_model
 from cttm.stream.trigger import (
@@ -57,7 +68,8 @@ from cttm.stream.trigger import (
     sweep_runs,
 )
 
-__all__ = ["DEFAULT_THRESHOLDS", "evaluate_online", "fold_fitter", "load_recordings",
+__all__ = ["DEFAULT_THRESHOLDS", "FoldStore", "estimator_fingerprint", "evaluate_online",
+           "fold_fitter", "load_recordings",
            "select_policy", "write_online"]
 
 DEFAULT_THRESHOLDS = THRESHOLD_GRID
@@ -133,6 +145,8 @@ def evaluate_online(
     seed: int = 0,
     n_jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    fold_dir: str | Path | None = None,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """Leave-one-subject-out online evaluation of one method (module docstring).
 
@@ -151,6 +165,11 @@ def evaluate_online(
     n_jobs : int
         Outer folds in parallel (worker processes; −1: every core). The results do not
         depend on it.
+    fold_dir : path, optional
+        Write each outer fold's result there when it ends (module docstring).
+    resume : bool
+        Reuse the fold files of `fold_dir` made with the same data and settings; a fold
+        file of the same fold made otherwise is an error (nothing is overwritten).
 
     Returns
     -------
@@ -171,18 +190,31 @@ def evaluate_online(
     fit = fold_fitter(make_estimator, mode=mode, method=method, policy=policy,
                       window_samples=window_samples, hop_samples=hop_samples,
                       train_hop_samples=train_hop_samples, max_samples=max_samples)
-    n_jobs = min(resolve_n_jobs(n_jobs), len(subjects))
     t0 = time.perf_counter()
+    store = None
+    if fold_dir is not None:
+        store = FoldStore(Path(fold_dir), recordings, annotations, {
+            "method": method, "mode": mode, "estimator": estimator_fingerprint(
+                make_estimator()), "policy": policy.to_dict(),
+            "goal": None if goal is None else dataclasses.asdict(goal),
+            "thresholds": [float(t) for t in thresholds], "window_samples": window_samples,
+            "hop_samples": hop_samples, "train_hop_samples": train_hop_samples,
+            "max_samples": max_samples})
+    done = {h: store.load(h) for h in subjects} if store is not None and resume else {}
+    done = {h: fold for h, fold in done.items() if fold is not None}
+    todo = [h for h in subjects if h not in done]
+    n_jobs = max(1, min(resolve_n_jobs(n_jobs), len(todo)))
     jobs = [delayed(_online_fold)(recordings, annotations, held_out, fit, policy, goal,
-                                  thresholds) for held_out in subjects]
+                                  thresholds, store) for held_out in todo]
     runs: list[Run] = []
     fold_policy: dict[str, TriggerPolicy] = {}
     folds = []
     specs = []
     # Folds in parallel (joblib, processes); results come back in fold order, so the runs,
-    # folds and everything after are the same for every n_jobs.
+    # folds and everything after are the same for every n_jobs, and for a resumed run.
     with single_thread_blas():
-        out = Parallel(n_jobs=n_jobs, return_as="generator")(jobs)
+        computed = Parallel(n_jobs=n_jobs, return_as="generator")(jobs)
+        out = (done[h] if h in done else next(computed) for h in subjects)
         for f, (held_out, spec, rule, fold_runs) in enumerate(out):
             specs.append(spec)
             fold_policy[held_out] = rule
@@ -224,6 +256,7 @@ def evaluate_online(
         "n_folds": len(subjects), "n_recordings": len(runs), "minutes": minutes,
         "at_default": at_default, "folds": folds, "sweep": sweep, "requests": requests,
         "scores": scores, "seconds": time.perf_counter() - t0,
+        "folds_reused": len(done),
     }
 
 
@@ -231,10 +264,10 @@ def _online_fold(recordings: Sequence[Recording], annotations: Sequence[Annotati
                  held_out: Any, fit: Callable[[list[Recording], list[Annotations]],
                                               tuple[Any, StreamingSpec]],
                  policy: TriggerPolicy, goal: OperatingGoal | None,
-                 thresholds: Sequence[float]) -> tuple[str, StreamingSpec, TriggerPolicy,
-                                                       list[Run]]:
+                 thresholds: Sequence[float], store: FoldStore | None = None
+                 ) -> tuple[str, StreamingSpec, TriggerPolicy, list[Run]]:
     """One outer fold: fit on the other subjects, choose the threshold on them (when a goal
-    is given), run the model over the held-out subject's recordings."""
+    is given), run the model over the held-out subject's recordings; kept in `store`."""
     train = [(r, a) for r, a in zip(recordings, annotations, strict=True)
              if r.subject != held_out]
     test = [(r, a) for r, a in zip(recordings, annotations, strict=True)
@@ -245,7 +278,109 @@ def _online_fold(recordings: Sequence[Recording], annotations: Sequence[Annotati
         rule, _ = select_policy([r for r, _ in train], [a for _, a in train], fit,
                                 policy, goal, thresholds=thresholds)
     runs = [Run(probability_trace(model, spec, rec, ann), spec, rec, ann) for rec, ann in test]
+    if store is not None:
+        store.save(str(held_out), spec, rule, runs)
     return str(held_out), spec, rule, runs
+
+
+def estimator_fingerprint(estimator: Any) -> dict[str, str]:
+    """The estimator's class and parameters as text, without those that change only its
+    speed (``n_jobs``): what a fold's result depends on."""
+    params = estimator.get_params(deep=False)
+    return {"class": f"{type(estimator).__module__}.{type(estimator).__qualname__}",
+            **{k: repr(v) for k, v in sorted(params.items()) if k != "n_jobs"}}
+
+
+def _data_digest(recordings: Sequence[Recording], annotations: Sequence[Annotations]) -> str:
+    h = hashlib.sha256()
+    for rec, ann in zip(recordings, annotations, strict=True):
+        h.update(json.dumps([str(rec.subject), str(rec.trial), list(rec.channel_names),
+                             float(rec.sample_rate_hz), float(rec.start_time_s),
+                             list(rec.signals.shape)]).encode())
+        h.update(np.ascontiguousarray(rec.signals, dtype=np.float64).tobytes())
+        h.update(np.asarray(ann.onset_s, dtype=np.float64).tobytes())
+        h.update(np.asarray(ann.duration_s, dtype=np.float64).tobytes())
+        h.update("\x1f".join(str(v) for v in ann.label).encode())
+    return h.hexdigest()
+
+
+class FoldStore:
+    """Outer folds' results on disk, one ``.npz`` per fold (module docstring).
+
+    A file holds the fold's fingerprint, its streaming spec and chosen policy (JSON text)
+    and, per held-out recording (in the order of the recordings given), the P(give) trace
+    and the samples-since-onset column. Files are written to a temporary name and renamed,
+    so a run stopped mid-write leaves no partial file.
+    """
+
+    def __init__(self, folder: Path, recordings: Sequence[Recording],
+                 annotations: Sequence[Annotations], settings: dict[str, Any]) -> None:
+        self.folder = Path(folder)
+        self.recordings = list(recordings)
+        self.annotations = list(annotations)
+        self.settings = settings
+        self.data = _data_digest(recordings, annotations)
+
+    def key(self, held_out: str) -> str:
+        text = json.dumps({"cttm": __version__, "data": self.data, "held_out": held_out,
+                           **self.settings}, sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def path(self, held_out: str) -> Path:
+        name = f"{self.settings['method']}-{self.settings['mode']}-{held_out}"
+        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+        return self.folder / f"{safe}.npz"
+
+    def _test(self, held_out: str) -> list[tuple[Recording, Annotations]]:
+        return [(r, a) for r, a in zip(self.recordings, self.annotations, strict=True)
+                if str(r.subject) == held_out]
+
+    def save(self, held_out: str, spec: StreamingSpec, rule: TriggerPolicy,
+             runs: Sequence[Run]) -> Path:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        header = {"key": self.key(held_out), "held_out": held_out, "spec": spec.to_dict(),
+                  "policy": rule.to_dict(), "n_runs": len(runs)}
+        arrays: dict[str, np.ndarray] = {"header": np.array(json.dumps(_json_safe(header)))}
+        for i, run in enumerate(runs):
+            arrays[f"p_give_{i}"] = np.asarray(run.trace.p_give, dtype=np.float64)
+            arrays[f"n_samples_{i}"] = np.asarray(run.trace.n_samples, dtype=np.int64)
+        path = self.path(held_out)
+        tmp = path.with_name(path.name + ".part")
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+        return path
+
+    def load(self, held_out: str) -> tuple[str, StreamingSpec, TriggerPolicy,
+                                           list[Run]] | None:
+        """The fold's stored result, or None when it has no file; a file of this fold made
+        with other data or settings, or damaged, is an error naming it."""
+        path = self.path(held_out)
+        if not path.is_file():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                header = json.loads(str(z["header"]))
+                arrays = {k: z[k] for k in z.files if k != "header"}
+        except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
+            raise DataError(f"{path} is not a readable fold file ({exc}); remove it to "
+                            "run that fold again.") from None
+        if header.get("key") != self.key(held_out):
+            raise DataError(f"{path} was made with other data or settings (or another cttm "
+                            "version) than this run; remove it, or choose another --out.")
+        test = self._test(held_out)
+        spec = StreamingSpec.from_dict(header["spec"])
+        rule = TriggerPolicy.from_dict(header["policy"])
+        runs = []
+        for i, (rec, ann) in enumerate(test):
+            p = arrays.get(f"p_give_{i}")
+            n = arrays.get(f"n_samples_{i}")
+            if (header.get("n_runs") != len(test) or p is None or n is None
+                    or p.shape != (rec.n_samples,) or n.shape != (rec.n_samples,)):
+                raise DataError(f"{path} does not hold the traces of subject {held_out}'s "
+                                f"{len(test)} recordings; remove it to run that fold again.")
+            runs.append(Run(Trace(rec.times_s, p, n), spec, rec, ann))
+        return held_out, spec, rule, runs
 
 
 def _json_safe(value: Any) -> Any:
