@@ -215,7 +215,9 @@ def evaluate_online(
     with single_thread_blas():
         computed = Parallel(n_jobs=n_jobs, return_as="generator")(jobs)
         out = (done[h] if h in done else next(computed) for h in subjects)
-        for f, (held_out, spec, rule, fold_runs) in enumerate(out):
+        fold_seconds = 0.0
+        for f, (held_out, spec, rule, fold_runs, seconds) in enumerate(out):
+            fold_seconds += seconds
             specs.append(spec)
             fold_policy[held_out] = rule
             folds.append({"held_out": held_out, "threshold": rule.threshold,
@@ -256,7 +258,7 @@ def evaluate_online(
         "n_folds": len(subjects), "n_recordings": len(runs), "minutes": minutes,
         "at_default": at_default, "folds": folds, "sweep": sweep, "requests": requests,
         "scores": scores, "seconds": time.perf_counter() - t0,
-        "folds_reused": len(done),
+        "fold_seconds": fold_seconds, "folds_reused": len(done),
     }
 
 
@@ -265,22 +267,25 @@ def _online_fold(recordings: Sequence[Recording], annotations: Sequence[Annotati
                                               tuple[Any, StreamingSpec]],
                  policy: TriggerPolicy, goal: OperatingGoal | None,
                  thresholds: Sequence[float], store: FoldStore | None = None
-                 ) -> tuple[str, StreamingSpec, TriggerPolicy, list[Run]]:
+                 ) -> tuple[str, StreamingSpec, TriggerPolicy, list[Run], float]:
     """One outer fold: fit on the other subjects, choose the threshold on them (when a goal
-    is given), run the model over the held-out subject's recordings; kept in `store`."""
+    is given), run the model over the held-out subject's recordings; kept in `store`.
+    Returns the held-out subject, spec, policy, runs and the fold's seconds."""
     train = [(r, a) for r, a in zip(recordings, annotations, strict=True)
              if r.subject != held_out]
     test = [(r, a) for r, a in zip(recordings, annotations, strict=True)
             if r.subject == held_out]
+    t0 = time.perf_counter()
     model, spec = fit([r for r, _ in train], [a for _, a in train])
     rule = policy
     if goal is not None:
         rule, _ = select_policy([r for r, _ in train], [a for _, a in train], fit,
                                 policy, goal, thresholds=thresholds)
     runs = [Run(probability_trace(model, spec, rec, ann), spec, rec, ann) for rec, ann in test]
+    seconds = time.perf_counter() - t0
     if store is not None:
-        store.save(str(held_out), spec, rule, runs)
-    return str(held_out), spec, rule, runs
+        store.save(str(held_out), spec, rule, runs, seconds=seconds)
+    return str(held_out), spec, rule, runs, seconds
 
 
 def estimator_fingerprint(estimator: Any) -> dict[str, str]:
@@ -336,10 +341,10 @@ class FoldStore:
                 if str(r.subject) == held_out]
 
     def save(self, held_out: str, spec: StreamingSpec, rule: TriggerPolicy,
-             runs: Sequence[Run]) -> Path:
+             runs: Sequence[Run], *, seconds: float) -> Path:
         self.folder.mkdir(parents=True, exist_ok=True)
         header = {"key": self.key(held_out), "held_out": held_out, "spec": spec.to_dict(),
-                  "policy": rule.to_dict(), "n_runs": len(runs)}
+                  "policy": rule.to_dict(), "n_runs": len(runs), "seconds": float(seconds)}
         arrays: dict[str, np.ndarray] = {"header": np.array(json.dumps(_json_safe(header)))}
         for i, run in enumerate(runs):
             arrays[f"p_give_{i}"] = np.asarray(run.trace.p_give, dtype=np.float64)
@@ -352,7 +357,7 @@ class FoldStore:
         return path
 
     def load(self, held_out: str) -> tuple[str, StreamingSpec, TriggerPolicy,
-                                           list[Run]] | None:
+                                           list[Run], float] | None:
         """The fold's stored result, or None when it has no file; a file of this fold made
         with other data or settings, or damaged, is an error naming it."""
         path = self.path(held_out)
@@ -380,7 +385,11 @@ class FoldStore:
                 raise DataError(f"{path} does not hold the traces of subject {held_out}'s "
                                 f"{len(test)} recordings; remove it to run that fold again.")
             runs.append(Run(Trace(rec.times_s, p, n), spec, rec, ann))
-        return held_out, spec, rule, runs
+        seconds = header.get("seconds")
+        if not isinstance(seconds, int | float):
+            raise DataError(f"{path} lacks the fold's seconds; remove it to run that fold "
+                            "again.")
+        return held_out, spec, rule, runs, float(seconds)
 
 
 def _json_safe(value: Any) -> Any:
@@ -440,7 +449,8 @@ def write_online(results: dict[str, dict[str, dict[str, Any]]], out: str | Path,
                 "false_per_min_ci": _ci_text(ci["false_per_min"]),
                 "median_startup_s": d["median_startup_s"],
                 "median_first_give_s": d["median_first_give_s"],
-                "seconds": block["seconds"]})
+                "seconds": block["seconds"], "fold_seconds": block["fold_seconds"],
+                "folds_reused": block["folds_reused"]})
     pd.DataFrame(rows).to_csv(out / "online_summary.tsv", sep="\t", index=False)
     sweep_rows = [{"method": n, "mode": m, **row} for n, modes in methods.items()
                   for m, b in modes.items() for row in b["sweep"]]
