@@ -548,3 +548,34 @@ def test_a_state_pickles_without_its_derived_cache():
     assert "_sv_columns" not in vars(back)
     assert len(data) < state.support_vectors.nbytes * 1.5 + 4096
     np.testing.assert_array_equal(back.decision_function(Xt), before)
+
+
+@pytest.mark.parametrize("in_place", [False, True])
+def test_the_kernel_made_in_one_array_equals_exp_of_minus_gamma_d_to_the_bit(in_place):
+    """The search and the refit make exp(−γ·D) without numpy's temporary (half the memory of
+    a window-mode fit); the values must be those of np.exp(-gamma * D), bit for bit."""
+    from sklearn.metrics.pairwise import euclidean_distances
+
+    from cttm.models.svm import rbf_kernel_from_distances
+
+    rng = np.random.default_rng(3)
+    D = euclidean_distances(rng.normal(size=(301, 40)), squared=True)
+    for gamma in (2.0 ** -9, 0.37, 3.0):
+        want = np.exp(-gamma * D)
+        work = D.copy()
+        got = rbf_kernel_from_distances(work, gamma, out=work if in_place else None)
+        assert np.array_equal(got.view(np.int64), want.view(np.int64))
+        assert (got is work) == in_place
+
+
+def test_the_search_gives_the_same_choice_and_decisions_for_any_thread_count():
+    """Folds' Q matrices are made n_jobs at a time; the result must not depend on it."""
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(120, 6))
+    y = (X[:, 0] + 0.8 * rng.normal(size=120) > 0).astype(int)
+    groups = np.repeat(np.arange(6), 20)
+    runs = [fit_rbf_svm(X, y, groups, n_jobs=j, inner_folds=5) for j in (1, 2, 3)]
+    for state, record in runs[1:]:
+        assert record["grid_f1"] == runs[0][1]["grid_f1"]
+        assert np.array_equal(record["oof_decision"], runs[0][1]["oof_decision"])
+        assert np.array_equal(state.dual_coef, runs[0][0].dual_coef)

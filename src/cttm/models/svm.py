@@ -263,7 +263,8 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
     matrix once per γ, shared by every C; the fits run libsvm's
     solver compiled (`cttm.models._smo`: the decisions scikit-learn's SVC gives, bit for
     bit). The solver releases the GIL, so the fits run in `n_jobs` threads; the result does
-    not depend on it.
+    not depend on it. Memory: one kernel and the Q matrices of `n_jobs` folds at a time
+    (each fold's Q is about (0.8 n)² float32), not every fold's at once.
     """
     by_gamma: dict[int, list[int]] = {}
     for gi, ci in points:
@@ -272,21 +273,25 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
     folds_y = [y[train] for train, _ in folds]
     weights = [_class_bounds(y_train, class_weight)
                for y_train in folds_y]
+    per_group = max(1, int(n_jobs))
     for gi, cis in by_gamma.items():
         K = _kernel(D, gamma_values[gi], gi, kernel_cache)
-        qs = thread_map(q_matrix, [(K, train, y_train) for (train, _), y_train
-                                   in zip(folds, folds_y, strict=True)], n_jobs)
+        for first in range(0, len(folds), per_group):
+            group = list(range(first, min(first + per_group, len(folds))))
+            qs = dict(zip(group, thread_map(q_matrix, [(K, folds[f][0], folds_y[f])
+                                                       for f in group], n_jobs), strict=True))
 
-        def fit_one(ci: int, f: int, K=K, qs=qs) -> tuple[np.ndarray, float]:
-            (train, test), w = folds[f], weights[f]
-            dec, _ = fold_decisions(K, *qs[f], train, test, folds_y[f], float(c_values[ci]),
-                                    w[0], w[1], LIBSVM_TOL)
-            return dec, score(y[test], dec > 0)
+            def fit_one(ci: int, f: int, K=K, qs=qs) -> tuple[np.ndarray, float]:
+                (train, test), w = folds[f], weights[f]
+                dec, _ = fold_decisions(K, *qs[f], train, test, folds_y[f],
+                                        float(c_values[ci]), w[0], w[1], LIBSVM_TOL)
+                return dec, score(y[test], dec > 0)
 
-        tasks = [(ci, f) for ci in cis for f in range(len(folds))]
-        for (ci, f), res in zip(tasks, thread_map(fit_one, tasks, n_jobs), strict=True):
-            results.setdefault((gi, ci), [None] * len(folds))[f] = res  # type: ignore[list-item]
-        del qs
+            tasks = [(ci, f) for ci in cis for f in group]
+            for (ci, f), res in zip(tasks, thread_map(fit_one, tasks, n_jobs), strict=True):
+                results.setdefault((gi, ci), [None] * len(folds))[f] = res  # type: ignore
+            del qs, fit_one
+        del K  # before the next γ's kernel is made: one n × n kernel alive, not two
     return results
 
 
@@ -308,13 +313,21 @@ def _class_bounds(y: np.ndarray, class_weight: str | None) -> dict[int, float]:
     return _libsvm_class_weight(y, class_weight) or {0: 1.0, 1: 1.0}
 
 
+def rbf_kernel_from_distances(D: np.ndarray, gamma: float,
+                              out: np.ndarray | None = None) -> np.ndarray:
+    """exp(−γ·D) computed in one n × n array (`out`, which may be D itself), without the
+    temporary that ``np.exp(-gamma * D)`` makes; the same values to the bit."""
+    out = np.multiply(D, -gamma, out=out)
+    return np.exp(out, out=out)
+
+
 def _kernel(D: np.ndarray, gamma: float, gi: int,
             cache: dict[int, np.ndarray] | None) -> np.ndarray:
     """exp(−γ·D), kept in `cache` (by γ index) when one is given."""
     if cache is None:
-        return np.exp(-gamma * D)
+        return rbf_kernel_from_distances(D, gamma)
     if gi not in cache:
-        cache[gi] = np.exp(-gamma * D)
+        cache[gi] = rbf_kernel_from_distances(D, gamma)
     return cache[gi]
 
 
@@ -491,8 +504,12 @@ def fit_rbf_svm(
     for (_, test), (dec, _) in zip(usable, fold_results.get((gi, ci), []), strict=True):
         oof[test] = dec
     weights = _class_bounds(y, class_weight)
-    support, dual_coef, intercept, _ = fit_svc(np.exp(-gamma * D), y, C, weights[0],
-                                               weights[1])
+    fold_results = {}  # the search's decisions are no longer needed
+    # The refit's kernel overwrites D (not used after it): one n × n array, not two.
+    K = rbf_kernel_from_distances(D, gamma, out=D)
+    del D
+    support, dual_coef, intercept, _ = fit_svc(K, y, C, weights[0], weights[1])
+    del K
     platt_a, platt_b = _platt(oof, y)
     state = RBFSVMState(
         mean=mean, scale=scale, support_vectors=Z[support].copy(), dual_coef=dual_coef,
