@@ -201,7 +201,7 @@ def evaluate_online(
             "thresholds": [float(t) for t in thresholds], "window_samples": window_samples,
             "hop_samples": hop_samples, "train_hop_samples": train_hop_samples,
             "max_samples": max_samples})
-    done = {h: store.load(h) for h in subjects} if store is not None and resume else {}
+    done = {h: store.load(str(h)) for h in subjects} if store is not None and resume else {}
     done = {h: fold for h, fold in done.items() if fold is not None}
     todo = [h for h in subjects if h not in done]
     n_jobs = max(1, min(resolve_n_jobs(n_jobs), len(todo)))
