@@ -187,4 +187,5 @@ def test_the_cli_goes_on_with_resume_and_refuses_a_full_folder_without_it(tmp_pa
     again = json.loads((out / "results.json").read_text())["online"]
     a, b = (x["methods"]["prefix-lr"]["event"] for x in (first, again))
     assert b["folds_reused"] == 2 and _same(a, b)
+    assert "prefix-lr (event): 2 of 3 folds read back from" in resumed.output
     assert "folds_reused" in (out / "online_summary.tsv").read_text()

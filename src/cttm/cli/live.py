@@ -561,6 +561,13 @@ def evaluate_online_command(
                       f"{row['detection_rate']:.3f}", f"{row['median_lead_time_s']:.2f}",
                       f"{row['false_per_min']:.2f}", "—", "—")
     console.print(table)
+    for m, by_mode in results.items():
+        for md, block in by_mode.items():
+            if block["folds_reused"]:
+                console.print(f"{m} ({md}): {block['folds_reused']} of {block['n_folds']} "
+                              f"folds read back from {out / 'folds'}; the folds' compute "
+                              f"{block['fold_seconds']:.0f} s", highlight=False,
+                              soft_wrap=True)
     console.print("wrote " + ", ".join(str(p) for p in paths.values()))
 
 
