@@ -291,7 +291,7 @@ def _fold_tasks(D: np.ndarray, y: np.ndarray, folds: list[tuple[np.ndarray, np.n
             for (ci, f), res in zip(tasks, thread_map(fit_one, tasks, n_jobs), strict=True):
                 results.setdefault((gi, ci), [None] * len(folds))[f] = res  # type: ignore
             del qs, fit_one
-        del K  # before the next γ's kernel is made: one n × n kernel alive, not two
+        del K  # before the next γ's kernel is made (without a cache: one alive, not two)
     return results
 
 
@@ -504,12 +504,9 @@ def fit_rbf_svm(
     for (_, test), (dec, _) in zip(usable, fold_results.get((gi, ci), []), strict=True):
         oof[test] = dec
     weights = _class_bounds(y, class_weight)
-    fold_results = {}  # the search's decisions are no longer needed
     # The refit's kernel overwrites D (not used after it): one n × n array, not two.
-    K = rbf_kernel_from_distances(D, gamma, out=D)
-    del D
-    support, dual_coef, intercept, _ = fit_svc(K, y, C, weights[0], weights[1])
-    del K
+    support, dual_coef, intercept, _ = fit_svc(rbf_kernel_from_distances(D, gamma, out=D),
+                                               y, C, weights[0], weights[1])
     platt_a, platt_b = _platt(oof, y)
     state = RBFSVMState(
         mean=mean, scale=scale, support_vectors=Z[support].copy(), dual_coef=dual_coef,
