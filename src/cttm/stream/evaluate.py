@@ -34,7 +34,6 @@ where it was. A resumed run's results equal those of a run made at once.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
 import os
@@ -53,6 +52,7 @@ from cttm.config import MAX_EVENT_SAMPLES
 from cttm.data.segment import Annotations, Recording, segment_many
 from cttm.data.specs import load_recordings
 from cttm.exceptions import ConfigError, DataError
+from cttm.models._modelfile import digest
 from cttm.stream.online import Trace, event_windows, probability_trace
 from cttm.stream.predictor import StreamingSpec, TriggerPolicy
 from cttm.stream.training import fit_event_model, fit_window_model
@@ -298,16 +298,17 @@ def estimator_fingerprint(estimator: Any) -> dict[str, str]:
 
 
 def _data_digest(recordings: Sequence[Recording], annotations: Sequence[Annotations]) -> str:
-    h = hashlib.sha256()
-    for rec, ann in zip(recordings, annotations, strict=True):
-        h.update(json.dumps([str(rec.subject), str(rec.trial), list(rec.channel_names),
-                             float(rec.sample_rate_hz), float(rec.start_time_s),
-                             list(rec.signals.shape)]).encode())
-        h.update(np.ascontiguousarray(rec.signals, dtype=np.float64).tobytes())
-        h.update(np.asarray(ann.onset_s, dtype=np.float64).tobytes())
-        h.update(np.asarray(ann.duration_s, dtype=np.float64).tobytes())
-        h.update("\x1f".join(str(v) for v in ann.label).encode())
-    return h.hexdigest()
+    """One SHA-256 over the recordings and their annotations (`digest` of model files:
+    every field and array framed by its length, so no two data sets share a digest)."""
+    meta, arrays = [], {}
+    for i, (rec, ann) in enumerate(zip(recordings, annotations, strict=True)):
+        meta.append([str(rec.subject), str(rec.trial), [str(c) for c in rec.channel_names],
+                     float(rec.sample_rate_hz), float(rec.start_time_s)])
+        arrays[f"{i}/signals"] = np.asarray(rec.signals, dtype=np.float64)
+        arrays[f"{i}/onset_s"] = np.asarray(ann.onset_s, dtype=np.float64)
+        arrays[f"{i}/duration_s"] = np.asarray(ann.duration_s, dtype=np.float64)
+        arrays[f"{i}/label"] = np.array([str(v) for v in ann.label], dtype=np.str_)
+    return digest({"recordings": meta}, arrays)
 
 
 class FoldStore:
@@ -328,9 +329,9 @@ class FoldStore:
         self.data = _data_digest(recordings, annotations)
 
     def key(self, held_out: str) -> str:
-        text = json.dumps({"cttm": __version__, "data": self.data, "held_out": held_out,
-                           **self.settings}, sort_keys=True, default=str)
-        return hashlib.sha256(text.encode()).hexdigest()
+        header = {"cttm": __version__, "data": self.data, "held_out": held_out,
+                  **self.settings}
+        return digest(json.loads(json.dumps(header, default=str)), {})
 
     def path(self, held_out: str) -> Path:
         name = f"{self.settings['method']}-{self.settings['mode']}-{held_out}"
