@@ -48,3 +48,15 @@ def test_empty_responses_and_errors():
         nhnf_from_counts(np.ones((1, 10)), np.array([0]), n_bins=5)
     with pytest.raises(ConfigError, match="n_bins <= n_neurons"):
         bin_edges(4, 5)
+
+
+def test_a_stack_of_networks_gives_each_networks_nhnf_to_the_bit():
+    rng = np.random.default_rng(5)
+    counts = rng.integers(0, 9, size=(4, 7, 250))
+    durations = rng.integers(60, 250, size=(4, 7))
+    stacked = nhnf_from_counts(counts, durations)
+    assert stacked.shape == (4, 7, 50)
+    for i in range(4):
+        np.testing.assert_array_equal(stacked[i], nhnf_from_counts(counts[i], durations[i]))
+    with pytest.raises(DataError, match=r"one duration per response.*\(4, 7, 250\) and \(4, 6\)"):
+        nhnf_from_counts(counts, durations[:, :6])

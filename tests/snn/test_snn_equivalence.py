@@ -175,7 +175,12 @@ def test_prefix_reuse_in_any_order_and_against_reference(helpers, trained_net):
 def test_one_prefix_per_event_plans_and_simulates_as_the_general_rule(helpers, trained_net,
                                                                        duration_ms):
     """The single-response plan (a live window) is the general plan, to the array."""
-    from cttm.snn.simulate import _general_prefix_plan, _level_batch, _prefix_plan
+    from cttm.snn.simulate import (
+        _general_prefix_plan,
+        _level_batch,
+        _prefix_plan,
+        response_durations_ms,
+    )
 
     net, level_neurons = trained_net
     rng = np.random.default_rng(23)
@@ -183,8 +188,8 @@ def test_one_prefix_per_event_plans_and_simulates_as_the_general_rule(helpers, t
     events[4] = np.full(6, -1, dtype=np.int64)  # an all-padding input: an empty response
     batch = _level_batch(events, level_neurons.shape[0], "levels")
     event_ptr = np.arange(len(events) + 1, dtype=np.int64)
-    fast = _prefix_plan(batch, event_ptr, None, 50, duration_ms, 5)
-    durations = fast[0]
+    durations = response_durations_ms(batch.lengths, duration_ms=duration_ms)
+    fast = _prefix_plan(batch, event_ptr, None, durations, 5)
     general = _general_prefix_plan(batch, event_ptr, None, durations.copy(), 5)
     for a, b in zip(fast, general, strict=True):
         np.testing.assert_array_equal(a, b)
@@ -226,6 +231,26 @@ def test_bank_prefix_counts_equal_each_networks_prefix_responses(helpers, durati
         assert alone.spikes.shape[0] > 100
     if duration_ms is None:  # the padded column's input is 3 samples shorter
         assert counts.durations_ms[1][3 * 4 + 1] == counts.durations_ms[0][3 * 4 + 1] - 15
+
+
+def test_bank_prefix_counts_with_level_maps_of_other_shapes(helpers):
+    """Networks whose level maps differ in V and neurons per level: still each network's
+    own responses (the bank's schedules are made for all networks at once)."""
+    rng = np.random.default_rng(7)
+    nets = [build_network(NetworkConfig(), np.random.default_rng(s)) for s in (3, 4, 5)]
+    maps = [helpers.random_level_neurons(rng, n_levels=40, per_level=5),
+            helpers.random_level_neurons(rng, n_levels=30, per_level=3),
+            helpers.random_level_neurons(rng, n_levels=12, per_level=4)]
+    events = [np.stack([ev, ev % 30, ev % 12], axis=1)
+              for ev in helpers.random_levels(rng, 5, low=6, high=20)]
+    events[2][-2:, 2] = -1
+    prefixes = [[ev, ev[: len(ev) // 2]] for ev in events]
+    counts = simulate_prefix_counts(nets, prefixes, maps)
+    for i, (net, lv) in enumerate(zip(nets, maps, strict=True)):
+        alone = simulate_prefix_responses(net, [[p[:, i] for p in ps] for ps in prefixes], lv)
+        np.testing.assert_array_equal(counts.counts[i], alone.counts())
+        np.testing.assert_array_equal(counts.durations_ms[i], alone.durations_ms)
+        assert alone.spikes.shape[0] > 50
 
 
 def test_bank_prefix_counts_reject_bad_inputs(helpers, trained_net):

@@ -36,16 +36,16 @@ def nhnf_from_counts(counts: np.ndarray, durations_ms: np.ndarray, n_bins: int =
 
     Parameters
     ----------
-    counts : ndarray of shape (R, N)
+    counts : ndarray of shape (R, N), or (m, R, N) for m networks of N neurons each
         Spikes of each neuron in each response (Σ_t G(n, t)).
-    durations_ms : ndarray of shape (R,)
+    durations_ms : ndarray of shape (R,), or (m, R)
         T of each response.
     n_bins : int
         B (§V-C: 50).
 
     Returns
     -------
-    ndarray of shape (R, B)
+    ndarray of shape (R, B), or (m, R, B)
         h_b = (Σ_{n in bin b} Σ_t G(n, t)) / T.
 
     Examples
@@ -55,17 +55,19 @@ def nhnf_from_counts(counts: np.ndarray, durations_ms: np.ndarray, n_bins: int =
     [[0.1, 0.5]]
     """
     counts = np.asarray(counts)
-    durations = np.asarray(durations_ms, dtype=np.float64).ravel()
-    if counts.ndim != 2 or durations.shape != (counts.shape[0],):
+    durations = np.asarray(durations_ms, dtype=np.float64)
+    if counts.ndim == 2:
+        durations = durations.ravel()
+    if counts.ndim not in (2, 3) or durations.shape != counts.shape[:-1]:
         raise DataError(
-            f"counts must be (R, N) with one duration per response. Got {counts.shape} and "
-            f"{durations.shape}."
+            f"counts must be (R, N) or (m, R, N) with one duration per response. Got "
+            f"{counts.shape} and {durations.shape}."
         )
     if np.any(durations <= 0):
         raise DataError("Every response needs a positive duration T.")
-    edges = bin_edges(counts.shape[1], n_bins)
-    binned = np.add.reduceat(counts.astype(np.float64), edges[:-1], axis=1)
-    return binned / durations[:, None]
+    edges = bin_edges(counts.shape[-1], n_bins)
+    binned = np.add.reduceat(counts.astype(np.float64), edges[:-1], axis=-1)
+    return binned / durations[..., None]
 
 
 def nhnf(

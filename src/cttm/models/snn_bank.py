@@ -115,6 +115,11 @@ class SNNBank:
             n_jobs=n_jobs, stimulus_current=self.stimulus_current,
             sample_period_ms=self.sample_period_ms, progress=progress,
         )
+        if len({c.shape[1] for c in res.counts}) == 1:  # networks of one size: all at once
+            h = nhnf_from_counts(np.stack(res.counts), np.stack(res.durations_ms), B)
+            out[res.prefix_index, res.event_index] = (
+                h.transpose(1, 0, 2).reshape(h.shape[1], -1))
+            return out
         for i in range(self.n_features):
             h = nhnf_from_counts(res.counts[i], res.durations_ms[i], B)
             out[res.prefix_index, res.event_index, i * B:(i + 1) * B] = h

@@ -249,6 +249,25 @@ def _schedules(
     return ext.ravel(), batch.offsets * sample_period_ms
 
 
+def _bank_schedules(
+    columns: IntArray, level_neurons: Sequence[IntArray], offsets: IntArray,
+    sample_period_ms: int,
+) -> tuple[list[IntArray], IntArray]:
+    """`_schedules` of every network of a bank at once: row i of `columns` (m, samples) is
+    network i's concatenated input, `level_neurons[i]` its map (maps of other shapes are
+    padded with −1, which is what an undriven ms is)."""
+    m = columns.shape[0]
+    v = max((lv.shape[0] for lv in level_neurons), default=0)
+    k = max((lv.shape[1] for lv in level_neurons), default=0)
+    maps = np.full((m, v, k), -1, dtype=np.int64)
+    for i, lv in enumerate(level_neurons):
+        maps[i, : lv.shape[0], : lv.shape[1]] = lv
+    ext = np.full((m, columns.shape[1], sample_period_ms), -1, dtype=np.int64)
+    net, sample = np.nonzero(columns >= 0)
+    ext[net, sample, :k] = maps[net, columns[net, sample]]
+    return list(ext.reshape(m, -1)), offsets * sample_period_ms
+
+
 def response_durations_ms(
     n_samples: IntArray,
     *,
@@ -671,18 +690,16 @@ def _prefix_plan(
     batch: _LevelBatch,
     event_ptr: IntArray,
     shared_samples: Sequence[Sequence[int]] | None,
-    tail_ms: int,
-    duration_ms: int | None,
+    durations: IntArray,
     sample_period_ms: int,
 ) -> tuple[IntArray, IntArray, IntArray]:
-    """Durations, each event's trunk and each response's branch time (docs/methods.md §6)."""
-    durations = response_durations_ms(
-        batch.lengths, tail_ms=tail_ms, duration_ms=duration_ms, sample_period_ms=sample_period_ms
-    )
-    if shared_samples is None and np.all(np.diff(event_ptr) == 1):
-        # One response per event (a live window, a single prefix): each is its own trunk
-        # and shares its whole run with itself — what the general rule below gives, without
-        # its per-call array work (a window-mode prediction plans 10 networks per sample).
+    """Each event's trunk and each response's branch time, given the responses' durations
+    (`response_durations_ms`; docs/methods.md §6)."""
+    if shared_samples is None and len(batch) == event_ptr.shape[0] - 1:
+        # One response per event (a live window, a single prefix; no event has none): each
+        # is its own trunk and shares its whole run with itself — what the general rule
+        # below gives, without its per-call array work (a window-mode prediction plans 10
+        # networks per sample).
         return durations, event_ptr[:-1].copy(), durations.copy()
     return _general_prefix_plan(batch, event_ptr, shared_samples, durations,
                                 sample_period_ms)
@@ -746,14 +763,19 @@ def _prefix_spikes(
     n_jobs: int,
     stimulus_current: float,
     sample_period_ms: int,
+    schedules: tuple[IntArray, IntArray] | None = None,
 ) -> IntArray:
-    """(response, t_ms, neuron) of every response of a checked batch, grouped by event."""
+    """(response, t_ms, neuron) of every response of a checked batch, grouped by event
+    (`schedules`: the batch's `_schedules`, when made already)."""
     durations, trunk, branch_ms = plan
-    flat, ext_ptr = _schedules(batch, level_neurons, sample_period_ms)
+    flat, ext_ptr = schedules or _schedules(batch, level_neurons, sample_period_ms)
     net = _engine(network).arrays
     n_events = event_ptr.shape[0] - 1
 
     def chunk(e0: int, e1: int) -> IntArray:
+        if e0 == 0 and e1 == n_events:  # the whole batch: its arrays start at 0 already
+            return prefix_kernel(net, flat, ext_ptr, durations, branch_ms, event_ptr, trunk,
+                                 0, float(stimulus_current))
         r0, r1 = event_ptr[e0], event_ptr[e1]
         return prefix_kernel(
             net, flat[ext_ptr[r0] : ext_ptr[r1]], ext_ptr[r0 : r1 + 1] - ext_ptr[r0],
@@ -843,8 +865,9 @@ def simulate_prefix_responses(
         rows, lv.shape[0], "prefix_levels",
         lambda k: f"prefix_levels[{event_index[k]}][{prefix_index[k]}]",
     )
-    plan = _prefix_plan(batch, event_ptr, shared_samples, tail_ms, duration_ms,
-                        sample_period_ms)
+    durations = response_durations_ms(batch.lengths, tail_ms=tail_ms, duration_ms=duration_ms,
+                                      sample_period_ms=sample_period_ms)
+    plan = _prefix_plan(batch, event_ptr, shared_samples, durations, sample_period_ms)
     spikes = _prefix_spikes(network, batch, lv, event_ptr, plan, n_jobs, stimulus_current,
                             sample_period_ms)
     # the kernel emits the trunk before its branches; put responses back in input order
@@ -960,25 +983,33 @@ def simulate_prefix_counts(
                else np.zeros((0, m), dtype=np.int64))
     position = np.arange(stacked.shape[0]) - np.repeat(offsets[:-1], sizes) + 1
     nonempty = sizes > 0
+    # the checks, lengths and durations of every network at once (a live window-mode
+    # prediction calls this for one 20-sample window and 10 networks at every sample)
+    columns = np.ascontiguousarray(stacked.T)  # (m, samples): network i's input is row i
+    n_levels = np.array([lv.shape[0] for lv in lvs], dtype=np.int64)[:, None]
+    bad = (columns < -1) | (columns >= n_levels)
+    if bad.any():
+        i = int(np.flatnonzero(bad.any(axis=1))[0])
+        b = int(np.flatnonzero(bad[i])[0])
+        k = int(np.searchsorted(offsets, b, side="right") - 1)
+        raise DataError(
+            f"prefix_levels[{event_index[k]}][{prefix_index[k]}] column {i} has level "
+            f"{columns[i, b]} at sample {b - offsets[k]}; levels must be in "
+            f"[0, {lvs[i].shape[0]}) or -1 for padding. Did you quantise with the same V?"
+        )
+    lengths = np.zeros((m, len(rows)), dtype=np.int64)
+    if columns.size:
+        lengths[:, nonempty] = np.maximum.reduceat(
+            np.where(columns >= 0, position, 0), offsets[:-1][nonempty], axis=1)
+    durations = [response_durations_ms(row, tail_ms=tail_ms, duration_ms=duration_ms,
+                                       sample_period_ms=sample_period_ms) for row in lengths]
+    schedules, ext_ptr = _bank_schedules(columns, lvs, offsets, sample_period_ms)
     out_counts, out_durations = [], []
     for i, (net, lv) in enumerate(zip(networks, lvs, strict=True)):
-        flat = np.ascontiguousarray(stacked[:, i])
-        bad = np.flatnonzero((flat < -1) | (flat >= lv.shape[0]))
-        if bad.size:
-            k = int(np.searchsorted(offsets, bad[0], side="right") - 1)
-            raise DataError(
-                f"prefix_levels[{event_index[k]}][{prefix_index[k]}] column {i} has level "
-                f"{flat[bad[0]]} at sample {bad[0] - offsets[k]}; levels must be in "
-                f"[0, {lv.shape[0]}) or -1 for padding. Did you quantise with the same V?"
-            )
-        lengths = np.zeros(len(rows), dtype=np.int64)
-        if flat.size:
-            lengths[nonempty] = np.maximum.reduceat(
-                np.where(flat >= 0, position, 0), offsets[:-1][nonempty])
-        batch = _LevelBatch(flat=flat, offsets=offsets, lengths=lengths)
-        plan = _prefix_plan(batch, event_ptr, None, tail_ms, duration_ms, sample_period_ms)
+        batch = _LevelBatch(flat=columns[i], offsets=offsets, lengths=lengths[i])
+        plan = _prefix_plan(batch, event_ptr, None, durations[i], sample_period_ms)
         spikes = _prefix_spikes(net, batch, lv, event_ptr, plan, n_jobs, stimulus_current,
-                                sample_period_ms)
+                                sample_period_ms, (schedules[i], ext_ptr))
         out_counts.append(_spike_counts(spikes, len(rows), net.n_neurons))
         out_durations.append(plan[0])
         if progress is not None:
