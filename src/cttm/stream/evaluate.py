@@ -272,10 +272,7 @@ def _online_fold(recordings: Sequence[Recording], annotations: Sequence[Annotati
     """One outer fold: fit on the other subjects, choose the threshold on them (when a goal
     is given), run the model over the held-out subject's recordings; kept in `store`.
     Returns the held-out subject, spec, policy, runs and the fold's seconds."""
-    train = [(r, a) for r, a in zip(recordings, annotations, strict=True)
-             if r.subject != held_out]
-    test = [(r, a) for r, a in zip(recordings, annotations, strict=True)
-            if r.subject == held_out]
+    train, test = _split(recordings, annotations, held_out)
     t0 = time.perf_counter()
     model, spec = fit([r for r, _ in train], [a for _, a in train])
     rule = policy
@@ -287,6 +284,14 @@ def _online_fold(recordings: Sequence[Recording], annotations: Sequence[Annotati
     if store is not None:
         store.save(str(held_out), spec, rule, runs, seconds=seconds)
     return str(held_out), spec, rule, runs, seconds
+
+
+def _split(recordings: Sequence[Recording], annotations: Sequence[Annotations], held_out: Any
+           ) -> tuple[list[tuple[Recording, Annotations]], list[tuple[Recording, Annotations]]]:
+    """The (recording, annotations) pairs of the other subjects and of `held_out`."""
+    pairs = list(zip(recordings, annotations, strict=True))
+    return ([p for p in pairs if str(p[0].subject) != str(held_out)],
+            [p for p in pairs if str(p[0].subject) == str(held_out)])
 
 
 def estimator_fingerprint(estimator: Any) -> dict[str, str]:
@@ -338,10 +343,6 @@ class FoldStore:
         safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
         return self.folder / f"{safe}.npz"
 
-    def _test(self, held_out: str) -> list[tuple[Recording, Annotations]]:
-        return [(r, a) for r, a in zip(self.recordings, self.annotations, strict=True)
-                if str(r.subject) == held_out]
-
     def save(self, held_out: str, spec: StreamingSpec, rule: TriggerPolicy,
              runs: Sequence[Run], *, seconds: float) -> Path:
         self.folder.mkdir(parents=True, exist_ok=True)
@@ -375,7 +376,7 @@ class FoldStore:
         if header.get("key") != self.key(held_out):
             raise DataError(f"{path} was made with other data or settings (or another cttm "
                             "version) than this run; remove it, or choose another --out.")
-        test = self._test(held_out)
+        _, test = _split(self.recordings, self.annotations, held_out)
         spec = StreamingSpec.from_dict(header["spec"])
         rule = TriggerPolicy.from_dict(header["policy"])
         runs = []
