@@ -249,8 +249,10 @@ def _reset(state, net):  # pragma: no cover - compiled
 @njit(cache=True, nogil=True)
 def _fresh_state(net):  # pragma: no cover - compiled
     n = net.a.shape[0]
+    # pending[s] is read only below pending_cnt[s]: left unset (a cleared (ring, N·M)
+    # array cost as much as simulating a live window's 150 ms)
     return NeuronState(np.empty(n), np.empty(n),
-                       np.zeros((net.ring, max(net.post.shape[0], 1)), dtype=np.int64),
+                       np.empty((net.ring, max(net.post.shape[0], 1)), dtype=np.int64),
                        np.zeros(net.ring, dtype=np.int64), np.zeros(n),
                        np.empty(n, dtype=np.int64))
 
