@@ -243,19 +243,18 @@ def _schedules(
     Returns the concatenated schedules and their offsets (E + 1,); schedule k is
     ``flat[ptr[k]:ptr[k + 1]]``, −1 where no neuron is driven.
     """
-    ext = np.full((batch.flat.shape[0], sample_period_ms), -1, dtype=np.int64)
-    on = batch.flat >= 0
-    ext[on, : level_neurons.shape[1]] = level_neurons[batch.flat[on]]
-    return ext.ravel(), batch.offsets * sample_period_ms
+    (flat,), ptr = _bank_schedules(batch.flat[None, :], [level_neurons], batch.offsets,
+                                   sample_period_ms)
+    return flat, ptr
 
 
 def _bank_schedules(
     columns: IntArray, level_neurons: Sequence[IntArray], offsets: IntArray,
     sample_period_ms: int,
 ) -> tuple[list[IntArray], IntArray]:
-    """`_schedules` of every network of a bank at once: row i of `columns` (m, samples) is
-    network i's concatenated input, `level_neurons[i]` its map (maps of other shapes are
-    padded with −1, which is what an undriven ms is)."""
+    """The per-ms schedules (`_schedules`) of every network of a bank at once: row i of
+    `columns` (m, samples) is network i's concatenated input, `level_neurons[i]` its map
+    (maps of other shapes are padded with −1, which is what an undriven ms is)."""
     m = columns.shape[0]
     v = max((lv.shape[0] for lv in level_neurons), default=0)
     k = max((lv.shape[1] for lv in level_neurons), default=0)
