@@ -9,6 +9,7 @@ what `cttm.results_doc` renders from docs/results/*.json, and the README's headl
 table is the one rendered from the demo's results.
 """
 
+import json
 import re
 from pathlib import Path
 
@@ -254,6 +255,15 @@ def test_the_readme_shows_the_demo_headline_table():
     table = render_headline(read_results(RESULTS / "demo.json"))
     assert table in _text(ROOT / "README.md"), (
         "README.md lacks the headline table rendered from docs/results/demo.json:\n" + table)
+
+
+def test_the_readme_shows_the_live_table_of_the_online_results():
+    from cttm.results_doc import render_online_table
+
+    path = RESULTS / "online" / "synthetic.json"
+    table = render_online_table(json.loads(path.read_text(encoding="utf-8")))
+    assert table in _text(ROOT / "README.md"), (
+        f"README.md lacks the live table rendered from {path.relative_to(ROOT)}:\n" + table)
 
 
 def test_the_readme_shows_the_overview_across_datasets():

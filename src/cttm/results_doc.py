@@ -4,8 +4,9 @@ The page is generated, never written by hand: `render_results_doc` reads each
 results.json and gives, per file, the dataset, the command that reproduces the file,
 F1(give) and macro-F1 per method and τ with their bootstrap intervals, the paired
 differences to the reference method, and the early decisions. `render_headline` gives
-the short F1(give) table the README shows. Both are pure functions of the files, so a
-test can compare the committed page with a fresh rendering byte for byte.
+the short F1(give) table the README shows, `render_online_table` its live table from a
+`cttm evaluate-online` results.json. All are pure functions of the files, so a test can
+compare the committed page with a fresh rendering byte for byte.
 """
 
 from __future__ import annotations
@@ -29,8 +30,9 @@ from cttm.models.svm import (
 )
 from cttm.report import PAPER_NOTE, markdown_table
 
-__all__ = ["HEADLINE_TAUS", "OVERVIEW_METHODS", "OVERVIEW_TAUS", "reproduce_command",
-           "render_headline", "render_overview", "render_results", "render_results_doc"]
+__all__ = ["HEADLINE_TAUS", "ONLINE_MODES", "OVERVIEW_METHODS", "OVERVIEW_TAUS",
+           "reproduce_command", "render_headline", "render_online_table", "render_overview",
+           "render_results", "render_results_doc"]
 
 # The τ of the README's short table: the paper's early, middle and full observations.
 HEADLINE_TAUS = (0.1, 0.3, 0.5, 1.0)
@@ -157,6 +159,63 @@ def render_headline(results: Mapping[str, Any], taus: Sequence[float] = HEADLINE
     if floor is not None:
         rows.append(["*all-give floor*"] + [_value(floor)] * len(index))
     return markdown_table(_tau_header(taus), rows)
+
+
+# The live table's column groups: evaluate-online's modes and how the README names them.
+ONLINE_MODES = (("window", "continuous"), ("event", "onsets given"))
+
+
+def render_online_table(results: Mapping[str, Any]) -> str:
+    """The README's live table: per method, at the threshold each fold chose on its
+    training subjects, the share of requests detected (with its 95 % subject-bootstrap
+    interval), the median lead and the false gives per minute, continuous and with onsets
+    given; "—" where a method was not run in a mode.
+
+    Parameters
+    ----------
+    results : dict
+        The object of a `cttm evaluate-online` results.json (its ``online`` section).
+
+    Returns
+    -------
+    str
+        A Markdown table, without a trailing newline.
+
+    Raises
+    ------
+    DataError
+        Without an ``online`` section, or where a method's threshold was not chosen per
+        fold (a table "at the nested threshold" would misname it).
+    """
+    online = results.get("online") if isinstance(results, Mapping) else None
+    if not isinstance(online, Mapping) or not isinstance(online.get("methods"), Mapping):
+        raise DataError("These results have no 'online' section with methods: the live "
+                        "table is drawn from a `cttm evaluate-online` results.json.")
+    header = ["at the nested threshold"] + [
+        f"{label}: {column}" if i == 0 else column
+        for _, label in ONLINE_MODES for i, column in
+        enumerate(("detected", "lead", "false / min"))]
+    rows: list[list[Any]] = []
+    for name, modes in online["methods"].items():
+        row: list[Any] = [name]
+        for mode, _ in ONLINE_MODES:
+            if mode not in modes:
+                row += ["—"] * 3
+                continue
+            block = modes[mode]
+            if block.get("threshold_choice") != "nested":
+                raise DataError(
+                    f"{name} ({mode}) was run at threshold choice "
+                    f"{block.get('threshold_choice')!r}, not 'nested' (chosen per fold on "
+                    "the training subjects): the live table shows nested thresholds only.")
+            d = block["at_default"]
+            low, high = d["ci"]["detection_rate"]
+            lead = d["median_lead_time_s"]
+            row += [f"{d['detection_rate']:.2f} [{low:.2f}, {high:.2f}]",
+                    "—" if lead is None or not np.isfinite(lead) else f"{lead:.2f} s",
+                    f"{d['false_per_min']:.2f}"]
+        rows.append(row)
+    return markdown_table(header, rows)
 
 
 def _dataset_label(results: Mapping[str, Any]) -> str:

@@ -171,3 +171,43 @@ def test_the_overview_takes_each_method_from_the_first_file_that_holds_it():
     b["methods"]["prefix-lr"]["macro_f1"] = [0.5] * len(b["taus"])
     with pytest.raises(DataError, match="disagree on prefix-lr"):
         render_overview([a, b], methods=("prefix-lr",), taus=(1.0,))
+
+
+def _online_block(rate, ci, lead, fpm, choice="nested"):
+    return {"threshold_choice": choice,
+            "at_default": {"detection_rate": rate, "median_lead_time_s": lead,
+                           "false_per_min": fpm,
+                           "ci": {"detection_rate": ci, "median_lead_time_s": [0, 1],
+                                  "false_per_min": [0, 2]}}}
+
+
+def test_the_live_table_gives_each_method_at_its_nested_threshold_in_both_modes():
+    from cttm.results_doc import render_online_table
+
+    results = {"online": {"methods": {
+        "prefix-lr": {"window": _online_block(0.7151, [0.53, 0.871], 1.0, 0.4733),
+                      "event": _online_block(0.87, [0.718, 0.989], 1.15, 0.8414)},
+        "cttm": {"event": _online_block(0.1, [0.0, 0.2], None, 0.0)}}}}
+    lines = render_online_table(results).splitlines()
+    assert lines[0] == ("| at the nested threshold | continuous: detected | lead | "
+                        "false / min | onsets given: detected | lead | false / min |")
+    assert lines[2] == ("| prefix-lr | 0.72 [0.53, 0.87] | 1.00 s | 0.47 | "
+                        "0.87 [0.72, 0.99] | 1.15 s | 0.84 |")
+    # a mode not run is a dash, and so is the lead of a method that never gave
+    assert lines[3] == "| cttm | — | — | — | 0.10 [0.00, 0.20] | — | 0.00 |"
+    fixed = copy.deepcopy(results)
+    fixed["online"]["methods"]["cttm"]["event"]["threshold_choice"] = "fixed"
+    with pytest.raises(DataError, match=r"cttm \(event\).*'fixed', not 'nested'"):
+        render_online_table(fixed)
+    with pytest.raises(DataError, match="no 'online' section"):
+        render_online_table(small_results())
+
+
+def test_the_committed_online_results_render_their_own_numbers():
+    from cttm.results_doc import render_online_table
+
+    results = json.loads((ROOT / "docs/results/online/synthetic.json").read_text("utf-8"))
+    table = render_online_table(results)
+    for name, modes in results["online"]["methods"].items():
+        rate = modes["window"]["at_default"]["detection_rate"]
+        assert f"| {name} | {rate:.2f} [" in table
