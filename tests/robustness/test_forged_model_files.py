@@ -13,6 +13,7 @@ import json
 import struct
 import sys
 import tracemalloc
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -305,7 +306,8 @@ def test_an_overflowing_scale_is_an_error_naming_the_model_file(setup, tmp_path)
     """Before: `cttm predict` wrote empty P(give) cells and label 0, exit 0."""
     path = _overflowing_scale(setup, tmp_path)
     model = load_model(path)  # every stored value is finite and in bounds
-    with pytest.raises(ModelOutputError) as info:
+    with pytest.raises(ModelOutputError) as info, warnings.catch_warnings():
+        warnings.simplefilter("error")  # the error, not numpy's overflow warning first
         model.predict_with_proba_taus(setup["X"], [1.0])
     assert_names(str(info.value), ["PrefixLogisticClassifier", "non-finite probability",
                                    "event 0 at τ = 1"])
@@ -325,7 +327,9 @@ def test_an_overflowing_scale_stops_the_streaming_predictor(setup, tmp_path):
                          sample_rate_hz=20.0, window_samples=5, method="prefix-lr")
     predictor = StreamingPredictor(model, spec)
     x = setup["X"][0]
-    with pytest.raises(ModelOutputError, match="non-finite probability"):
+    with pytest.raises(ModelOutputError, match="non-finite probability"), \
+            warnings.catch_warnings():
+        warnings.simplefilter("error")
         predictor.update(x[:10], np.arange(10) / 20.0)
 
 

@@ -136,9 +136,12 @@ class LogisticState:
         if Z.ndim != 2 or Z.shape[1] != self.mean.shape[0]:
             raise DataError(f"X has {Z.shape[-1] if Z.ndim else 0} features, but the "
                             f"logistic regression is expecting {self.mean.shape[0]} features.")
-        Z -= self.mean
-        Z /= self.scale
-        scores = Z @ self.coef.T + np.array([self.intercept])
+        # A score that overflows is reported by the caller as a non-finite probability
+        # naming the model (models._contract), not as numpy's RuntimeWarning before it.
+        with np.errstate(over="ignore", invalid="ignore"):
+            Z -= self.mean
+            Z /= self.scale
+            scores = Z @ self.coef.T + np.array([self.intercept])
         return scores.ravel()
 
     def predict_proba(self, X: Any) -> FloatArray:
