@@ -209,9 +209,13 @@ def render_online_table(results: Mapping[str, Any]) -> str:
                     f"{block.get('threshold_choice')!r}, not 'nested' (chosen per fold on "
                     "the training subjects): the live table shows nested thresholds only.")
             d = block["at_default"]
-            low, high = d["ci"]["detection_rate"]
+            interval = (d.get("ci") or {}).get("detection_rate")
+            rate = f"{d['detection_rate']:.2f}"
+            if interval is not None and all(v is not None and np.isfinite(v)
+                                            for v in interval):  # none with --n-boot 0
+                rate += f" [{interval[0]:.2f}, {interval[1]:.2f}]"
             lead = d["median_lead_time_s"]
-            row += [f"{d['detection_rate']:.2f} [{low:.2f}, {high:.2f}]",
+            row += [rate,
                     "—" if lead is None or not np.isfinite(lead) else f"{lead:.2f} s",
                     f"{d['false_per_min']:.2f}"]
         rows.append(row)

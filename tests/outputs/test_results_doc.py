@@ -187,7 +187,8 @@ def test_the_live_table_gives_each_method_at_its_nested_threshold_in_both_modes(
     results = {"online": {"methods": {
         "prefix-lr": {"window": _online_block(0.7151, [0.53, 0.871], 1.0, 0.4733),
                       "event": _online_block(0.87, [0.718, 0.989], 1.15, 0.8414)},
-        "cttm": {"event": _online_block(0.1, [0.0, 0.2], None, 0.0)}}}}
+        "cttm": {"event": _online_block(0.1, [0.0, 0.2], None, 0.0)},
+        "cttm-plus": {"window": _online_block(0.5, [float("nan")] * 2, 0.8, 1.0)}}}}
     lines = render_online_table(results).splitlines()
     assert lines[0] == ("| at the nested threshold | continuous: detected | lead | "
                         "false / min | onsets given: detected | lead | false / min |")
@@ -195,6 +196,8 @@ def test_the_live_table_gives_each_method_at_its_nested_threshold_in_both_modes(
                         "0.87 [0.72, 0.99] | 1.15 s | 0.84 |")
     # a mode not run is a dash, and so is the lead of a method that never gave
     assert lines[3] == "| cttm | — | — | — | 0.10 [0.00, 0.20] | — | 0.00 |"
+    # without bootstrap replicates (--n-boot 0) the rate comes without an interval
+    assert lines[4] == "| cttm-plus | 0.50 | 0.80 s | 1.00 | — | — | — |"
     fixed = copy.deepcopy(results)
     fixed["online"]["methods"]["cttm"]["event"]["threshold_choice"] = "fixed"
     with pytest.raises(DataError, match=r"cttm \(event\).*'fixed', not 'nested'"):
