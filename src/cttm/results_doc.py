@@ -95,7 +95,8 @@ def _value(value: Any, interval: Sequence[float] | None = None, digits: int = 2)
     if value is None or not np.isfinite(float(value)):
         return "—"
     text = f"{float(value):.{digits}f}"
-    if interval is not None and len(interval) == 2 and None not in interval:
+    if interval is not None and len(interval) == 2 and None not in interval \
+            and np.isfinite(np.asarray(interval, dtype=float)).all():  # none: --n-boot 0
         text += f" [{float(interval[0]):.{digits}f}, {float(interval[1]):.{digits}f}]"
     return text
 
@@ -209,15 +210,9 @@ def render_online_table(results: Mapping[str, Any]) -> str:
                     f"{block.get('threshold_choice')!r}, not 'nested' (chosen per fold on "
                     "the training subjects): the live table shows nested thresholds only.")
             d = block["at_default"]
-            interval = (d.get("ci") or {}).get("detection_rate")
-            rate = f"{d['detection_rate']:.2f}"
-            if interval is not None and all(v is not None and np.isfinite(v)
-                                            for v in interval):  # none with --n-boot 0
-                rate += f" [{interval[0]:.2f}, {interval[1]:.2f}]"
-            lead = d["median_lead_time_s"]
-            row += [rate,
-                    "—" if lead is None or not np.isfinite(lead) else f"{lead:.2f} s",
-                    f"{d['false_per_min']:.2f}"]
+            lead = _value(d["median_lead_time_s"])
+            row += [_value(d["detection_rate"], (d.get("ci") or {}).get("detection_rate")),
+                    lead if lead == "—" else f"{lead} s", _value(d["false_per_min"])]
         rows.append(row)
     return markdown_table(header, rows)
 
